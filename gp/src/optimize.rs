@@ -1,0 +1,1 @@
+//! L-BFGS with a line search, seeded random restarts, progress and cancellation. (Owner: model work.)

@@ -1,0 +1,32 @@
+//! The `mtgp` command line: serve | worker | simulate | experiment | token.
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "mtgp",
+    version,
+    about = "Multi-task Gaussian process models of compliant robots, served over HTTP"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the HTTP service (embedded SQLite, training workers in the same process).
+    Serve(mtgp::config::ServeArgs),
+    /// Write a simulated data set of the compliant trunk as CSV.
+    Simulate(mtgp::sim::cli::SimulateArgs),
+    /// Run the thesis's evaluation protocol offline on the simulator.
+    Experiment(mtgp::experiment::ExperimentArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Serve(args) => mtgp::serve_from_args(args),
+        Command::Simulate(args) => mtgp::sim::cli::run(args),
+        Command::Experiment(args) => mtgp::experiment::run(args),
+    }
+}

@@ -1,0 +1,3 @@
+//! A seeded simulator of the compliant pneumatic trunk.
+
+pub mod cli;
