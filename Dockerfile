@@ -1,0 +1,37 @@
+# syntax=docker/dockerfile:1
+# Multi-stage build: a full Rust toolchain builds the binary; the runtime image holds only the
+# binary, CA certificates and curl for the health check, and runs as an unprivileged user.
+
+FROM rust:1.95-slim-bookworm AS build
+WORKDIR /src
+# Dependencies first, so source edits don't rebuild them.
+COPY Cargo.toml Cargo.lock ./
+COPY gp/Cargo.toml gp/Cargo.toml
+RUN mkdir -p src gp/src gp/benches \
+ && echo 'fn main() {}' > src/main.rs && echo '' > src/lib.rs \
+ && echo '' > gp/src/lib.rs && echo 'fn main() {}' > gp/benches/objective.rs \
+ && echo 'fn main() {}' > gp/benches/model.rs \
+ && cargo build --release --locked --bin mtgp || true
+COPY . .
+RUN touch src/main.rs src/lib.rs gp/src/lib.rs \
+ && cargo build --release --locked --bin mtgp \
+ && strip target/release/mtgp
+
+FROM debian:bookworm-slim AS runtime
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends ca-certificates curl \
+ && rm -rf /var/lib/apt/lists/* \
+ && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin mtgp \
+ && mkdir -p /data && chown mtgp:mtgp /data
+COPY --from=build /src/target/release/mtgp /usr/local/bin/mtgp
+USER mtgp
+WORKDIR /data
+VOLUME ["/data"]
+ENV MTGP_ADDR=0.0.0.0:8080 \
+    MTGP_DATABASE_URL=sqlite:///data/mtgp.db \
+    RUST_LOG=info
+EXPOSE 8080
+HEALTHCHECK --interval=15s --timeout=3s --start-period=10s --retries=3 \
+  CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
+ENTRYPOINT ["mtgp"]
+CMD ["serve", "--log-format", "json"]
