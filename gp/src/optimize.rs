@@ -1,1 +1,420 @@
 //! L-BFGS with a line search, seeded random restarts, progress and cancellation. (Owner: model work.)
+//!
+//! The solver is argmin's `LBFGS` (memory 10) with the More–Thuente line search (strong Wolfe
+//! conditions), driven one iteration at a time by [`maximize`] so that progress is reported and the
+//! cancel flag is polled between iterations.
+//!
+//! **Bounds.** L-BFGS is unconstrained, so every entry with finite bounds `(lo, hi)` is optimized
+//! through the smooth map `θ = c + h·tanh((z − c)/h)`, `c = (lo+hi)/2`, `h = (hi−lo)/2`: the
+//! identity to first order at the centre of the box, saturating at its edges, so no step can leave
+//! the box and the gradient stays continuous (`∂θ/∂z = 1 − tanh²`). Entries with an infinite bound
+//! are optimized as they are and clamped into their bound.
+//!
+//! **Scaling.** The objective is divided by `Settings::scale` (the number of rows) so that its
+//! gradient is O(1) and the line search's first unit step is a sensible length.
+
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use argmin::core::{
+    CostFunction, Error as ArgminError, Gradient, IterState, Problem, Solver, State,
+    TerminationReason, TerminationStatus,
+};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+
+use crate::GpError;
+use crate::objective::Evaluation;
+
+/// The objective to maximize: value, gradient and the jitter its factorization needed.
+pub type ObjectiveFn<'a> = dyn FnMut(&[f64]) -> Result<Evaluation, GpError> + 'a;
+
+/// L-BFGS history length.
+const MEMORY: usize = 10;
+/// Convergence: gradient norm of the scaled objective (per row) below this.
+const TOLERANCE_GRAD: f64 = 1e-5;
+/// Convergence: change of the scaled objective (per row) in one iteration below this.
+const TOLERANCE_COST: f64 = 1e-10;
+/// Random starts are drawn uniformly within this distance of the first start (in `θ`, i.e. a
+/// factor `e^±2` for log-space parameters), intersected with the bounds.
+pub const START_SPREAD: f64 = 2.0;
+
+/// Settings of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// L-BFGS iterations at most.
+    pub max_iterations: usize,
+    /// The objective is divided by this before optimizing (the row count).
+    pub scale: f64,
+}
+
+/// What one run found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The best `θ` evaluated.
+    pub theta: Vec<f64>,
+    /// The objective there (unscaled).
+    pub value: f64,
+    /// L-BFGS iterations done.
+    pub iterations: usize,
+    /// A convergence criterion was met (not the iteration cap, not a line-search failure).
+    pub converged: bool,
+    /// The largest jitter any evaluation needed.
+    pub jitter: f64,
+    /// Why the run stopped early, when an evaluation failed after some progress.
+    pub note: Option<String>,
+}
+
+/// The box map of the module docs, per entry.
+#[derive(Debug, Clone)]
+struct BoxMap {
+    bounds: Vec<(f64, f64)>,
+}
+
+impl BoxMap {
+    fn finite(&self, i: usize) -> Option<(f64, f64)> {
+        let (lo, hi) = self.bounds[i];
+        (lo.is_finite() && hi.is_finite() && hi > lo).then(|| ((lo + hi) / 2.0, (hi - lo) / 2.0))
+    }
+    fn to_box(&self, z: &[f64]) -> Vec<f64> {
+        (0..z.len())
+            .map(|i| match self.finite(i) {
+                Some((c, h)) => c + h * ((z[i] - c) / h).tanh(),
+                None => z[i].clamp(self.bounds[i].0, self.bounds[i].1),
+            })
+            .collect()
+    }
+    fn to_free(&self, theta: &[f64]) -> Vec<f64> {
+        (0..theta.len())
+            .map(|i| match self.finite(i) {
+                Some((c, h)) => {
+                    let u = ((theta[i] - c) / h).clamp(-1.0 + 1e-12, 1.0 - 1e-12);
+                    c + h * u.atanh()
+                }
+                None => theta[i],
+            })
+            .collect()
+    }
+    /// `∂θ_i/∂z_i`.
+    fn slope(&self, z: &[f64]) -> Vec<f64> {
+        (0..z.len())
+            .map(|i| match self.finite(i) {
+                Some((c, h)) => 1.0 - ((z[i] - c) / h).tanh().powi(2),
+                None => 1.0,
+            })
+            .collect()
+    }
+}
+
+/// What evaluations found so far; lives outside the argmin problem because a failed line search
+/// drops the problem.
+#[derive(Debug, Default)]
+struct Record {
+    /// The last evaluation: `(z, cost, gradient in z)`, reused when argmin asks for the gradient
+    /// at the point whose cost it just asked for.
+    last: Option<(Vec<f64>, f64, Vec<f64>)>,
+    best: Option<(Vec<f64>, f64)>,
+    jitter: f64,
+    failure: Option<GpError>,
+}
+
+struct ArgminProblem<'r, 'f, 'a> {
+    objective: &'r RefCell<&'f mut ObjectiveFn<'a>>,
+    record: &'r RefCell<Record>,
+    map: &'r BoxMap,
+    scale: f64,
+}
+
+impl ArgminProblem<'_, '_, '_> {
+    fn evaluate(&self, z: &[f64]) -> Result<(f64, Vec<f64>), ArgminError> {
+        if let Some((last_z, cost, grad)) = &self.record.borrow().last
+            && last_z.as_slice() == z
+        {
+            return Ok((*cost, grad.clone()));
+        }
+        let theta = self.map.to_box(z);
+        let result = (self.objective.borrow_mut())(&theta);
+        let mut record = self.record.borrow_mut();
+        let evaluation = match result {
+            Ok(e) if e.value.is_finite() && e.gradient.iter().all(|g| g.is_finite()) => e,
+            Ok(_) => {
+                let err = GpError::NonFinite {
+                    what: "objective".into(),
+                    index: 0,
+                };
+                record.failure = Some(err.clone());
+                return Err(ArgminError::new(err));
+            }
+            Err(err) => {
+                record.failure = Some(err.clone());
+                return Err(ArgminError::new(err));
+            }
+        };
+        record.jitter = record.jitter.max(evaluation.jitter);
+        if record
+            .best
+            .as_ref()
+            .is_none_or(|(_, v)| evaluation.value > *v)
+        {
+            record.best = Some((theta, evaluation.value));
+        }
+        let slope = self.map.slope(z);
+        let cost = -evaluation.value / self.scale;
+        let grad: Vec<f64> = evaluation
+            .gradient
+            .iter()
+            .zip(&slope)
+            .map(|(g, s)| -g * s / self.scale)
+            .collect();
+        record.last = Some((z.to_vec(), cost, grad.clone()));
+        Ok((cost, grad))
+    }
+}
+
+impl CostFunction for ArgminProblem<'_, '_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, z: &Vec<f64>) -> Result<f64, ArgminError> {
+        Ok(self.evaluate(z)?.0)
+    }
+}
+
+impl Gradient for ArgminProblem<'_, '_, '_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, z: &Vec<f64>) -> Result<Vec<f64>, ArgminError> {
+        Ok(self.evaluate(z)?.1)
+    }
+}
+
+type LbfgsState = IterState<Vec<f64>, Vec<f64>, (), (), (), f64>;
+type Lbfgs = LBFGS<MoreThuenteLineSearch<Vec<f64>, Vec<f64>, f64>, Vec<f64>, Vec<f64>, f64>;
+
+/// Maximizes `objective` from `start` within `bounds` by L-BFGS. `on_iteration(iteration, best)`
+/// runs after every iteration; an error from it (e.g. [`GpError::Cancelled`]) ends the run with that
+/// error. An empty `start` (nothing free) evaluates once.
+///
+/// Errors: the start's evaluation failed (the error of the objective), or `on_iteration`'s error.
+/// A failure later in the run ends it at the best point so far, with [`Outcome::note`] set.
+pub fn maximize(
+    objective: &mut ObjectiveFn<'_>,
+    start: &[f64],
+    bounds: &[(f64, f64)],
+    settings: Settings,
+    on_iteration: &mut dyn FnMut(usize, f64) -> Result<(), GpError>,
+) -> Result<Outcome, GpError> {
+    assert_eq!(start.len(), bounds.len(), "one bound per parameter");
+    let map = BoxMap {
+        bounds: bounds.to_vec(),
+    };
+    let record = RefCell::new(Record::default());
+    let objective = RefCell::new(objective);
+    let scale = if settings.scale > 0.0 {
+        settings.scale
+    } else {
+        1.0
+    };
+    let problem_fn = ArgminProblem {
+        objective: &objective,
+        record: &record,
+        map: &map,
+        scale,
+    };
+    let z0 = map.to_free(&map.to_box(start));
+    let first = problem_fn.evaluate(&z0);
+    if first.is_err() || start.is_empty() {
+        let mut record = record.into_inner();
+        return match (record.failure.take(), record.best.take()) {
+            (Some(err), _) => Err(err),
+            (None, Some((theta, value))) => Ok(Outcome {
+                theta,
+                value,
+                iterations: 0,
+                converged: true,
+                jitter: record.jitter,
+                note: None,
+            }),
+            (None, None) => Err(GpError::AllRestartsFailed {
+                restarts: 1,
+                last: "no evaluation".into(),
+            }),
+        };
+    }
+
+    let mut problem = Problem::new(problem_fn);
+    let mut solver: Lbfgs = LBFGS::new(MoreThuenteLineSearch::new(), MEMORY)
+        .with_tolerance_grad(TOLERANCE_GRAD)
+        .and_then(|s| s.with_tolerance_cost(TOLERANCE_COST))
+        .expect("tolerances are non-negative");
+    let state = LbfgsState::new()
+        .param(z0)
+        .max_iters(settings.max_iterations as u64);
+    let mut converged = false;
+    let mut iterations = 0;
+    let mut note = None;
+    match Solver::init(&mut solver, &mut problem, state) {
+        Err(e) => note = Some(e.to_string()),
+        Ok((mut state, _)) => {
+            state.update();
+            loop {
+                if !state.terminated()
+                    && let TerminationStatus::Terminated(reason) =
+                        Solver::<ArgminProblem, LbfgsState>::terminate_internal(&mut solver, &state)
+                {
+                    state = state.terminate_with(reason);
+                }
+                if state.terminated() {
+                    converged = matches!(
+                        state.get_termination_reason(),
+                        Some(TerminationReason::SolverConverged)
+                    );
+                    if let Some(TerminationReason::SolverExit(why)) = state.get_termination_reason()
+                        && record.borrow().failure.is_some()
+                    {
+                        note = Some(why.clone());
+                    }
+                    break;
+                }
+                match solver.next_iter(&mut problem, state) {
+                    Ok((next, _)) => state = next,
+                    Err(e) => {
+                        note = Some(e.to_string());
+                        break;
+                    }
+                }
+                state.update();
+                state.increment_iter();
+                iterations = state.get_iter() as usize;
+                let best = record.borrow().best.as_ref().map_or(f64::NAN, |b| b.1);
+                on_iteration(iterations, best)?;
+            }
+        }
+    }
+    let record = record.into_inner();
+    let (theta, value) = record.best.expect("the start was evaluated");
+    Ok(Outcome {
+        theta,
+        value,
+        iterations,
+        converged,
+        jitter: record.jitter,
+        note,
+    })
+}
+
+/// `count` starts: `first`, then seeded uniform draws within [`START_SPREAD`] of it, inside the
+/// bounds. The same seed gives the same starts.
+pub fn starts(first: &[f64], bounds: &[(f64, f64)], count: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut all = vec![first.to_vec()];
+    for _ in 1..count {
+        all.push(
+            first
+                .iter()
+                .zip(bounds)
+                .map(|(&f, &(lo, hi))| {
+                    let a = (f - START_SPREAD).max(lo);
+                    let b = (f + START_SPREAD).min(hi);
+                    if b > a { rng.random_range(a..b) } else { f }
+                })
+                .collect(),
+        );
+    }
+    all
+}
+
+/// One restart's result, with its start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Restart {
+    /// The start `θ`.
+    pub start: Vec<f64>,
+    /// What the run found, or why it failed.
+    pub result: Result<Outcome, GpError>,
+}
+
+/// Where a sequence of restarts stands, for progress reports across several GPs (`independent`).
+pub struct Tracker<'a> {
+    /// Restarts already run before this sequence.
+    pub done: usize,
+    /// Restarts in all.
+    pub total: usize,
+    /// Best objective so far over all restarts.
+    pub best: Option<f64>,
+    /// The progress callback.
+    pub progress: &'a mut dyn FnMut(&crate::Progress),
+    /// Polled before each restart and after each iteration.
+    pub cancel: &'a AtomicBool,
+}
+
+impl Tracker<'_> {
+    fn report(&mut self, restart: usize, iteration: usize, current: Option<f64>) {
+        let best = match (self.best, current.filter(|v| v.is_finite())) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
+        (self.progress)(&crate::Progress {
+            restart,
+            restarts: self.total,
+            iteration,
+            best_objective: best,
+        });
+    }
+    fn check_cancel(&self) -> Result<(), GpError> {
+        if self.cancel.load(Ordering::Relaxed) {
+            Err(GpError::Cancelled)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// Runs [`maximize`] from every start, sequentially (so the same seed gives bit-identical results).
+/// Errors only with [`GpError::Cancelled`]; failed restarts are returned as such.
+pub fn maximize_restarts(
+    objective: &mut ObjectiveFn<'_>,
+    starts: &[Vec<f64>],
+    bounds: &[(f64, f64)],
+    settings: Settings,
+    tracker: &mut Tracker<'_>,
+) -> Result<Vec<Restart>, GpError> {
+    let mut out = Vec::with_capacity(starts.len());
+    for start in starts {
+        tracker.check_cancel()?;
+        let restart = tracker.done + 1;
+        tracker.report(restart, 0, None);
+        let result = {
+            let mut on_iteration = |iteration: usize, best: f64| {
+                tracker.report(restart, iteration, Some(best));
+                tracker.check_cancel()
+            };
+            maximize(objective, start, bounds, settings, &mut on_iteration)
+        };
+        if let Err(GpError::Cancelled) = result {
+            return Err(GpError::Cancelled);
+        }
+        if let Ok(outcome) = &result {
+            tracker.best = Some(tracker.best.map_or(outcome.value, |b| b.max(outcome.value)));
+        }
+        tracker.done += 1;
+        out.push(Restart {
+            start: start.clone(),
+            result,
+        });
+    }
+    Ok(out)
+}
+
+/// The index of the best successful restart (ties: the first).
+pub fn best(restarts: &[Restart]) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, r) in restarts.iter().enumerate() {
+        if let Ok(o) = &r.result
+            && best.is_none_or(|(_, v)| o.value > v)
+        {
+            best = Some((i, o.value));
+        }
+    }
+    best.map(|b| b.0)
+}
