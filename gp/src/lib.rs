@@ -15,6 +15,9 @@ pub mod adapt;
 pub mod covariance;
 pub mod data;
 pub mod error;
+mod extend;
+mod factored;
+mod fit;
 pub mod folds;
 pub mod hyper;
 pub mod kernel;
@@ -25,6 +28,7 @@ pub mod objective;
 pub mod optimize;
 pub mod params;
 pub mod predict;
+mod schur;
 pub mod spec;
 
 pub use adapt::{AdaptOptions, AdaptReport, Adapted, NewTask};

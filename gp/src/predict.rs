@@ -1,7 +1,8 @@
 //! The factored posterior: prediction for known tasks and for unseen tasks by their attributes.
 //! (Owner: model work.)
 
-use crate::{FittedModel, GpError};
+use crate::factored::{Factored, RawPrediction};
+use crate::{FittedModel, GpError, ModelKind, TaskSimilarity, TrainingData, covariance};
 
 /// What to return besides mean and variances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -28,33 +29,194 @@ pub struct Prediction {
 #[derive(Debug, Clone)]
 pub struct Posterior {
     model: FittedModel,
+    /// One GP (`multitask`, `pooled`) or one per task (`independent`).
+    parts: Vec<Factored>,
 }
 
 impl Posterior {
+    pub(crate) fn from_parts(model: FittedModel, parts: Vec<Factored>) -> Self {
+        Self { model, parts }
+    }
+    pub(crate) fn parts(&self) -> &[Factored] {
+        &self.parts
+    }
     /// The model description.
     pub fn model(&self) -> &FittedModel {
         &self.model
     }
+    /// The lower Cholesky factors, one per GP of the model (one, or one per task for
+    /// `independent`), in normalized units, column-major `n × n`.
+    pub fn factors(&self) -> Vec<faer::MatRef<'_, f64>> {
+        self.parts.iter().map(|p| p.l.as_ref()).collect()
+    }
+    /// The largest jitter a factorization needed.
+    pub fn jitter(&self) -> f64 {
+        self.parts.iter().map(|p| p.jitter).fold(0.0, f64::max)
+    }
+    /// `log p(y | X)` of the raw outputs (with the normalization's Jacobian).
+    pub fn log_marginal_likelihood(&self) -> f64 {
+        let normalized: f64 = self.parts.iter().map(|p| p.log_marginal_likelihood()).sum();
+        self.model
+            .normalization()
+            .log_density_to_original(normalized, self.model.data().len())
+    }
+
+    /// The part and its local task index for task `task`.
+    pub(crate) fn locate(&self, task: usize) -> Result<(usize, usize), GpError> {
+        if task >= self.model.data().task_count() {
+            return Err(GpError::UnknownTask {
+                task: task.to_string(),
+            });
+        }
+        Ok(match self.model.spec().kind {
+            ModelKind::Independent => (task, 0),
+            _ => (0, task),
+        })
+    }
+
+    /// Normalized, checked inputs.
+    pub(crate) fn normalized_inputs(&self, inputs: &[f64]) -> Result<Vec<f64>, GpError> {
+        crate::data::check_finite("inputs", inputs)?;
+        self.model.normalization().inputs(inputs)
+    }
+
     /// Predicts task `task` (index into the model's task names) at row-major `inputs`.
+    ///
+    /// Errors: [`GpError::UnknownTask`], [`GpError::DimensionMismatch`] for rows not of the
+    /// model's input dimension, [`GpError::NonFinite`].
     pub fn predict(
         &self,
-        _task: usize,
-        _inputs: &[f64],
-        _options: PredictOptions,
+        task: usize,
+        inputs: &[f64],
+        options: PredictOptions,
     ) -> Result<Prediction, GpError> {
-        todo!()
+        let (part, local) = self.locate(task)?;
+        let x = self.normalized_inputs(inputs)?;
+        let gp = &self.parts[part];
+        let (c, c_self) = gp.task_row(local);
+        let raw = gp.predict(&c, c_self, gp.noise(local), &x, options.full_covariance);
+        Ok(self.to_original(raw))
     }
-    /// Predicts an unseen task given its attributes (`descriptors` only).
+
+    /// Predicts an unseen task given its attributes (`descriptors` only). Its task-kernel row is
+    /// the attribute kernel against every known task; with extra learned features, the unseen
+    /// task takes the centroid of the known tasks' features (it has no rows to learn its own from;
+    /// [`Posterior::adapt`] learns them once it has). Noise: the shared noise variance.
     pub fn predict_attributes(
         &self,
-        _attributes: &[f64],
-        _inputs: &[f64],
-        _options: PredictOptions,
+        attributes: &[f64],
+        inputs: &[f64],
+        options: PredictOptions,
     ) -> Result<Prediction, GpError> {
-        todo!()
+        let spec = self.model.spec();
+        if spec.kind != ModelKind::Multitask
+            || !matches!(spec.task_similarity, TaskSimilarity::Descriptors { .. })
+        {
+            return Err(GpError::InvalidSpec {
+                field: "task_similarity".into(),
+                message: "predicting from attributes needs a multitask descriptors model".into(),
+            });
+        }
+        crate::data::check_finite("attributes", attributes)?;
+        let x = self.normalized_inputs(inputs)?;
+        let gp = &self.parts[0];
+        let (c, c_self) = unseen_task_row(gp, attributes, None)?;
+        let raw = gp.predict(&c, c_self, gp.h.noise_variance, &x, options.full_covariance);
+        Ok(self.to_original(raw))
     }
+
+    fn to_original(&self, raw: RawPrediction) -> Prediction {
+        let n = self.model.normalization();
+        let p = raw.mean.len();
+        Prediction {
+            mean: raw.mean.iter().map(|&m| n.mean_to_original(m)).collect(),
+            latent_variance: raw
+                .latent
+                .iter()
+                .map(|&v| n.variance_to_original(v))
+                .collect(),
+            noisy_variance: raw
+                .noisy
+                .iter()
+                .map(|&v| n.variance_to_original(v))
+                .collect(),
+            covariance: raw.covariance.map(|c| {
+                (0..p * p)
+                    .map(|k| n.variance_to_original(c[(k / p, k % p)]))
+                    .collect()
+            }),
+        }
+    }
+
     /// Bytes held (for a bounded cache).
     pub fn memory_bytes(&self) -> usize {
-        todo!()
+        let f = std::mem::size_of::<f64>();
+        let data = |d: &TrainingData| d.len() * (d.dim() + 1) * f + d.len() * 8;
+        let parts: usize = self
+            .parts
+            .iter()
+            .map(|p| {
+                let n = p.len();
+                let m = p.task_matrix.nrows();
+                n * n * f + n * f + m * m * f + data(&p.data)
+            })
+            .sum();
+        std::mem::size_of::<Self>() + parts + data(self.model.data())
     }
+}
+
+/// The task-kernel row `K_t[new, ·]` over the known tasks and `K_t[new, new]` of a task that is not
+/// among `gp`'s tasks, with attributes `attributes` (empty when the model has none) and task
+/// features `features` (None: the centroid of the known features, when the kernel has features).
+pub(crate) fn unseen_task_row(
+    gp: &Factored,
+    attributes: &[f64],
+    features: Option<&[f64]>,
+) -> Result<(Vec<f64>, f64), GpError> {
+    let m = gp.data.task_count();
+    if gp.spec.kind == ModelKind::Pooled {
+        return Ok((vec![1.0; m], 1.0));
+    }
+    let known_attributes = gp.data.task_attributes();
+    let mut attrs = known_attributes.to_vec();
+    if !known_attributes.is_empty() {
+        if attributes.len() != known_attributes[0].len() {
+            return Err(GpError::DimensionMismatch {
+                what: "attributes".into(),
+                expected: known_attributes[0].len(),
+                got: attributes.len(),
+            });
+        }
+        attrs.push(attributes.to_vec());
+    }
+    let mut h = gp.h.clone();
+    if let Some(known) = &gp.h.task_features {
+        let dim = known.first().map_or(0, Vec::len);
+        let new = match features {
+            Some(f) => f.to_vec(),
+            None => (0..dim)
+                .map(|d| known.iter().map(|f| f[d]).sum::<f64>() / known.len().max(1) as f64)
+                .collect(),
+        };
+        let mut all = known.clone();
+        all.push(new);
+        h.task_features = Some(all);
+    }
+    let mut spec = gp.spec.clone();
+    if let TaskSimilarity::FixedFeatures { features } = &mut spec.task_similarity {
+        *features = h.task_features.clone().unwrap_or_default();
+    }
+    // One placeholder row: the task kernel reads only the task count, attributes and `h`.
+    let mut names = gp.data.task_names().to_vec();
+    names.push(String::new());
+    let probe = TrainingData::new(
+        vec![0.0; gp.data.dim()],
+        gp.data.dim(),
+        vec![0],
+        vec![0.0],
+        names,
+        attrs,
+    )?;
+    let k = covariance::task_matrix(&spec, &probe, &h);
+    Ok(((0..m).map(|b| k[(m, b)]).collect(), k[(m, m)]))
 }

@@ -1,0 +1,193 @@
+//! One GP in normalized units with its training covariance factored: `L Lᵀ = K (+ jitter·I)`,
+//! `α = K⁻¹ y`, the task matrix `K_t` and the per-task noise. Prediction (DESIGN §1 "Prediction
+//! for task l"), the log marginal likelihood and the block extension by new rows live here; the
+//! public wrappers are in `predict.rs` and `adapt.rs`. (Owner: model work.)
+
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+};
+use faer::{Mat, MatRef, Par};
+
+use crate::spec::PER_TASK_NOISE_MIN_ROWS;
+use crate::{GpError, Hyperparameters, ModelKind, ModelSpec, NoiseModel, TrainingData, covariance};
+
+/// A factored GP (one part of a model: the whole model, or one task under `independent`).
+#[derive(Debug, Clone)]
+pub(crate) struct Factored {
+    /// The spec of this GP (for `independent`, the per-task spec).
+    pub spec: ModelSpec,
+    /// Training rows in normalized units.
+    pub data: TrainingData,
+    /// Hyperparameters in normalized units.
+    pub h: Hyperparameters,
+    /// Rows per task.
+    pub counts: Vec<usize>,
+    /// `K_t`, `M × M`.
+    pub task_matrix: Mat<f64>,
+    /// Lower Cholesky factor of the training covariance.
+    pub l: Mat<f64>,
+    /// `K⁻¹ y`.
+    pub alpha: Vec<f64>,
+    /// The jitter the factorization needed.
+    pub jitter: f64,
+}
+
+/// Normalized predictions of one GP.
+pub(crate) struct RawPrediction {
+    pub mean: Vec<f64>,
+    pub latent: Vec<f64>,
+    pub noisy: Vec<f64>,
+    pub covariance: Option<Mat<f64>>,
+}
+
+/// The task matrix of a spec: all ones for `pooled`, the identity for `independent`, the task
+/// kernel otherwise.
+pub(crate) fn task_matrix(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Mat<f64> {
+    let m = data.task_count();
+    match spec.kind {
+        ModelKind::Pooled => Mat::from_fn(m, m, |_, _| 1.0),
+        ModelKind::Independent => Mat::identity(m, m),
+        ModelKind::Multitask => covariance::task_matrix(spec, data, h),
+    }
+}
+
+/// The noise variance of task `t` with `rows` rows (DESIGN §1: per-task noise, a task with fewer
+/// than [`PER_TASK_NOISE_MIN_ROWS`] rows borrows the shared estimate).
+pub(crate) fn task_noise(spec: &ModelSpec, h: &Hyperparameters, t: usize, rows: usize) -> f64 {
+    match (spec.noise, &h.task_noise_variances) {
+        (NoiseModel::PerTask, Some(v)) if rows >= PER_TASK_NOISE_MIN_ROWS && t < v.len() => v[t],
+        _ => h.noise_variance,
+    }
+}
+
+/// `x = L⁻¹ b` then `L⁻ᵀ x`: `K⁻¹ b` from the factor.
+pub(crate) fn solve_k(l: MatRef<'_, f64>, b: &[f64]) -> Vec<f64> {
+    let mut x = Mat::from_fn(b.len(), 1, |i, _| b[i]);
+    solve_lower_triangular_in_place(l, x.as_mut(), Par::Seq);
+    solve_upper_triangular_in_place(l.transpose(), x.as_mut(), Par::Seq);
+    (0..b.len()).map(|i| x[(i, 0)]).collect()
+}
+
+impl Factored {
+    /// Factors `K` of `spec` on normalized `data` at normalized `h`.
+    pub fn new(spec: ModelSpec, data: TrainingData, h: Hyperparameters) -> Result<Self, GpError> {
+        let k = covariance::train_covariance(&spec, &data, &h);
+        let factor = covariance::factor(&k)?;
+        let alpha = solve_k(factor.l.as_ref(), data.outputs());
+        let task_matrix = task_matrix(&spec, &data, &h);
+        let counts = data.rows_per_task();
+        Ok(Self {
+            spec,
+            data,
+            h,
+            counts,
+            task_matrix,
+            l: factor.l,
+            alpha,
+            jitter: factor.jitter,
+        })
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.alpha.len()
+    }
+
+    /// The noise variance of known task `t`.
+    pub fn noise(&self, t: usize) -> f64 {
+        task_noise(
+            &self.spec,
+            &self.h,
+            t,
+            self.counts.get(t).copied().unwrap_or(0),
+        )
+    }
+
+    /// The task-kernel row `K_t[l, ·]` and `K_t[l, l]` of known task `l`.
+    pub fn task_row(&self, l: usize) -> (Vec<f64>, f64) {
+        let m = self.task_matrix.nrows();
+        (
+            (0..m).map(|b| self.task_matrix[(l, b)]).collect(),
+            self.task_matrix[(l, l)],
+        )
+    }
+
+    /// `log p(ỹ | X)` in normalized units: `−½ ỹᵀα − Σ log L_ii − n/2 log 2π`.
+    pub fn log_marginal_likelihood(&self) -> f64 {
+        let n = self.len();
+        let fit: f64 = self
+            .data
+            .outputs()
+            .iter()
+            .zip(&self.alpha)
+            .map(|(y, a)| y * a)
+            .sum();
+        let log_det: f64 = (0..n).map(|i| self.l[(i, i)].ln()).sum();
+        -0.5 * fit - log_det - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln()
+    }
+
+    /// `K_on`: the cross covariance of the training rows and the row-major normalized points `x`
+    /// of a task whose task-kernel row is `c`: `c[t_i] · σ_f² k_x(x_i, x*_j)`, `n × p`.
+    pub fn cross(&self, c: &[f64], x: &[f64]) -> Mat<f64> {
+        let dim = self.data.dim();
+        let mut k = covariance::data_cross(&self.spec, &self.h, self.data.inputs(), x, dim);
+        let tasks = self.data.tasks();
+        for j in 0..k.ncols() {
+            for (i, &t) in tasks.iter().enumerate() {
+                k[(i, j)] *= c[t];
+            }
+        }
+        k
+    }
+
+    /// Predicts at normalized points `x` for a task with task-kernel row `c`, self-similarity
+    /// `c_self` and noise `noise` (DESIGN §1): mean `k*ᵀα`, latent variance `c_self σ_f² − ‖L⁻¹k*‖²`
+    /// clamped at 0, noisy variance adding `noise`. One triangular solve against the cached factor.
+    pub fn predict(
+        &self,
+        c: &[f64],
+        c_self: f64,
+        noise: f64,
+        x: &[f64],
+        full_covariance: bool,
+    ) -> RawPrediction {
+        let dim = self.data.dim();
+        let p = x.len() / dim;
+        let mut v = self.cross(c, x);
+        let mean: Vec<f64> = (0..p)
+            .map(|j| {
+                let col = v.col(j);
+                col.iter().zip(&self.alpha).map(|(k, a)| k * a).sum()
+            })
+            .collect();
+        solve_lower_triangular_in_place(self.l.as_ref(), v.as_mut(), Par::Seq);
+        let prior = c_self * self.h.signal_variance;
+        let latent: Vec<f64> = (0..p)
+            .map(|j| (prior - v.col(j).squared_norm_l2()).max(0.0))
+            .collect();
+        let noisy = latent.iter().map(|s| s + noise).collect();
+        let covariance = full_covariance.then(|| {
+            let mut cov = covariance::data_cross(&self.spec, &self.h, x, x, dim);
+            for j in 0..p {
+                for i in 0..p {
+                    cov[(i, j)] *= c_self;
+                }
+            }
+            faer::linalg::matmul::matmul(
+                cov.as_mut(),
+                faer::Accum::Add,
+                v.transpose(),
+                v.as_ref(),
+                -1.0,
+                Par::Seq,
+            );
+            cov
+        });
+        RawPrediction {
+            mean,
+            latent,
+            noisy,
+            covariance,
+        }
+    }
+}

@@ -1,0 +1,201 @@
+//! `fit`: normalize, split the model into its GPs, optimize each from seeded restarts, report
+//! every restart, and return the description in original units. (Owner: model work.)
+
+use std::sync::atomic::AtomicBool;
+
+use crate::model::{Part, split, validate};
+use crate::optimize::{self, Settings, Tracker};
+use crate::params::Layout;
+use crate::{
+    Fit, FitReport, FittedModel, GpError, Hyperparameters, ModelHyperparameters, ModelKind,
+    ModelSpec, Normalization, Objective, Progress, RestartReport, TrainingData, folds, objective,
+};
+
+/// Fits `spec` to `data`. `progress` is called at least once per L-BFGS iteration; `cancel` is
+/// polled between iterations and ends the fit with [`GpError::Cancelled`].
+///
+/// Restarts run one after another (no parallel reduction), so the same seed gives bit-identical
+/// results. Under `independent` every task is its own GP with `restarts` restarts of its own.
+/// With `optimize: false` the given (or default) hyperparameters are final.
+pub fn fit(
+    data: TrainingData,
+    spec: &ModelSpec,
+    progress: &mut dyn FnMut(&Progress),
+    cancel: &AtomicBool,
+) -> Result<Fit, GpError> {
+    validate(spec, &data)?;
+    let normalization = Normalization::for_spec(&data, spec.kernel, spec.options.normalize);
+    let parts = split(spec, &normalization.apply(&data)?)?;
+    let initial = initial_per_part(spec, data.task_count(), parts.len())?;
+    let restarts_each = if spec.options.optimize {
+        spec.options.restarts
+    } else {
+        0
+    };
+    let mut tracker = Tracker {
+        done: 0,
+        total: restarts_each * parts.len(),
+        best: None,
+        progress,
+        cancel,
+    };
+    let mut objective_total = 0.0;
+    let mut reports = Vec::new();
+    let mut found = Vec::with_capacity(parts.len());
+    for (index, part) in parts.iter().enumerate() {
+        let start = initial[index]
+            .as_ref()
+            .map(|h| normalization.hyperparameters_to_normalized(h));
+        let (h, value) = fit_part(
+            part,
+            index,
+            &data,
+            start,
+            &normalization,
+            &mut tracker,
+            &mut reports,
+        )?;
+        objective_total += value;
+        found.push(normalization.hyperparameters_to_original(&h));
+    }
+    let hyperparameters = match spec.kind {
+        ModelKind::Independent => ModelHyperparameters::PerTask(found),
+        _ => ModelHyperparameters::Shared(found.remove(0)),
+    };
+    let model = FittedModel::from_parts(spec.clone(), data, normalization, hyperparameters);
+    let log_marginal_likelihood = model.log_marginal_likelihood()?;
+    Ok(Fit {
+        model,
+        report: FitReport {
+            objective: objective_total,
+            log_marginal_likelihood,
+            restarts: reports,
+        },
+    })
+}
+
+/// Starting values per part (original units) from `spec.options.initial`: `independent` takes
+/// one set per task, or one shared set used for every task; other kinds one set.
+fn initial_per_part(
+    spec: &ModelSpec,
+    tasks: usize,
+    parts: usize,
+) -> Result<Vec<Option<Hyperparameters>>, GpError> {
+    match (&spec.options.initial, spec.kind) {
+        (None, _) => Ok(vec![None; parts]),
+        (Some(ModelHyperparameters::Shared(h)), _) => Ok(vec![Some(h.clone()); parts]),
+        (Some(ModelHyperparameters::PerTask(v)), ModelKind::Independent) if v.len() == tasks => {
+            Ok(v.iter().cloned().map(Some).collect())
+        }
+        (Some(ModelHyperparameters::PerTask(v)), ModelKind::Independent) => {
+            Err(GpError::DimensionMismatch {
+                what: "hyperparameters (one set per task)".into(),
+                expected: tasks,
+                got: v.len(),
+            })
+        }
+        (Some(ModelHyperparameters::PerTask(_)), _) => Err(GpError::InvalidSpec {
+            field: "hyperparameters".into(),
+            message: "one set per task is for independent models only".into(),
+        }),
+    }
+}
+
+/// Optimizes one GP; returns its hyperparameters (normalized units) and objective.
+fn fit_part(
+    part: &Part,
+    index: usize,
+    data: &TrainingData,
+    start: Option<Hyperparameters>,
+    normalization: &Normalization,
+    tracker: &mut Tracker<'_>,
+    reports: &mut Vec<RestartReport>,
+) -> Result<(Hyperparameters, f64), GpError> {
+    let spec = &part.spec;
+    let layout = Layout::new(spec, &part.data)?;
+    let h0 = start.unwrap_or_else(|| layout.default_hyperparameters());
+    let theta0 = layout.to_theta(&h0)?;
+    // Parts get distinct, seed-determined streams (starts) but the same folds rule.
+    let seed = spec.options.seed;
+    let part_seed = seed.wrapping_add((index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let fold_index = match spec.objective {
+        Objective::CrossValidation { folds: j } => Some(folds::assign(
+            part.data.tasks(),
+            part.data.task_count(),
+            j,
+            seed,
+        )),
+        Objective::MarginalLikelihood => None,
+    };
+    let mut evaluate = |theta: &[f64]| {
+        objective::evaluate(
+            spec,
+            &layout,
+            &part.data,
+            fold_index.as_deref(),
+            theta,
+            true,
+        )
+    };
+    let task_name = part.task.map(|t| data.task_names()[t].clone());
+    if !spec.options.optimize {
+        (tracker.progress)(&Progress {
+            restart: 0,
+            restarts: 0,
+            iteration: 0,
+            best_objective: None,
+        });
+        let e = objective::evaluate(
+            spec,
+            &layout,
+            &part.data,
+            fold_index.as_deref(),
+            &theta0,
+            false,
+        )?;
+        return Ok((layout.from_theta(&theta0), e.value));
+    }
+    let bounds = layout.bounds();
+    let starts = optimize::starts(&theta0, &bounds, spec.options.restarts, part_seed);
+    let settings = Settings {
+        max_iterations: spec.options.max_iterations,
+        scale: part.data.len() as f64,
+    };
+    let runs = optimize::maximize_restarts(&mut evaluate, &starts, &bounds, settings, tracker)?;
+    for run in &runs {
+        let start = normalization.hyperparameters_to_original(&layout.from_theta(&run.start));
+        reports.push(match &run.result {
+            Ok(o) => RestartReport {
+                task: task_name.clone(),
+                start,
+                final_objective: Some(o.value),
+                iterations: o.iterations,
+                converged: o.converged,
+                jitter: o.jitter,
+                error: o.note.clone(),
+            },
+            Err(e) => RestartReport {
+                task: task_name.clone(),
+                start,
+                final_objective: None,
+                iterations: 0,
+                converged: false,
+                jitter: 0.0,
+                error: Some(e.to_string()),
+            },
+        });
+    }
+    match optimize::best(&runs) {
+        Some(b) => {
+            let outcome = runs[b].result.as_ref().expect("best is a success");
+            Ok((layout.from_theta(&outcome.theta), outcome.value))
+        }
+        None => Err(GpError::AllRestartsFailed {
+            restarts: runs.len(),
+            last: runs
+                .last()
+                .and_then(|r| r.result.as_ref().err())
+                .map_or_else(|| "no restart ran".into(), |e| e.to_string()),
+        }),
+    }
+}
