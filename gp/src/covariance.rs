@@ -1,41 +1,189 @@
-//! `K = K_t[t,t] ⊙ K_x(X,X) + noise`, cross-covariances for prediction, and Cholesky with a jitter
-//! ladder. (Owner: objective work.)
+//! `K = K_t[t,t] ⊙ K_x(X,X) + noise` (DESIGN §1, thesis eq. 2.6/2.7), cross-covariances for
+//! prediction, and Cholesky with a jitter ladder. (Owner: objective work.)
+//!
+//! `h` must be complete for the spec, as [`crate::params::Layout::from_theta`] returns it; a
+//! missing part counts as neutral (features all equal, `B = I`, unit descriptor length scales).
 
-use faer::Mat;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
+use faer::{Mat, Par};
 
+use crate::kernel::data::{cross, gram_lower, scale_inputs};
+use crate::kernel::task::{descriptors_matrix, features_matrix};
+use crate::spec::{ModelKind, NoiseModel, PER_TASK_NOISE_MIN_ROWS, TaskSimilarity};
 use crate::{GpError, Hyperparameters, ModelSpec, TrainingData};
 
 /// The lower Cholesky factor of a covariance and the jitter that was needed (0 if none).
 #[derive(Debug, Clone)]
 pub struct Factor {
-    /// Lower triangular `L` with `L Lᵀ = K + jitter·I`.
+    /// Lower triangular `L` with `L Lᵀ = K + jitter·I` (the strict upper triangle is zero).
     pub l: Mat<f64>,
     /// The jitter added to the diagonal.
     pub jitter: f64,
 }
 
-/// The task covariance `K_t` (`M × M`) of `h`.
-pub fn task_matrix(_spec: &ModelSpec, _data: &TrainingData, _h: &Hyperparameters) -> Mat<f64> {
-    todo!()
+/// Parallelism for dense `n × n` work: two threads pay off only for large matrices (measured at
+/// n = 1296 vs 306 on two cores, `notes/stack.md` gotcha 1).
+pub fn parallelism(n: usize) -> Par {
+    if n >= 700 { Par::rayon(2) } else { Par::Seq }
+}
+
+/// The task covariance `K_t` (`M × M`) of `h`; all ones for `pooled` and `independent` (each of
+/// whose GPs sees one task).
+pub fn task_matrix(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Mat<f64> {
+    let m = data.task_count();
+    if spec.kind != ModelKind::Multitask {
+        return Mat::from_fn(m, m, |_, _| 1.0);
+    }
+    let equal = || vec![vec![0.0]; m];
+    match &spec.task_similarity {
+        TaskSimilarity::Features { .. } => {
+            features_matrix(h.task_features.as_deref().unwrap_or(&equal()))
+        }
+        TaskSimilarity::FixedFeatures { features } => {
+            features_matrix(h.task_features.as_deref().unwrap_or(features))
+        }
+        TaskSimilarity::FreeForm { .. } => match &h.task_covariance {
+            Some(b) => Mat::from_fn(m, m, |p, q| b[p][q]),
+            None => Mat::identity(m, m),
+        },
+        TaskSimilarity::Descriptors { .. } => {
+            let attrs = data.task_attributes();
+            let count = attrs.first().map_or(0, Vec::len);
+            let ones = vec![1.0; count];
+            let rho = h.descriptor_lengthscales.as_deref().unwrap_or(&ones);
+            descriptors_matrix(attrs, rho, h.task_features.as_deref())
+        }
+    }
+}
+
+/// The noise variance of each task's rows: under `per_task`, `σ²_t` for tasks with at least
+/// [`PER_TASK_NOISE_MIN_ROWS`] rows in `data`, the shared `σ_n²` for the others.
+pub fn task_noise(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Vec<f64> {
+    let rows = data.rows_per_task();
+    (0..data.task_count())
+        .map(|t| match (spec.noise, &h.task_noise_variances) {
+            (NoiseModel::PerTask, Some(v)) if rows[t] >= PER_TASK_NOISE_MIN_ROWS => v[t],
+            _ => h.noise_variance,
+        })
+        .collect()
 }
 
 /// The `n × n` training covariance including noise.
-pub fn train_covariance(_spec: &ModelSpec, _data: &TrainingData, _h: &Hyperparameters) -> Mat<f64> {
-    todo!()
+pub fn train_covariance(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Mat<f64> {
+    let kt = task_matrix(spec, data, h);
+    let s = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
+    let kx = gram_lower(spec.kernel, &s, data.dim());
+    let noise = task_noise(spec, data, h);
+    let row_noise: Vec<f64> = data.tasks().iter().map(|&t| noise[t]).collect();
+    assemble(&kx, data.tasks(), &kt, h.signal_variance, &row_noise)
+}
+
+/// Full symmetric `K = σ_f² K_t[t_i,t_j] K_x[i,j] + diag(noise)` from the lower triangle of the
+/// unit-variance `K_x`.
+pub(crate) fn assemble(
+    kx_lower: &Mat<f64>,
+    tasks: &[usize],
+    kt: &Mat<f64>,
+    signal_variance: f64,
+    row_noise: &[f64],
+) -> Mat<f64> {
+    let n = tasks.len();
+    let mut k = Mat::<f64>::zeros(n, n);
+    for j in 0..n {
+        let tj = tasks[j];
+        let src = kx_lower.col_as_slice(j);
+        let dst = k.col_as_slice_mut(j);
+        for i in j..n {
+            dst[i] = signal_variance * kt[(tasks[i], tj)] * src[i];
+        }
+        dst[j] += row_noise[j];
+    }
+    mirror_lower(&mut k);
+    k
+}
+
+/// Copies the strict lower triangle onto the upper one.
+pub(crate) fn mirror_lower(k: &mut Mat<f64>) {
+    let n = k.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            k[(j, i)] = k[(i, j)];
+        }
+    }
 }
 
 /// Data-kernel cross covariance `σ_f² k_x(a_i, b_j)` of row-major point sets `a` (`p × D`) and `b`.
 pub fn data_cross(
-    _spec: &ModelSpec,
-    _h: &Hyperparameters,
-    _a: &[f64],
-    _b: &[f64],
-    _dim: usize,
+    spec: &ModelSpec,
+    h: &Hyperparameters,
+    a: &[f64],
+    b: &[f64],
+    dim: usize,
 ) -> Mat<f64> {
-    todo!()
+    let sa = scale_inputs(spec.kernel, &h.lengthscales, a, dim);
+    let sb = scale_inputs(spec.kernel, &h.lengthscales, b, dim);
+    let c = cross(spec.kernel, &sa, &sb, dim);
+    Mat::from_fn(c.nrows(), c.ncols(), |i, j| h.signal_variance * c[(i, j)])
 }
 
-/// Cholesky of `k` with the jitter ladder (1e-10·mean diag, ×10 up to 1e-2·mean diag).
-pub fn factor(_k: &Mat<f64>) -> Result<Factor, GpError> {
-    todo!()
+/// First rung of the jitter ladder, relative to the mean diagonal; each retry multiplies by 10.
+pub const JITTER_START: f64 = 1e-10;
+/// Last rung of the jitter ladder, relative to the mean diagonal.
+pub const JITTER_MAX: f64 = 1e-2;
+
+/// Cholesky of `k` (its lower triangle is read) with the jitter ladder (1e-10·mean diag, ×10 up
+/// to 1e-2·mean diag).
+pub fn factor(k: &Mat<f64>) -> Result<Factor, GpError> {
+    let mut l = k.clone();
+    mirror_lower(&mut l);
+    let jitter = factor_in_place(&mut l, parallelism(k.nrows()))?;
+    for j in 0..l.ncols() {
+        for i in 0..j {
+            l[(i, j)] = 0.0;
+        }
+    }
+    Ok(Factor { l, jitter })
+}
+
+/// Factors the full symmetric `k` in place (its lower triangle becomes `L`; the strict upper
+/// triangle keeps `K`, which is how a failed attempt is restored). Returns the jitter used.
+pub(crate) fn factor_in_place(k: &mut Mat<f64>, par: Par) -> Result<f64, GpError> {
+    let n = k.nrows();
+    let diag: Vec<f64> = (0..n).map(|i| k[(i, i)]).collect();
+    let mean = diag.iter().sum::<f64>() / n.max(1) as f64;
+    let scale = if mean.is_finite() && mean > 0.0 {
+        mean
+    } else {
+        1.0
+    };
+    let mut mem = MemBuffer::new(cholesky_in_place_scratch::<f64>(n, par, Default::default()));
+    let mut jitter = 0.0;
+    let mut rung = JITTER_START;
+    loop {
+        let ok = cholesky_in_place(
+            k.as_mut(),
+            Default::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .is_ok()
+            // A NaN pivot can slip through the sign test: insist on a finite positive diagonal.
+            && (0..n).all(|i| k[(i, i)].is_finite() && k[(i, i)] > 0.0);
+        if ok {
+            return Ok(jitter);
+        }
+        if rung > JITTER_MAX * (1.0 + 1e-9) {
+            return Err(GpError::NotPositiveDefinite { jitter });
+        }
+        jitter = rung * scale;
+        rung *= 10.0;
+        for j in 0..n {
+            for i in j + 1..n {
+                k[(i, j)] = k[(j, i)];
+            }
+            k[(j, j)] = diag[j] + jitter;
+        }
+    }
 }

@@ -1,0 +1,107 @@
+//! Data kernels on inputs scaled by their length scales, `s_d = x_d / l_d` (DESIGN §1):
+//!
+//! * `se`, `se_ard`: `k = exp(-½ r²)`, `r² = Σ_d (s_d − s'_d)²` (`se` shares one `l`);
+//! * `matern52`: `k = (1 + √5 r + 5r²/3) exp(−√5 r)` (R&W eq. 4.17, ν = 5/2), one `l` per input.
+//!
+//! Both have `∂k/∂log l_d = w(r) · (s_d − s'_d)²` with `w = k` for SE and
+//! `w = (5/3)(1 + √5 r) exp(−√5 r)` for Matérn 5/2, so every length-scale gradient is one
+//! `O(n²)` contraction against the same weights.
+
+use faer::Mat;
+
+use crate::spec::DataKernel;
+
+const SQRT5: f64 = 2.236_067_977_499_79;
+
+/// The length scale of input `d` (`se` has a single shared one).
+#[track_caller]
+pub fn lengthscale(kernel: DataKernel, lengthscales: &[f64], d: usize) -> f64 {
+    match kernel {
+        DataKernel::Se => lengthscales[0],
+        DataKernel::SeArd | DataKernel::Matern52 => lengthscales[d],
+    }
+}
+
+/// Number of length scales the kernel has for `dim` inputs.
+pub fn lengthscale_count(kernel: DataKernel, dim: usize) -> usize {
+    match kernel {
+        DataKernel::Se => 1,
+        DataKernel::SeArd | DataKernel::Matern52 => dim,
+    }
+}
+
+/// Row-major points divided by their length scales: `s_{i,d} = x_{i,d} / l_d`.
+#[track_caller]
+pub fn scale_inputs(kernel: DataKernel, lengthscales: &[f64], x: &[f64], dim: usize) -> Vec<f64> {
+    assert_eq!(
+        x.len() % dim,
+        0,
+        "inputs are not a multiple of the dimension"
+    );
+    assert_eq!(lengthscales.len(), lengthscale_count(kernel, dim));
+    let inv: Vec<f64> = (0..dim)
+        .map(|d| 1.0 / lengthscale(kernel, lengthscales, d))
+        .collect();
+    x.iter()
+        .enumerate()
+        .map(|(k, v)| v * inv[k % dim])
+        .collect()
+}
+
+/// Squared distance of two scaled points.
+#[inline]
+pub fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum()
+}
+
+/// The unit-variance correlation at scaled squared distance `r2`.
+#[inline]
+pub fn correlation(kernel: DataKernel, r2: f64) -> f64 {
+    match kernel {
+        DataKernel::Se | DataKernel::SeArd => (-0.5 * r2).exp(),
+        DataKernel::Matern52 => {
+            let r = r2.sqrt();
+            (1.0 + SQRT5 * r + 5.0 / 3.0 * r2) * (-SQRT5 * r).exp()
+        }
+    }
+}
+
+/// `w(r)` with `∂k/∂log l_d = w · (s_d − s'_d)²`, from `r2` and the correlation `k` at `r2`
+/// (no second exponential: for Matérn `exp(−√5 r) = k / (1 + √5 r + 5r²/3)`).
+#[inline]
+pub fn lengthscale_weight(kernel: DataKernel, r2: f64, k: f64) -> f64 {
+    match kernel {
+        DataKernel::Se | DataKernel::SeArd => k,
+        DataKernel::Matern52 => {
+            let r = r2.sqrt();
+            5.0 / 3.0 * (1.0 + SQRT5 * r) * k / (1.0 + SQRT5 * r + 5.0 / 3.0 * r2)
+        }
+    }
+}
+
+/// Lower triangle (with diagonal) of the unit-variance Gram matrix of scaled points `s`
+/// (row-major `n × dim`); the strict upper triangle is left zero.
+pub fn gram_lower(kernel: DataKernel, s: &[f64], dim: usize) -> Mat<f64> {
+    let n = s.len() / dim;
+    let mut k = Mat::<f64>::zeros(n, n);
+    for j in 0..n {
+        let sj = &s[j * dim..(j + 1) * dim];
+        let col = k.col_as_slice_mut(j);
+        col[j] = 1.0;
+        for i in j + 1..n {
+            col[i] = correlation(kernel, sq_dist(&s[i * dim..(i + 1) * dim], sj));
+        }
+    }
+    k
+}
+
+/// Unit-variance cross correlation of scaled point sets `a` (`p × dim`) and `b` (`q × dim`).
+pub fn cross(kernel: DataKernel, a: &[f64], b: &[f64], dim: usize) -> Mat<f64> {
+    let (p, q) = (a.len() / dim, b.len() / dim);
+    Mat::from_fn(p, q, |i, j| {
+        correlation(
+            kernel,
+            sq_dist(&a[i * dim..(i + 1) * dim], &b[j * dim..(j + 1) * dim]),
+        )
+    })
+}

@@ -1,0 +1,119 @@
+//! Closed-form block leave-fold-out cross-validation (R&W §5.4.2 generalized to blocks; thesis
+//! §2.3; DESIGN §1), with rows ordered so that each fold is a contiguous block `I`.
+//!
+//! With `A = K⁻¹` and `α = A y`: `Σ_I = (A_II)⁻¹`, `r_I = Σ_I α_I = y_I − μ_I`, `v_i = [Σ_I]_ii`,
+//! and `L = Σ_i −½ log v_i − r_i²/(2v_i) − ½ log 2π`.
+//!
+//! Adjoint (DESIGN §1 "Gradient recipe"): `g_i = −r_i/v_i`, `d_i = (r_i²/v_i − 1)/(2v_i)`,
+//! `h_I = Σ_I g_I`, `dL = tr(P dA)` with `P = −blockdiag(Σ_I diag(d_I) Σ_I + r_I h_Iᵀ) + y h̃ᵀ`,
+//! and `G = −sym(A P A)`. We never form `P`: with `Q_I = A_{:,I} Σ_I` (one `n × m` block each),
+//! `A_{:,I} Σ_I diag(d) Σ_I A_{I,:} = Q_I diag(d_I) Q_Iᵀ`, `A_{:,I} r_I = Q_I α_I =: u_I`,
+//! `A_{:,I} h_I = Q_I g_I =: w_I` and `A h̃ = Σ_I w_I =: q`, so
+//! `G = Q diag(d) Qᵀ + sym(Σ_I u_I w_Iᵀ) − sym(α qᵀ)`: the `n³` work is the `Q` blocks
+//! (`2n³/J` flops) and one lower-triangle-only product `Q diag(d) Qᵀ` (`n³` flops).
+
+use std::f64::consts::PI;
+use std::ops::Range;
+
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{BlockStructure, matmul as triangular_matmul};
+use faer::{Accum, Mat, Par};
+
+use super::mll::{inverse_lower, solve};
+use crate::GpError;
+use crate::covariance::{factor_in_place, mirror_lower};
+
+/// Value and (if asked) the lower triangle of `G`. `l` is the factor of `K` (lower triangle);
+/// it is consumed as scratch space.
+pub(super) fn evaluate(
+    mut l: Mat<f64>,
+    y: &[f64],
+    blocks: &[Range<usize>],
+    with_gradient: bool,
+    par: Par,
+) -> Result<(f64, Option<Mat<f64>>), GpError> {
+    let n = y.len();
+    let alpha = solve(&l, y, par);
+    let mut a = inverse_lower(&l, par);
+    mirror_lower(&mut a);
+    // `l` is no longer needed: it becomes Q.
+    let q_mat = &mut l;
+    let mut value = 0.0;
+    let mut d = vec![0.0; n];
+    let mut g = vec![0.0; n];
+    let mut rank_terms = Vec::with_capacity(blocks.len());
+    for block in blocks {
+        let (s, m) = (block.start, block.len());
+        if m == 0 {
+            continue;
+        }
+        let mut sigma = a.submatrix(s, s, m, m).to_owned();
+        factor_in_place(&mut sigma, Par::Seq)?;
+        let chol = sigma;
+        let mut sigma = inverse_lower(&chol, Par::Seq);
+        mirror_lower(&mut sigma);
+        for i in 0..m {
+            let r: f64 = (0..m).map(|k| sigma[(i, k)] * alpha[s + k]).sum();
+            let v = sigma[(i, i)];
+            value += -0.5 * v.ln() - r * r / (2.0 * v) - 0.5 * (2.0 * PI).ln();
+            g[s + i] = -r / v;
+            d[s + i] = (r * r / v - 1.0) / (2.0 * v);
+        }
+        if with_gradient {
+            let mut qi = q_mat.as_mut().subcols_mut(s, m);
+            matmul(
+                qi.as_mut(),
+                Accum::Replace,
+                a.as_ref().subcols(s, m),
+                sigma.as_ref(),
+                1.0,
+                par,
+            );
+            let qi = qi.as_ref();
+            let u: Vec<f64> = (0..n)
+                .map(|i| (0..m).map(|k| qi[(i, k)] * alpha[s + k]).sum())
+                .collect();
+            let w: Vec<f64> = (0..n)
+                .map(|i| (0..m).map(|k| qi[(i, k)] * g[s + k]).sum())
+                .collect();
+            rank_terms.push((u, w));
+        }
+    }
+    if !with_gradient {
+        return Ok((value, None));
+    }
+    let q: Vec<f64> = (0..n)
+        .map(|i| rank_terms.iter().map(|(_, w)| w[i]).sum())
+        .collect();
+    // A is no longer needed: it becomes Q diag(d).
+    let mut qd = a;
+    for (j, dj) in d.iter().enumerate() {
+        let dst = qd.col_as_slice_mut(j);
+        for (x, src) in dst.iter_mut().zip(q_mat.col_as_slice(j)) {
+            *x = src * dj;
+        }
+    }
+    let mut gm = Mat::<f64>::zeros(n, n);
+    triangular_matmul(
+        gm.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Replace,
+        qd.as_ref(),
+        BlockStructure::Rectangular,
+        q_mat.as_ref().transpose(),
+        BlockStructure::Rectangular,
+        1.0,
+        par,
+    );
+    for j in 0..n {
+        let col = gm.col_as_slice_mut(j);
+        for i in j..n {
+            let mut extra = -0.5 * (alpha[i] * q[j] + q[i] * alpha[j]);
+            for (u, w) in &rank_terms {
+                extra += 0.5 * (u[i] * w[j] + w[i] * u[j]);
+            }
+            col[i] += extra;
+        }
+    }
+    Ok((value, Some(gm)))
+}
