@@ -153,7 +153,8 @@ fn fit_part(
             &theta0,
             false,
         )?;
-        return Ok((layout.from_theta(&theta0), e.value));
+        // "As given": the start itself, not its round trip through θ (which clamps and rounds).
+        return Ok((h0, e.value));
     }
     let bounds = layout.bounds();
     let starts = optimize::starts(&theta0, &bounds, spec.options.restarts, part_seed);

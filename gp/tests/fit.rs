@@ -1,0 +1,260 @@
+//! `fit` end to end: hyperparameter recovery on data sampled from a known GP, determinism,
+//! progress, cancellation, failures, validation, and the reported log marginal likelihood.
+
+mod support;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use faer::{Mat, Side};
+use mtgp_gp::spec::{ModelKind, TaskSimilarity};
+use mtgp_gp::{
+    Fit, GpError, Hyperparameters, ModelHyperparameters, ModelSpec, Progress, TrainingData, fit,
+};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use support::{Dense, data, hyper, spec};
+
+fn quiet(data: TrainingData, spec: &ModelSpec) -> Result<Fit, GpError> {
+    fit(data, spec, &mut |_| {}, &AtomicBool::new(false))
+}
+
+/// `tasks × rows` rows in `dim` inputs on [0, 4] with outputs drawn from the MTGP with `h`
+/// (task features in `h`, or one task), plus a constant offset of 10.
+fn sample(h: &Hyperparameters, tasks: usize, rows: usize, dim: usize, seed: u64) -> TrainingData {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let n = tasks * rows;
+    let x: Vec<f64> = (0..n * dim).map(|_| rng.random_range(0.0..4.0)).collect();
+    let t: Vec<usize> = (0..n).map(|i| i / rows).collect();
+    let pt = |i: usize| &x[i * dim..(i + 1) * dim];
+    let k = Mat::from_fn(n, n, |i, j| {
+        support::task_kernel(h, t[i], t[j]) * support::se_ard(h, pt(i), pt(j))
+            + if i == j { h.noise_variance } else { 0.0 }
+    });
+    let l = k.llt(Side::Lower).unwrap();
+    // Box–Muller standard normals.
+    let z: Vec<f64> = (0..n)
+        .map(|_| {
+            let (u, v): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
+            (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+        })
+        .collect();
+    let y: Vec<f64> = (0..n)
+        .map(|i| 10.0 + (0..=i).map(|j| l.L()[(i, j)] * z[j]).sum::<f64>())
+        .collect();
+    let names = (0..tasks).map(|i| format!("t{i}")).collect();
+    TrainingData::new(x, dim, t, y, names, vec![]).unwrap()
+}
+
+fn shared(fit: &Fit) -> &Hyperparameters {
+    match fit.model.hyperparameters() {
+        ModelHyperparameters::Shared(h) => h,
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn the_optimizer_recovers_the_hyperparameters_of_a_sampled_gp() {
+    // One task, two inputs, 300 rows. Tolerances: length scales within 20 %, noise within 30 %,
+    // signal variance within a factor 2 (the least identified of the three).
+    let truth = Hyperparameters {
+        signal_variance: 1.5,
+        lengthscales: vec![0.7, 2.0],
+        noise_variance: 0.04,
+        ..Hyperparameters::default()
+    };
+    let d = sample(&truth, 1, 300, 2, 5);
+    let mut s = spec(ModelKind::Pooled, true);
+    s.options.restarts = 3;
+    s.options.max_iterations = 200;
+    let f = quiet(d, &s).unwrap();
+    let h = shared(&f);
+    for (got, want) in h.lengthscales.iter().zip(&truth.lengthscales) {
+        assert!((got / want - 1.0).abs() < 0.2, "{h:?}");
+    }
+    assert!(
+        (h.noise_variance / truth.noise_variance - 1.0).abs() < 0.3,
+        "{h:?}"
+    );
+    let r = h.signal_variance / truth.signal_variance;
+    assert!((0.5..2.0).contains(&r), "{h:?}");
+    assert!(
+        f.report.restarts.iter().any(|r| r.converged),
+        "{:?}",
+        f.report.restarts
+    );
+}
+
+#[test]
+fn the_task_similarity_of_a_sampled_mtgp_is_recovered() {
+    // Three tasks with K_t[0,1] = 0.88, K_t[0,2] = 0.14, K_t[1,2] = 0.32; 80 rows each, 1-D.
+    // Features are identified only up to rotation and translation, K_t is: within 0.15.
+    let truth = Hyperparameters {
+        signal_variance: 1.0,
+        lengthscales: vec![0.8],
+        noise_variance: 0.01,
+        task_features: Some(vec![vec![0.0, 0.0], vec![0.5, 0.0], vec![2.0, 0.0]]),
+        ..Hyperparameters::default()
+    };
+    let d = sample(&truth, 3, 80, 1, 9);
+    let mut s = spec(ModelKind::Multitask, true);
+    s.options.restarts = 4;
+    s.options.max_iterations = 200;
+    let f = quiet(d, &s).unwrap();
+    let k = f.model.task_similarity();
+    for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+        let want = support::task_kernel(&truth, a, b);
+        assert!(
+            (k[a][b] - want).abs() < 0.15,
+            "{a}{b}: {} vs {want}",
+            k[a][b]
+        );
+    }
+}
+
+#[test]
+fn the_same_seed_gives_bit_identical_results_and_another_seed_other_starts() {
+    let d = data(3, 15, 2, 8);
+    let s = spec(ModelKind::Multitask, true);
+    let a = quiet(d.clone(), &s).unwrap();
+    let b = quiet(d.clone(), &s).unwrap();
+    assert_eq!(a.model, b.model);
+    assert_eq!(a.report, b.report);
+    let mut other = s.clone();
+    other.options.seed = 4;
+    let c = quiet(d, &other).unwrap();
+    assert_ne!(a.report.restarts[1].start, c.report.restarts[1].start);
+    assert_eq!(a.report.restarts[0].start, c.report.restarts[0].start);
+}
+
+#[test]
+fn every_restart_and_iteration_is_reported() {
+    let d = data(2, 12, 1, 2);
+    let mut s = spec(ModelKind::Independent, true);
+    s.options.restarts = 3;
+    let mut seen: Vec<Progress> = Vec::new();
+    let f = fit(
+        d,
+        &s,
+        &mut |p| seen.push(p.clone()),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    // Independent: 3 restarts for each of 2 tasks, numbered 1..=6 of 6.
+    assert_eq!(f.report.restarts.len(), 6);
+    assert_eq!(f.report.restarts[0].task.as_deref(), Some("load0"));
+    assert_eq!(f.report.restarts[5].task.as_deref(), Some("load1"));
+    assert!(seen.iter().all(|p| p.restarts == 6));
+    for r in 1..=6 {
+        assert!(
+            seen.iter().any(|p| p.restart == r && p.iteration > 0),
+            "{r}"
+        );
+    }
+    let best: Vec<f64> = seen.iter().filter_map(|p| p.best_objective).collect();
+    assert!(best.windows(2).all(|w| w[1] >= w[0]));
+    for r in &f.report.restarts {
+        assert!(r.final_objective.is_some() && r.error.is_none(), "{r:?}");
+    }
+    assert!(matches!(f.model.hyperparameters(), ModelHyperparameters::PerTask(v) if v.len() == 2));
+}
+
+#[test]
+fn cancel_during_a_fit_returns_cancelled() {
+    let d = data(3, 15, 2, 8);
+    let cancel = AtomicBool::new(false);
+    let mut calls = 0;
+    let result = fit(
+        d,
+        &spec(ModelKind::Multitask, true),
+        &mut |p| {
+            calls += 1;
+            if p.iteration >= 2 {
+                cancel.store(true, Ordering::Relaxed);
+            }
+        },
+        &cancel,
+    );
+    assert_eq!(result.unwrap_err(), GpError::Cancelled);
+    assert!(calls >= 3);
+}
+
+#[test]
+fn when_every_restart_fails_the_error_is_typed() {
+    // Outputs of 1e200 on the raw scale overflow yᵀK⁻¹y: no start can be evaluated.
+    let d = data(2, 5, 1, 3);
+    let y: Vec<f64> = d.outputs().iter().map(|v| v * 1e200).collect();
+    let d = TrainingData::new(
+        d.inputs().to_vec(),
+        1,
+        d.tasks().to_vec(),
+        y,
+        d.task_names().to_vec(),
+        vec![],
+    )
+    .unwrap();
+    let err = quiet(d, &spec(ModelKind::Multitask, false)).unwrap_err();
+    assert!(
+        matches!(err, GpError::AllRestartsFailed { restarts: 2, .. }),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn without_optimizing_the_given_hyperparameters_are_final() {
+    let d = data(3, 10, 2, 4);
+    let h = hyper(3, 2);
+    let mut s = spec(ModelKind::Multitask, false);
+    s.options.optimize = false;
+    s.options.initial = Some(ModelHyperparameters::Shared(h.clone()));
+    let f = quiet(d.clone(), &s).unwrap();
+    assert_eq!(shared(&f), &h);
+    assert!(f.report.restarts.is_empty());
+    let dense = Dense::new(&d, &h, 0.0);
+    assert!((f.report.log_marginal_likelihood - dense.log_marginal_likelihood()).abs() < 1e-8);
+    assert!((f.report.objective - dense.log_marginal_likelihood()).abs() < 1e-8);
+}
+
+#[test]
+fn the_reported_lml_is_of_the_raw_outputs_in_original_units() {
+    let d = data(3, 10, 2, 4);
+    let f = quiet(d.clone(), &spec(ModelKind::Multitask, true)).unwrap();
+    let h = shared(&f);
+    let mean = f.model.normalization().output_mean;
+    let dense = Dense::new(&d, h, mean);
+    assert!((f.report.log_marginal_likelihood - dense.log_marginal_likelihood()).abs() < 1e-7);
+    // The optimized objective is the normalized one: they differ by the Jacobian n·log s_y.
+    let jacobian = d.len() as f64 * f.model.normalization().output_scale.ln();
+    assert!((f.report.objective - jacobian - f.report.log_marginal_likelihood).abs() < 1e-6);
+}
+
+#[test]
+fn invalid_setups_are_rejected() {
+    let d = data(3, 6, 1, 1);
+    // A task without rows.
+    let mut names = d.task_names().to_vec();
+    names.push("empty".into());
+    let with_empty = TrainingData::new(
+        d.inputs().to_vec(),
+        1,
+        d.tasks().to_vec(),
+        d.outputs().to_vec(),
+        names,
+        vec![],
+    )
+    .unwrap();
+    assert!(matches!(
+        quiet(with_empty, &spec(ModelKind::Multitask, true)),
+        Err(GpError::EmptyTask { task }) if task == "empty"
+    ));
+    let mut s = spec(ModelKind::Multitask, true);
+    s.task_similarity = TaskSimilarity::FixedFeatures {
+        features: vec![vec![0.0]; 2],
+    };
+    assert!(matches!(
+        quiet(d.clone(), &s),
+        Err(GpError::DimensionMismatch { .. })
+    ));
+    let mut s = spec(ModelKind::Multitask, true);
+    s.options.restarts = 0;
+    assert!(matches!(quiet(d, &s), Err(GpError::InvalidSpec { .. })));
+}
