@@ -1,1 +1,182 @@
-fn main() {}
+//! Model benchmarks: a full fit (10 restarts) at n = 306, adaptation with k = 2 and 8 new rows
+//! against n_old = 1080, and prediction of 1 and 1,000 points at n = 1296 and 1 point at n = 306.
+//!
+//! `MTGP_BENCH_BIG_FIT=1` also times one full fit at n = 1296 (printed, not sampled).
+
+use std::hint::black_box;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use mtgp_gp::spec::{DataKernel, ModelKind, ModelSpec, NoiseModel, Objective, TaskSimilarity};
+use mtgp_gp::{
+    AdaptOptions, FitOptions, FittedModel, Hyperparameters, ModelHyperparameters, NewTask,
+    PredictOptions, TrainingData, fit,
+};
+
+/// A small deterministic generator (the benches need no statistical quality).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// `tasks × rows` rows in `dim` inputs, a smooth function per task plus noise.
+fn synthetic(tasks: usize, rows: usize, dim: usize) -> TrainingData {
+    let mut rng = Lcg(7);
+    let (mut x, mut t, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    for task in 0..tasks {
+        for _ in 0..rows {
+            let p: Vec<f64> = (0..dim).map(|_| 3.0 * rng.next()).collect();
+            let load = task as f64 / tasks as f64;
+            y.push(
+                (1.4 * p[0] + load).sin() * (1.0 + load)
+                    + 0.3 * p.iter().skip(1).sum::<f64>()
+                    + 0.05 * (rng.next() - 0.5),
+            );
+            x.extend(p);
+            t.push(task);
+        }
+    }
+    let names = (0..tasks).map(|i| format!("load{i}")).collect();
+    TrainingData::new(x, dim, t, y, names, vec![]).unwrap()
+}
+
+fn spec(objective: Objective) -> ModelSpec {
+    ModelSpec {
+        kind: ModelKind::Multitask,
+        kernel: DataKernel::SeArd,
+        task_similarity: TaskSimilarity::Features { dim: 2 },
+        noise: NoiseModel::Shared,
+        objective,
+        options: FitOptions::default(),
+    }
+}
+
+fn hyper(tasks: usize, dim: usize) -> Hyperparameters {
+    Hyperparameters {
+        signal_variance: 1.0,
+        lengthscales: vec![0.8; dim],
+        noise_variance: 1e-3,
+        task_features: Some(
+            (0..tasks)
+                .map(|p| vec![0.4 * p as f64, 0.1 * p as f64])
+                .collect(),
+        ),
+        ..Hyperparameters::default()
+    }
+}
+
+fn model(data: TrainingData, tasks: usize) -> FittedModel {
+    let dim = data.dim();
+    FittedModel::new(
+        spec(Objective::MarginalLikelihood),
+        data,
+        ModelHyperparameters::Shared(hyper(tasks, dim)),
+    )
+    .unwrap()
+}
+
+fn bench_fit(c: &mut Criterion) {
+    let data = synthetic(6, 51, 1);
+    let mut group = c.benchmark_group("fit_n306_10_restarts");
+    group.sample_size(10);
+    for (name, objective) in [
+        ("marginal_likelihood", Objective::MarginalLikelihood),
+        ("cross_validation", Objective::CrossValidation { folds: 4 }),
+    ] {
+        let s = spec(objective);
+        group.bench_function(name, |b| {
+            b.iter(|| fit(data.clone(), &s, &mut |_| {}, &AtomicBool::new(false)).unwrap())
+        });
+    }
+    group.finish();
+    if std::env::var_os("MTGP_BENCH_BIG_FIT").is_some() {
+        let data = synthetic(6, 216, 3);
+        let s = spec(Objective::MarginalLikelihood);
+        let start = Instant::now();
+        let f = fit(data, &s, &mut |_| {}, &AtomicBool::new(false)).unwrap();
+        let iterations: usize = f.report.restarts.iter().map(|r| r.iterations).sum();
+        println!(
+            "fit_n1296_10_restarts (marginal_likelihood): {:.2} s, {iterations} iterations",
+            start.elapsed().as_secs_f64()
+        );
+    }
+}
+
+fn bench_adapt(c: &mut Criterion) {
+    let all = synthetic(6, 216, 3);
+    let old: Vec<usize> = (0..all.len()).filter(|&i| all.tasks()[i] < 5).collect();
+    let parent = TrainingData::new(
+        old.iter().flat_map(|&i| all.input(i).to_vec()).collect(),
+        3,
+        old.iter().map(|&i| all.tasks()[i]).collect(),
+        old.iter().map(|&i| all.outputs()[i]).collect(),
+        all.task_names()[..5].to_vec(),
+        vec![],
+    )
+    .unwrap();
+    let posterior = model(parent, 5).posterior().unwrap();
+    let mut group = c.benchmark_group("adapt_n_old1080");
+    for k in [2, 8] {
+        let rows: Vec<usize> = (0..all.len())
+            .filter(|&i| all.tasks()[i] == 5)
+            .take(k)
+            .collect();
+        let task = NewTask {
+            name: "new".into(),
+            attributes: vec![],
+            inputs: rows.iter().flat_map(|&i| all.input(i).to_vec()).collect(),
+            outputs: rows.iter().map(|&i| all.outputs()[i]).collect(),
+        };
+        group.bench_function(format!("k{k}"), |b| {
+            b.iter(|| {
+                posterior
+                    .adapt(task.clone(), AdaptOptions::default())
+                    .unwrap()
+            })
+        });
+    }
+    group.finish();
+}
+
+fn bench_predict(c: &mut Criterion) {
+    let big = model(synthetic(6, 216, 3), 6).posterior().unwrap();
+    let small = model(synthetic(6, 51, 1), 6).posterior().unwrap();
+    let one3 = [1.1, 0.4, 2.0];
+    let many: Vec<f64> = (0..3000).map(|i| (i as f64 * 0.37) % 3.0).collect();
+    let opts = PredictOptions::default();
+    let mut group = c.benchmark_group("predict");
+    group.bench_function("n1296_1_point", |b| {
+        b.iter(|| big.predict(2, black_box(&one3), opts).unwrap())
+    });
+    group.bench_function("n1296_1000_points", |b| {
+        b.iter(|| big.predict(2, black_box(&many), opts).unwrap())
+    });
+    // The floor: one triangular solve against the cached n = 1296 factor (a faer trsv).
+    let l = big.factors()[0];
+    let src = faer::Mat::<f64>::from_fn(l.nrows(), 1, |i, _| (i as f64).sin());
+    let mut rhs = src.clone();
+    group.bench_function("n1296_trsv_only", |b| {
+        b.iter(|| {
+            rhs.copy_from(&src);
+            faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                l,
+                rhs.as_mut(),
+                faer::Par::Seq,
+            );
+        })
+    });
+    group.bench_function("n306_1_point", |b| {
+        b.iter(|| small.predict(2, black_box(&[1.1]), opts).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_predict, bench_adapt, bench_fit);
+criterion_main!(benches);

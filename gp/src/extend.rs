@@ -5,6 +5,7 @@
 use faer::Mat;
 
 use crate::factored::{Factored, solve_k};
+use crate::kernel::data::scale_inputs;
 use crate::{FittedModel, GpError, ModelHyperparameters, Posterior, TaskSimilarity, TrainingData};
 
 /// A new task to add with its rows.
@@ -85,15 +86,15 @@ pub(crate) fn child(
     ext: Extension<'_>,
 ) -> Result<(FittedModel, Posterior), GpError> {
     let model = child_model(parent.model(), &ext)?;
-    let mut parts: Vec<Factored> = parent.parts().to_vec();
     let old = &parent.parts()[ext.part];
     let crate::model::Part { spec, data, .. } = model.parts()?.swap_remove(ext.part);
     let h = model.part_hyperparameters()?.swap_remove(ext.part);
     let (n, k) = (old.len(), ext.outputs.len());
     let mut l = Mat::<f64>::zeros(n + k, n + k);
-    l.as_mut()
-        .submatrix_mut(0, 0, n, n)
-        .copy_from(old.l.as_ref());
+    // The lower triangle only: the strict upper one is zero in both.
+    for j in 0..n {
+        l.col_as_slice_mut(j)[j..n].copy_from_slice(&old.l.col_as_slice(j)[j..n]);
+    }
     l.as_mut()
         .submatrix_mut(n, 0, k, n)
         .copy_from(ext.v.transpose());
@@ -113,7 +114,8 @@ pub(crate) fn child(
     };
     let alpha = solve_k(l.as_ref(), data.outputs());
     let counts = data.rows_per_task();
-    parts[ext.part] = Factored {
+    let scaled = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
+    let extended = Factored {
         spec,
         data,
         h,
@@ -121,8 +123,17 @@ pub(crate) fn child(
         task_matrix,
         l,
         alpha,
+        scaled,
         jitter: old.jitter,
     };
+    // Clone the other parts only: the extended one replaces its parent's n × n factor.
+    let mut extended = Some(extended);
+    let parts = (0..parent.parts().len())
+        .map(|i| match i == ext.part {
+            true => extended.take().expect("one extended part"),
+            false => parent.parts()[i].clone(),
+        })
+        .collect();
     let posterior = Posterior::from_parts(model.clone(), parts);
     Ok((model, posterior))
 }

@@ -8,6 +8,7 @@ use faer::linalg::triangular_solve::{
 };
 use faer::{Mat, MatRef, Par};
 
+use crate::kernel::data::{correlation, scale_inputs, sq_dist};
 use crate::spec::PER_TASK_NOISE_MIN_ROWS;
 use crate::{GpError, Hyperparameters, ModelKind, ModelSpec, NoiseModel, TrainingData, covariance};
 
@@ -28,6 +29,8 @@ pub(crate) struct Factored {
     pub l: Mat<f64>,
     /// `K⁻¹ y`.
     pub alpha: Vec<f64>,
+    /// Training inputs divided by their length scales, row-major (for cheap cross covariances).
+    pub scaled: Vec<f64>,
     /// The jitter the factorization needed.
     pub jitter: f64,
 }
@@ -76,6 +79,7 @@ impl Factored {
         let alpha = solve_k(factor.l.as_ref(), data.outputs());
         let task_matrix = task_matrix(&spec, &data, &h);
         let counts = data.rows_per_task();
+        let scaled = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
         Ok(Self {
             spec,
             data,
@@ -84,6 +88,7 @@ impl Factored {
             task_matrix,
             l: factor.l,
             alpha,
+            scaled,
             jitter: factor.jitter,
         })
     }
@@ -130,11 +135,17 @@ impl Factored {
     /// of a task whose task-kernel row is `c`: `c[t_i] · σ_f² k_x(x_i, x*_j)`, `n × p`.
     pub fn cross(&self, c: &[f64], x: &[f64]) -> Mat<f64> {
         let dim = self.data.dim();
-        let mut k = covariance::data_cross(&self.spec, &self.h, self.data.inputs(), x, dim);
+        let kernel = self.spec.kernel;
+        let star = scale_inputs(kernel, &self.h.lengthscales, x, dim);
         let tasks = self.data.tasks();
+        let sf2 = self.h.signal_variance;
+        let mut k = Mat::<f64>::zeros(self.len(), x.len() / dim);
         for j in 0..k.ncols() {
-            for (i, &t) in tasks.iter().enumerate() {
-                k[(i, j)] *= c[t];
+            let sj = &star[j * dim..(j + 1) * dim];
+            let col = k.col_as_slice_mut(j);
+            for (i, (out, &t)) in col.iter_mut().zip(tasks).enumerate() {
+                let si = &self.scaled[i * dim..(i + 1) * dim];
+                *out = sf2 * c[t] * correlation(kernel, sq_dist(si, sj));
             }
         }
         k

@@ -148,14 +148,14 @@ impl SchurPieces {
             .map(|t| {
                 let mean_part: f64 = (0..k).map(|i| a[i] * self.u[t * k + i]).sum();
                 let mut cov_part = 0.0;
-                for b in 0..m {
+                for (b, cb) in c.iter().enumerate().take(m) {
                     let mut inner = 0.0;
                     for j in 0..k {
                         for i in 0..k {
                             inner += gamma[(i, j)] * block(t, b, i, j);
                         }
                     }
-                    cov_part += c[b] * inner;
+                    cov_part += cb * inner;
                 }
                 mean_part - 2.0 * cov_part
             })

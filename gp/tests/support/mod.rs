@@ -1,7 +1,7 @@
 //! Fixtures for the model tests: synthetic multi-task data and a naive dense GP built straight
 //! from DESIGN §1's formulas with an explicit (LU) inverse, independent of the crate's factored
 //! path.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use faer::Mat;
 use faer::linalg::solvers::DenseSolveCore;
