@@ -79,6 +79,16 @@ pub fn train_covariance(spec: &ModelSpec, data: &TrainingData, h: &Hyperparamete
     assemble(&kx, data.tasks(), &kt, h.signal_variance, &row_noise)
 }
 
+/// The diagonal of the noise-free training covariance, `σ_f² K_t[t_i,t_i] k_x(x_i,x_i)`, without
+/// forming `K` (every data kernel has `k_x(x,x) = 1`): the prior latent variance of each row.
+pub fn diagonal(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Vec<f64> {
+    let kt = task_matrix(spec, data, h);
+    data.tasks()
+        .iter()
+        .map(|&t| h.signal_variance * kt[(t, t)])
+        .collect()
+}
+
 /// Full symmetric `K = σ_f² K_t[t_i,t_j] K_x[i,j] + diag(noise)` from the lower triangle of the
 /// unit-variance `K_x`.
 pub(crate) fn assemble(
@@ -90,17 +100,29 @@ pub(crate) fn assemble(
 ) -> Mat<f64> {
     let n = tasks.len();
     let mut k = Mat::<f64>::zeros(n, n);
-    for j in 0..n {
+    assemble_lower(&mut k, kx_lower, tasks, kt, signal_variance, row_noise);
+    mirror_lower(&mut k);
+    k
+}
+
+/// Writes the lower triangle (with diagonal) of `K` into `k`; the strict upper is not touched.
+pub(crate) fn assemble_lower(
+    k: &mut Mat<f64>,
+    kx_lower: &Mat<f64>,
+    tasks: &[usize],
+    kt: &Mat<f64>,
+    signal_variance: f64,
+    row_noise: &[f64],
+) {
+    for j in 0..tasks.len() {
         let tj = tasks[j];
         let src = kx_lower.col_as_slice(j);
         let dst = k.col_as_slice_mut(j);
-        for i in j..n {
+        for i in j..tasks.len() {
             dst[i] = signal_variance * kt[(tasks[i], tj)] * src[i];
         }
         dst[j] += row_noise[j];
     }
-    mirror_lower(&mut k);
-    k
 }
 
 /// Copies the strict lower triangle onto the upper one.
@@ -136,8 +158,9 @@ pub const JITTER_MAX: f64 = 1e-2;
 /// to 1e-2·mean diag).
 pub fn factor(k: &Mat<f64>) -> Result<Factor, GpError> {
     let mut l = k.clone();
-    mirror_lower(&mut l);
-    let jitter = factor_in_place(&mut l, parallelism(k.nrows()))?;
+    let jitter = factor_in_place(&mut l, parallelism(k.nrows()), &mut |dst| {
+        copy_lower(dst, k)
+    })?;
     for j in 0..l.ncols() {
         for i in 0..j {
             l[(i, j)] = 0.0;
@@ -146,9 +169,21 @@ pub fn factor(k: &Mat<f64>) -> Result<Factor, GpError> {
     Ok(Factor { l, jitter })
 }
 
-/// Factors the full symmetric `k` in place (its lower triangle becomes `L`; the strict upper
-/// triangle keeps `K`, which is how a failed attempt is restored). Returns the jitter used.
-pub(crate) fn factor_in_place(k: &mut Mat<f64>, par: Par) -> Result<f64, GpError> {
+/// Copies the lower triangle (with diagonal) of `src` into `dst`.
+pub(crate) fn copy_lower(dst: &mut Mat<f64>, src: &Mat<f64>) {
+    for j in 0..src.ncols() {
+        dst.col_as_slice_mut(j)[j..].copy_from_slice(&src.col_as_slice(j)[j..]);
+    }
+}
+
+/// Factors `k` in place: its lower triangle (the only part read) becomes `L`; the strict upper
+/// triangle is scratch (faer uses it as workspace). A failed attempt is undone by `restore`,
+/// which must write `K`'s lower triangle again. Returns the jitter used.
+pub(crate) fn factor_in_place(
+    k: &mut Mat<f64>,
+    par: Par,
+    restore: &mut dyn FnMut(&mut Mat<f64>),
+) -> Result<f64, GpError> {
     let n = k.nrows();
     let diag: Vec<f64> = (0..n).map(|i| k[(i, i)]).collect();
     let mean = diag.iter().sum::<f64>() / n.max(1) as f64;
@@ -179,11 +214,9 @@ pub(crate) fn factor_in_place(k: &mut Mat<f64>, par: Par) -> Result<f64, GpError
         }
         jitter = rung * scale;
         rung *= 10.0;
-        for j in 0..n {
-            for i in j + 1..n {
-                k[(i, j)] = k[(j, i)];
-            }
-            k[(j, j)] = diag[j] + jitter;
+        restore(k);
+        for (j, d) in diag.iter().enumerate() {
+            k[(j, j)] = d + jitter;
         }
     }
 }

@@ -21,7 +21,7 @@ use faer::{Accum, Mat, Par};
 
 use super::mll::{inverse_lower, solve};
 use crate::GpError;
-use crate::covariance::{factor_in_place, mirror_lower};
+use crate::covariance::{copy_lower, factor_in_place, mirror_lower};
 
 /// Value and (if asked) the lower triangle of `G`. `l` is the factor of `K` (lower triangle);
 /// it is consumed as scratch space.
@@ -47,8 +47,9 @@ pub(super) fn evaluate(
         if m == 0 {
             continue;
         }
-        let mut sigma = a.submatrix(s, s, m, m).to_owned();
-        factor_in_place(&mut sigma, Par::Seq)?;
+        let block = a.submatrix(s, s, m, m).to_owned();
+        let mut sigma = block.clone();
+        factor_in_place(&mut sigma, Par::Seq, &mut |dst| copy_lower(dst, &block))?;
         let chol = sigma;
         let mut sigma = inverse_lower(&chol, Par::Seq);
         mirror_lower(&mut sigma);

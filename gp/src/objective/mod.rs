@@ -12,7 +12,7 @@ mod mll;
 
 use faer::Mat;
 
-use crate::covariance::{assemble, factor_in_place, parallelism, task_matrix};
+use crate::covariance::{assemble_lower, factor_in_place, parallelism, task_matrix};
 use crate::kernel::data::{gram_lower, lengthscale_weight, scale_inputs, sq_dist};
 use crate::kernel::task;
 use crate::params::{Role, Values};
@@ -96,9 +96,13 @@ pub fn evaluate(
     let s = scale_inputs(layout.kernel, &values.lengthscales, &x, dim);
     let kx = gram_lower(layout.kernel, &s, dim);
     let row_noise: Vec<f64> = tasks.iter().map(|&t| values.task_noise[t]).collect();
-    let mut k = assemble(&kx, &tasks, &kt, values.signal_variance, &row_noise);
+    let sf2 = values.signal_variance;
+    let mut k = Mat::<f64>::zeros(n, n);
+    assemble_lower(&mut k, &kx, &tasks, &kt, sf2, &row_noise);
     let par = parallelism(n);
-    let jitter = factor_in_place(&mut k, par)?;
+    let jitter = factor_in_place(&mut k, par, &mut |k| {
+        assemble_lower(k, &kx, &tasks, &kt, sf2, &row_noise)
+    })?;
     let (value, g) = match spec.objective {
         Objective::MarginalLikelihood => mll::evaluate(&k, &y, with_gradient, par),
         Objective::CrossValidation { .. } => cv::evaluate(k, &y, &blocks, with_gradient, par)?,
