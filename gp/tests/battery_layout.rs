@@ -143,8 +143,9 @@ fn hyperparameters_round_trip_through_theta() {
         .from_theta(&layout.to_theta(&h).unwrap())
         .task_covariance
         .unwrap();
-    for p in 0..3 {
-        assert!((b[p][p] - h.task_covariance.as_ref().unwrap()[p][p]).abs() < 1e-12);
+    let given = h.task_covariance.unwrap();
+    for (p, row) in b.iter().enumerate() {
+        assert!((row[p] - given[p][p]).abs() < 1e-12);
     }
 }
 
