@@ -125,13 +125,25 @@ pub(crate) fn assemble_lower(
     }
 }
 
-/// Copies the strict lower triangle onto the upper one.
+/// Copies the strict lower triangle onto the upper one, one column panel at a time (a plain
+/// element loop writes with stride `n` and costs as much as the rest of an evaluation).
 pub(crate) fn mirror_lower(k: &mut Mat<f64>) {
+    const PANEL: usize = 64;
     let n = k.nrows();
-    for j in 0..n {
-        for i in j + 1..n {
-            k[(j, i)] = k[(i, j)];
+    let mut j0 = 0;
+    while j0 < n {
+        let b = PANEL.min(n - j0);
+        let (_, top_right, bottom_left, mut diag) = k.as_mut().split_at_mut(j0, j0);
+        // Rows 0..j0 of columns j0..j0+b  ←  (rows j0..j0+b of columns 0..j0)ᵀ.
+        top_right
+            .subcols_mut(0, b)
+            .copy_from(bottom_left.subrows(0, b).transpose());
+        for j in 0..b {
+            for i in j + 1..b {
+                diag[(j, i)] = diag[(i, j)];
+            }
         }
+        j0 += b;
     }
 }
 

@@ -140,3 +140,29 @@ fn noise_free_covariance_is_positive_semidefinite() {
         );
     });
 }
+
+/// Large enough (n ≥ 700) for the two-thread paths of the `O(n²)` passes and faer's kernels.
+#[test]
+fn gradients_match_finite_differences_on_the_threaded_path() {
+    let data = problem(3, 240, 2, 13);
+    for objective in OBJECTIVES {
+        let spec = spec(
+            mtgp_gp::spec::ModelKind::Multitask,
+            mtgp_gp::spec::DataKernel::Matern52,
+            mtgp_gp::spec::TaskSimilarity::Features { dim: 1 },
+            NoiseModel::PerTask,
+            objective,
+        );
+        let layout = Layout::new(&spec, &data).unwrap();
+        let mut theta = test_theta(&layout, 5);
+        // Noise ≈ 0.05 keeps K well conditioned at this density of points.
+        for (v, name) in theta.iter_mut().zip(layout.names()) {
+            if name.contains("noise") {
+                *v = 0.05_f64.ln();
+            }
+        }
+        let e = objective::evaluate(&spec, &layout, &data, None, &theta, true).unwrap();
+        let fd = finite_differences(&spec, &layout, &data, None, &theta);
+        assert_gradient("threaded", &layout.names(), &e.gradient, &fd, 1e-5);
+    }
+}

@@ -7,7 +7,7 @@
 //! `w = (5/3)(1 + √5 r) exp(−√5 r)` for Matérn 5/2, so every length-scale gradient is one
 //! `O(n²)` contraction against the same weights.
 
-use faer::Mat;
+use faer::{Mat, MatMut};
 
 use crate::spec::DataKernel;
 
@@ -82,17 +82,49 @@ pub fn lengthscale_weight(kernel: DataKernel, r2: f64, k: f64) -> f64 {
 /// Lower triangle (with diagonal) of the unit-variance Gram matrix of scaled points `s`
 /// (row-major `n × dim`); the strict upper triangle is left zero.
 pub fn gram_lower(kernel: DataKernel, s: &[f64], dim: usize) -> Mat<f64> {
+    gram_lower_threads(kernel, s, dim, 1)
+}
+
+/// The column where the lower triangle of an `n × n` matrix splits into two equal halves of
+/// work: `(n − j)² = n²/2`.
+pub fn balanced_split(n: usize) -> usize {
+    ((n as f64) * (1.0 - std::f64::consts::FRAC_1_SQRT_2)) as usize
+}
+
+/// [`gram_lower`] on one or two threads (the columns split where the work halves).
+pub fn gram_lower_threads(kernel: DataKernel, s: &[f64], dim: usize, threads: usize) -> Mat<f64> {
     let n = s.len() / dim;
     let mut k = Mat::<f64>::zeros(n, n);
-    for j in 0..n {
+    if threads < 2 || n < 64 {
+        fill_gram(k.as_mut(), 0, kernel, s, dim);
+    } else {
+        let split = balanced_split(n);
+        let (left, right) = k.as_mut().split_at_col_mut(split);
+        std::thread::scope(|scope| {
+            scope.spawn(|| fill_gram(left, 0, kernel, s, dim));
+            fill_gram(right, split, kernel, s, dim);
+        });
+    }
+    k
+}
+
+/// Fills columns `first..first + block.ncols()` of the lower triangle.
+fn fill_gram(mut block: MatMut<'_, f64>, first: usize, kernel: DataKernel, s: &[f64], dim: usize) {
+    let n = block.nrows();
+    for c in 0..block.ncols() {
+        let j = first + c;
         let sj = &s[j * dim..(j + 1) * dim];
-        let col = k.col_as_slice_mut(j);
+        let col = block
+            .as_mut()
+            .col_mut(c)
+            .try_as_col_major_mut()
+            .expect("owned matrices have contiguous columns")
+            .as_slice_mut();
         col[j] = 1.0;
         for i in j + 1..n {
             col[i] = correlation(kernel, sq_dist(&s[i * dim..(i + 1) * dim], sj));
         }
     }
-    k
 }
 
 /// Unit-variance cross correlation of scaled point sets `a` (`p × dim`) and `b` (`q × dim`).

@@ -54,29 +54,36 @@ pub(super) fn evaluate(
         let mut sigma = inverse_lower(&chol, Par::Seq);
         mirror_lower(&mut sigma);
         for i in 0..m {
-            let r: f64 = (0..m).map(|k| sigma[(i, k)] * alpha[s + k]).sum();
+            // Σ_I is symmetric: row i is column i (contiguous).
+            let r: f64 = sigma
+                .col_as_slice(i)
+                .iter()
+                .zip(&alpha[s..s + m])
+                .map(|(a, b)| a * b)
+                .sum();
             let v = sigma[(i, i)];
             value += -0.5 * v.ln() - r * r / (2.0 * v) - 0.5 * (2.0 * PI).ln();
             g[s + i] = -r / v;
             d[s + i] = (r * r / v - 1.0) / (2.0 * v);
         }
         if with_gradient {
-            let mut qi = q_mat.as_mut().subcols_mut(s, m);
             matmul(
-                qi.as_mut(),
+                q_mat.as_mut().subcols_mut(s, m),
                 Accum::Replace,
                 a.as_ref().subcols(s, m),
                 sigma.as_ref(),
                 1.0,
                 par,
             );
-            let qi = qi.as_ref();
-            let u: Vec<f64> = (0..n)
-                .map(|i| (0..m).map(|k| qi[(i, k)] * alpha[s + k]).sum())
-                .collect();
-            let w: Vec<f64> = (0..n)
-                .map(|i| (0..m).map(|k| qi[(i, k)] * g[s + k]).sum())
-                .collect();
+            // u_I = Q_I α_I and w_I = Q_I g_I, column by column.
+            let (mut u, mut w) = (vec![0.0; n], vec![0.0; n]);
+            for k in s..s + m {
+                let (ak, gk) = (alpha[k], g[k]);
+                for ((ui, wi), qi) in u.iter_mut().zip(w.iter_mut()).zip(q_mat.col_as_slice(k)) {
+                    *ui += qi * ak;
+                    *wi += qi * gk;
+                }
+            }
             rank_terms.push((u, w));
         }
     }
@@ -106,14 +113,18 @@ pub(super) fn evaluate(
         1.0,
         par,
     );
+    // + sym(Σ_I u_I w_Iᵀ) − sym(α qᵀ), column by column on the lower triangle.
     for j in 0..n {
-        let col = gm.col_as_slice_mut(j);
-        for i in j..n {
-            let mut extra = -0.5 * (alpha[i] * q[j] + q[i] * alpha[j]);
-            for (u, w) in &rank_terms {
-                extra += 0.5 * (u[i] * w[j] + w[i] * u[j]);
+        let col = &mut gm.col_as_slice_mut(j)[j..];
+        let (aj, qj) = (0.5 * alpha[j], 0.5 * q[j]);
+        for ((x, ai), qi) in col.iter_mut().zip(&alpha[j..]).zip(&q[j..]) {
+            *x -= ai * qj + qi * aj;
+        }
+        for (u, w) in &rank_terms {
+            let (uj, wj) = (0.5 * u[j], 0.5 * w[j]);
+            for ((x, ui), wi) in col.iter_mut().zip(&u[j..]).zip(&w[j..]) {
+                *x += ui * wj + wi * uj;
             }
-            col[i] += extra;
         }
     }
     Ok((value, Some(gm)))

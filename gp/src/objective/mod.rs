@@ -10,10 +10,12 @@
 mod cv;
 mod mll;
 
-use faer::Mat;
+use faer::{Mat, Par};
 
 use crate::covariance::{assemble_lower, factor_in_place, parallelism, task_matrix};
-use crate::kernel::data::{gram_lower, lengthscale_weight, scale_inputs, sq_dist};
+use crate::kernel::data::{
+    balanced_split, gram_lower_threads, lengthscale_weight, scale_inputs, sq_dist,
+};
 use crate::kernel::task;
 use crate::params::{Role, Values};
 use crate::spec::{DataKernel, Objective};
@@ -94,12 +96,12 @@ pub fn evaluate(
     let y: Vec<f64> = order.iter().map(|&i| data.outputs()[i]).collect();
 
     let s = scale_inputs(layout.kernel, &values.lengthscales, &x, dim);
-    let kx = gram_lower(layout.kernel, &s, dim);
+    let par = parallelism(n);
+    let kx = gram_lower_threads(layout.kernel, &s, dim, threads(par));
     let row_noise: Vec<f64> = tasks.iter().map(|&t| values.task_noise[t]).collect();
     let sf2 = values.signal_variance;
     let mut k = Mat::<f64>::zeros(n, n);
     assemble_lower(&mut k, &kx, &tasks, &kt, sf2, &row_noise);
-    let par = parallelism(n);
     let jitter = factor_in_place(&mut k, par, &mut |k| {
         assemble_lower(k, &kx, &tasks, &kt, sf2, &row_noise)
     })?;
@@ -113,7 +115,17 @@ pub fn evaluate(
     let gradient = match g {
         None => Vec::new(),
         Some(g) => {
-            let c = contract(&g, &kx, &s, dim, &tasks, &kt, &values, layout.kernel);
+            let inputs = Inputs {
+                g: &g,
+                kx: &kx,
+                s: &s,
+                dim,
+                tasks: &tasks,
+                kt: &kt,
+                signal_variance: sf2,
+                kernel: layout.kernel,
+            };
+            let c = contract(&inputs, threads(par));
             full_gradient(layout, &values, data, &kt, &c)?
         }
     };
@@ -135,41 +147,74 @@ struct Contraction {
     gt: Mat<f64>,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn contract(
-    g: &Mat<f64>,
-    kx: &Mat<f64>,
-    s: &[f64],
+/// What [`contract`] reads.
+struct Inputs<'a> {
+    g: &'a Mat<f64>,
+    kx: &'a Mat<f64>,
+    s: &'a [f64],
     dim: usize,
-    tasks: &[usize],
-    kt: &Mat<f64>,
-    values: &Values,
+    tasks: &'a [usize],
+    kt: &'a Mat<f64>,
+    signal_variance: f64,
     kernel: DataKernel,
-) -> Contraction {
-    let (n, m) = (tasks.len(), kt.nrows());
-    let sf2 = values.signal_variance;
+}
+
+/// All contractions, on one or two threads (columns split where the lower triangle halves).
+fn contract(x: &Inputs<'_>, threads: usize) -> Contraction {
+    let n = x.tasks.len();
+    let mut c = if threads < 2 || n < 64 {
+        contract_columns(x, 0..n)
+    } else {
+        let split = balanced_split(n);
+        let (mut a, b) = std::thread::scope(|scope| {
+            let left = scope.spawn(|| contract_columns(x, 0..split));
+            let right = contract_columns(x, split..n);
+            (left.join().expect("contraction thread"), right)
+        });
+        a.signal += b.signal;
+        a.lengthscale
+            .iter_mut()
+            .zip(&b.lengthscale)
+            .for_each(|(p, q)| *p += q);
+        a.diagonal
+            .iter_mut()
+            .zip(&b.diagonal)
+            .for_each(|(p, q)| *p += q);
+        a.gt += &b.gt;
+        a
+    };
+    // The accumulated `T[t_i, t_j]` (i ≥ j) becomes the symmetric G_t = (T + Tᵀ)/2.
+    let m = c.gt.nrows();
+    c.gt = Mat::from_fn(m, m, |p, q| 0.5 * (c.gt[(p, q)] + c.gt[(q, p)]));
+    c
+}
+
+/// The contractions over columns `cols` of the lower triangle.
+fn contract_columns(x: &Inputs<'_>, cols: std::ops::Range<usize>) -> Contraction {
+    let (n, m, dim) = (x.tasks.len(), x.kt.nrows(), x.dim);
+    let sf2 = x.signal_variance;
     let mut t_acc = Mat::<f64>::zeros(m, m);
     let mut signal = 0.0;
     let mut ls = vec![0.0; dim];
     let mut diagonal = vec![0.0; m];
-    for j in 0..n {
-        let (gcol, kcol) = (g.col_as_slice(j), kx.col_as_slice(j));
-        let sj = &s[j * dim..(j + 1) * dim];
-        let tj = tasks[j];
+    for j in cols {
+        let (gcol, kcol) = (x.g.col_as_slice(j), x.kx.col_as_slice(j));
+        let sj = &x.s[j * dim..(j + 1) * dim];
+        let tj = x.tasks[j];
         diagonal[tj] += gcol[j];
+        let ktcol = x.kt.col_as_slice(tj);
         for i in j..n {
             // Off-diagonal entries stand for both (i,j) and (j,i).
             let gij = if i == j { gcol[i] } else { 2.0 * gcol[i] };
-            let ti = tasks[i];
+            let ti = x.tasks[i];
             let gk = gij * sf2 * kcol[i];
             t_acc[(ti, tj)] += gk;
-            let ktij = kt[(ti, tj)];
+            let ktij = ktcol[ti];
             signal += gk * ktij;
             if i != j {
-                let si = &s[i * dim..(i + 1) * dim];
-                let r2 = sq_dist(si, sj);
-                let w = match kernel {
-                    DataKernel::Matern52 => lengthscale_weight(kernel, r2, kcol[i]),
+                let si = &x.s[i * dim..(i + 1) * dim];
+                let w = match x.kernel {
+                    DataKernel::Matern52 => lengthscale_weight(x.kernel, sq_dist(si, sj), kcol[i]),
                     _ => kcol[i],
                 };
                 let gw = gij * sf2 * ktij * w;
@@ -180,12 +225,11 @@ fn contract(
             }
         }
     }
-    let gt = Mat::from_fn(m, m, |a, b| 0.5 * (t_acc[(a, b)] + t_acc[(b, a)]));
     Contraction {
         signal,
         lengthscale: ls,
         diagonal,
-        gt,
+        gt: t_acc,
     }
 }
 
@@ -218,4 +262,12 @@ fn full_gradient(
             _ => tp,
         })
         .collect())
+}
+
+/// Threads for the `O(n²)` passes: as many as faer gets for the `n³` ones.
+fn threads(par: Par) -> usize {
+    match par {
+        Par::Seq => 1,
+        Par::Rayon(t) => t.get(),
+    }
 }
