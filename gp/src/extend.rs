@@ -4,7 +4,7 @@
 
 use faer::Mat;
 
-use crate::factored::{Factored, solve_k};
+use crate::factored::{Factored, solve_k, with_frozen_features};
 use crate::kernel::data::scale_inputs;
 use crate::{FittedModel, GpError, ModelHyperparameters, Posterior, TaskSimilarity, TrainingData};
 
@@ -88,7 +88,7 @@ pub(crate) fn child(
     let model = child_model(parent.model(), &ext)?;
     let old = &parent.parts()[ext.part];
     let crate::model::Part { spec, data, .. } = model.parts()?.swap_remove(ext.part);
-    let h = model.part_hyperparameters()?.swap_remove(ext.part);
+    let h = with_frozen_features(&spec, model.part_hyperparameters()?.swap_remove(ext.part));
     let (n, k) = (old.len(), ext.outputs.len());
     let mut l = Mat::<f64>::zeros(n + k, n + k);
     // The lower triangle only: the strict upper one is zero in both.

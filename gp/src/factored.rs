@@ -10,7 +10,10 @@ use faer::{Mat, MatRef, Par};
 
 use crate::kernel::data::{correlation, scale_inputs, sq_dist};
 use crate::spec::PER_TASK_NOISE_MIN_ROWS;
-use crate::{GpError, Hyperparameters, ModelKind, ModelSpec, NoiseModel, TrainingData, covariance};
+use crate::{
+    GpError, Hyperparameters, ModelKind, ModelSpec, NoiseModel, TaskSimilarity, TrainingData,
+    covariance,
+};
 
 /// A factored GP (one part of a model: the whole model, or one task under `independent`).
 #[derive(Debug, Clone)]
@@ -63,6 +66,18 @@ pub(crate) fn task_noise(spec: &ModelSpec, h: &Hyperparameters, t: usize, rows: 
     }
 }
 
+/// `h` with the frozen features of a `fixed_features` spec filled in: they live in the spec, and
+/// adaptation reads every known task's features from `h`.
+pub(crate) fn with_frozen_features(spec: &ModelSpec, mut h: Hyperparameters) -> Hyperparameters {
+    if let TaskSimilarity::FixedFeatures { features } = &spec.task_similarity
+        && spec.kind == ModelKind::Multitask
+        && h.task_features.is_none()
+    {
+        h.task_features = Some(features.clone());
+    }
+    h
+}
+
 /// `x = L⁻¹ b` then `L⁻ᵀ x`: `K⁻¹ b` from the factor.
 pub(crate) fn solve_k(l: MatRef<'_, f64>, b: &[f64]) -> Vec<f64> {
     let mut x = Mat::from_fn(b.len(), 1, |i, _| b[i]);
@@ -74,6 +89,7 @@ pub(crate) fn solve_k(l: MatRef<'_, f64>, b: &[f64]) -> Vec<f64> {
 impl Factored {
     /// Factors `K` of `spec` on normalized `data` at normalized `h`.
     pub fn new(spec: ModelSpec, data: TrainingData, h: Hyperparameters) -> Result<Self, GpError> {
+        let h = with_frozen_features(&spec, h);
         let k = covariance::train_covariance(&spec, &data, &h);
         let factor = covariance::factor(&k)?;
         let alpha = solve_k(factor.l.as_ref(), data.outputs());
