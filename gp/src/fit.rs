@@ -15,8 +15,10 @@ use crate::{
 /// polled between iterations and ends the fit with [`GpError::Cancelled`].
 ///
 /// Restarts run one after another (no parallel reduction), so the same seed gives bit-identical
-/// results. Under `independent` every task is its own GP with `restarts` restarts of its own.
-/// With `optimize: false` the given (or default) hyperparameters are final.
+/// results. Under `independent` every task is its own GP with `restarts` restarts of its own (the
+/// normalization constants are the model's, shared by its tasks, so that tasks with very few rows
+/// are standardized sensibly). With `optimize: false` the given (or default) hyperparameters are
+/// final. When nothing is free (all fixed) one restart evaluates the start.
 pub fn fit(
     data: TrainingData,
     spec: &ModelSpec,
@@ -157,7 +159,12 @@ fn fit_part(
         return Ok((h0, e.value));
     }
     let bounds = layout.bounds();
-    let starts = optimize::starts(&theta0, &bounds, spec.options.restarts, part_seed);
+    let count = if layout.is_empty() {
+        1
+    } else {
+        spec.options.restarts
+    };
+    let starts = optimize::starts(&theta0, &bounds, count, part_seed);
     let settings = Settings {
         max_iterations: spec.options.max_iterations,
         scale: part.data.len() as f64,

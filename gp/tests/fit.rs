@@ -114,11 +114,18 @@ fn the_task_similarity_of_a_sampled_mtgp_is_recovered() {
 #[test]
 fn the_same_seed_gives_bit_identical_results_and_another_seed_other_starts() {
     let d = data(3, 15, 2, 8);
+    let mut cv = spec(ModelKind::Multitask, true);
+    cv.objective = mtgp_gp::Objective::CrossValidation { folds: 3 };
+    let cv_a = quiet(d.clone(), &cv).unwrap();
+    let cv_b = quiet(d.clone(), &cv).unwrap();
+    assert_eq!(cv_a.model, cv_b.model);
+    assert_eq!(cv_a.report, cv_b.report);
     let s = spec(ModelKind::Multitask, true);
     let a = quiet(d.clone(), &s).unwrap();
     let b = quiet(d.clone(), &s).unwrap();
     assert_eq!(a.model, b.model);
     assert_eq!(a.report, b.report);
+    assert_ne!(a.model, cv_a.model);
     let mut other = s.clone();
     other.options.seed = 4;
     let c = quiet(d, &other).unwrap();
