@@ -36,7 +36,7 @@ const MEMORY: usize = 10;
 /// Convergence: gradient norm of the scaled objective (per row) below this.
 const TOLERANCE_GRAD: f64 = 1e-5;
 /// Convergence: change of the scaled objective (per row) in one iteration below this.
-const TOLERANCE_COST: f64 = 1e-10;
+const TOLERANCE_COST: f64 = 1e-8;
 /// Random starts are drawn uniformly within this distance of the first start (in `θ`, i.e. a
 /// factor `e^±2` for log-space parameters), intersected with the bounds.
 pub const START_SPREAD: f64 = 2.0;
