@@ -59,33 +59,18 @@ pub fn evaluate(
     let h = values.hyperparameters(layout);
     let kt = task_matrix(spec, data, &h);
 
-    // Row order: cross-validation sorts rows by fold so each fold is one contiguous block.
     let (order, blocks) = match spec.objective {
-        Objective::MarginalLikelihood => ((0..n).collect::<Vec<_>>(), Vec::new()),
-        Objective::CrossValidation { folds: j } => {
-            let assigned;
-            let f = match folds {
-                Some(f) => f,
-                None => {
-                    assigned = folds::assign(data.tasks(), data.task_count(), j, spec.options.seed);
-                    &assigned
-                }
-            };
-            if f.len() != n {
-                return Err(mismatch("folds", n, f.len()));
-            }
-            let count = f.iter().max().map_or(0, |m| m + 1);
-            let mut order: Vec<usize> = (0..n).collect();
-            order.sort_by_key(|&i| f[i]);
-            let mut blocks = Vec::with_capacity(count);
-            let mut start = 0;
-            for fold in 0..count {
-                let len = f.iter().filter(|&&x| x == fold).count();
-                blocks.push(start..start + len);
-                start += len;
-            }
-            (order, blocks)
-        }
+        Objective::MarginalLikelihood => ((0..n).collect(), Vec::new()),
+        Objective::CrossValidation { folds: j } => match folds {
+            Some(f) if f.len() != n => return Err(mismatch("folds", n, f.len())),
+            Some(f) => fold_blocks(f),
+            None => fold_blocks(&folds::assign(
+                data.tasks(),
+                data.task_count(),
+                j,
+                spec.options.seed,
+            )),
+        },
     };
     let dim = data.dim();
     let x: Vec<f64> = order
@@ -112,7 +97,7 @@ pub fn evaluate(
     if !value.is_finite() {
         return Err(GpError::NotPositiveDefinite { jitter });
     }
-    let gradient = match g {
+    let gradient: Vec<f64> = match g {
         None => Vec::new(),
         Some(g) => {
             let inputs = Inputs {
@@ -129,11 +114,35 @@ pub fn evaluate(
             full_gradient(layout, &values, data, &kt, &c)?
         }
     };
+    if gradient.iter().any(|g| !g.is_finite()) {
+        return Err(GpError::NotPositiveDefinite { jitter });
+    }
     Ok(Evaluation {
         value,
         gradient,
         jitter,
     })
+}
+
+/// Cross-validation sorts the rows by fold so each fold is one contiguous block: the row order
+/// and the block of each fold.
+fn fold_blocks(fold: &[usize]) -> (Vec<usize>, Vec<std::ops::Range<usize>>) {
+    let count = fold.iter().max().map_or(0, |m| m + 1);
+    let mut order: Vec<usize> = (0..fold.len()).collect();
+    order.sort_by_key(|&i| fold[i]);
+    let mut sizes = vec![0; count];
+    for &f in fold {
+        sizes[f] += 1;
+    }
+    let mut start = 0;
+    let blocks = sizes
+        .into_iter()
+        .map(|len| {
+            start += len;
+            start - len..start
+        })
+        .collect();
+    (order, blocks)
 }
 
 /// The `O(n²)` contractions of `G` (lower triangle) with the derivatives of `K`.
