@@ -19,25 +19,28 @@ use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{BlockStructure, matmul as triangular_matmul};
 use faer::{Accum, Mat, Par};
 
-use super::mll::{inverse_lower, solve};
+use super::mll::{inverse_lower, invert_in_place, solve};
 use crate::GpError;
 use crate::covariance::{copy_lower, factor_in_place, mirror_lower};
 
 /// Value and (if asked) the lower triangle of `G`. `l` is the factor of `K` (lower triangle);
-/// it is consumed as scratch space.
+/// its storage is reused.
 pub(super) fn evaluate(
-    mut l: Mat<f64>,
+    l: Mat<f64>,
     y: &[f64],
     blocks: &[Range<usize>],
     with_gradient: bool,
     par: Par,
 ) -> Result<(f64, Option<Mat<f64>>), GpError> {
     let n = y.len();
+    let mut l = l;
     let alpha = solve(&l, y, par);
-    let mut a = inverse_lower(&l, par);
+    // `l` becomes A = K⁻¹; the scratch that receives L⁻¹ becomes Q afterwards.
+    let mut q_buffer = Mat::<f64>::zeros(n, n);
+    invert_in_place(&mut l, &mut q_buffer, par);
+    let mut a = l;
     mirror_lower(&mut a);
-    // `l` is no longer needed: it becomes Q.
-    let q_mat = &mut l;
+    let q_mat = &mut q_buffer;
     let mut value = 0.0;
     let mut d = vec![0.0; n];
     let mut g = vec![0.0; n];

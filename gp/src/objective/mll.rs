@@ -5,10 +5,12 @@ use std::f64::consts::PI;
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::inverse::{inverse, inverse_scratch};
+use faer::linalg::matmul::triangular::{BlockStructure, matmul as triangular_matmul};
+use faer::linalg::triangular_inverse::invert_lower_triangular;
 use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
-use faer::{Mat, Par};
+use faer::{Accum, Mat, Par};
 
 /// `α = K⁻¹ y` from the lower factor (only the lower triangle of `l` is read).
 pub(crate) fn solve(l: &Mat<f64>, y: &[f64], par: Par) -> Vec<f64> {
@@ -27,22 +29,43 @@ pub(crate) fn inverse_lower(l: &Mat<f64>, par: Par) -> Mat<f64> {
     out
 }
 
-/// Value and (if asked) the lower triangle of `G`, from the factor `l` of `K`.
+/// Overwrites the lower triangle of `l` (holding `L`) with that of `K⁻¹ = L⁻ᵀ L⁻¹`; `linv`
+/// (`n × n`, any content) receives `L⁻¹`. Reusing `l` saves one `n × n` buffer per evaluation.
+pub(crate) fn invert_in_place(l: &mut Mat<f64>, linv: &mut Mat<f64>, par: Par) {
+    invert_lower_triangular(linv.as_mut(), l.as_ref(), par);
+    triangular_matmul(
+        l.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Replace,
+        linv.as_ref().transpose(),
+        BlockStructure::TriangularUpper,
+        linv.as_ref(),
+        BlockStructure::TriangularLower,
+        1.0,
+        par,
+    );
+}
+
+/// Value and (if asked) the lower triangle of `G`, from the factor `l` of `K` (consumed: `G`
+/// is written into its storage).
 pub(super) fn evaluate(
-    l: &Mat<f64>,
+    mut l: Mat<f64>,
     y: &[f64],
     with_gradient: bool,
     par: Par,
 ) -> (f64, Option<Mat<f64>>) {
     let n = y.len();
-    let alpha = solve(l, y, par);
+    let alpha = solve(&l, y, par);
     let fit: f64 = y.iter().zip(&alpha).map(|(a, b)| a * b).sum();
     let log_det_half: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
     let value = -0.5 * fit - log_det_half - 0.5 * n as f64 * (2.0 * PI).ln();
     if !with_gradient {
         return (value, None);
     }
-    let mut g = inverse_lower(l, par);
+    let mut linv = Mat::<f64>::zeros(n, n);
+    invert_in_place(&mut l, &mut linv, par);
+    drop(linv);
+    let mut g = l;
     for j in 0..n {
         let aj = alpha[j];
         let col = g.col_as_slice_mut(j);

@@ -91,7 +91,7 @@ pub fn evaluate(
         assemble_lower(k, &kx, &tasks, &kt, sf2, &row_noise)
     })?;
     let (value, g) = match spec.objective {
-        Objective::MarginalLikelihood => mll::evaluate(&k, &y, with_gradient, par),
+        Objective::MarginalLikelihood => mll::evaluate(k, &y, with_gradient, par),
         Objective::CrossValidation { .. } => cv::evaluate(k, &y, &blocks, with_gradient, par)?,
     };
     if !value.is_finite() {
