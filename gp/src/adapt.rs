@@ -3,7 +3,7 @@
 //!
 //! DESIGN §1 "Adaptation to a new load": the data kernel and every known task's features stay
 //! fixed; only the new task's `D_φ` features are optimized on `log p(y_new | y_old)` in the parent's
-//! normalized units ([`crate::schur`] makes each evaluation independent of the old row count), from
+//! normalized units (the Schur complement of `schur.rs` makes each evaluation independent of the old row count), from
 //! a start at each known task's features and seeded random starts. The child's factor is the
 //! parent's extended by the new rows (no refactorization); its description holds the new task and
 //! rows, so [`FittedModel::posterior`] rebuilds the same factor.

@@ -9,6 +9,11 @@
 //!   a serializable description from which [`FittedModel::posterior`] rebuilds the factor exactly.
 //! * [`Posterior`] predicts (mean, latent and noisy variance, full covariance), adapts to a new task
 //!   from a few rows against the cached factor, and conditions on appended rows.
+//! * [`nll`] and [`rmse`] score held-out rows.
+//!
+//! Units: a [`FittedModel`] stores rows and hyperparameters in original units and the
+//! [`Normalization`] constants; the GP itself works in normalized units (see `normalize.rs`), and
+//! every prediction and reported hyperparameter is mapped back.
 #![warn(missing_docs)]
 
 pub mod adapt;
