@@ -1,0 +1,129 @@
+//! The `small` and `big` data sets of the thesis (§3 "Dataset"), one task per load.
+
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+use super::SimError;
+use super::params::SimParams;
+use super::trunk::{Cables, Pressures, Trunk};
+
+/// The thesis's loads, g.
+pub const DEFAULT_LOADS: [u32; 6] = [0, 78, 200, 300, 430, 600];
+/// The heaviest load the gripper holds, g.
+pub const MAX_LOAD_G: u32 = 600;
+
+/// Which pressures are swept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// Chamber 1 from 0 to 1.5 bar in steps of 0.03 (51 rows per load), chambers 2–3 at 1.5, 4–6 at 0.
+    Small,
+    /// Chambers 1–3 each from 0 to 1.5 bar in steps of 0.3 (216 rows per load), 4–6 at 0.
+    Big,
+}
+
+impl Preset {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Small => "small",
+            Preset::Big => "big",
+        }
+    }
+
+    /// The pressure trajectory of one task, in the order the robot is driven through it (chamber 1
+    /// fastest), which is what the play operator sees.
+    pub fn trajectory(self) -> Vec<Pressures> {
+        match self {
+            // i·3/100 rather than i·0.03 so the grid values are the doubles nearest 0.03·i.
+            Preset::Small => (0..=50)
+                .map(|i| [f64::from(i * 3) / 100.0, 1.5, 1.5, 0.0, 0.0, 0.0])
+                .collect(),
+            Preset::Big => {
+                let level = |i: u32| f64::from(i * 3) / 10.0;
+                let mut out = Vec::with_capacity(216);
+                for k in 0..=5 {
+                    for j in 0..=5 {
+                        for i in 0..=5 {
+                            out.push([level(i), level(j), level(k), 0.0, 0.0, 0.0]);
+                        }
+                    }
+                }
+                out
+            }
+        }
+    }
+
+    /// Rows per task.
+    pub fn rows_per_task(self) -> usize {
+        match self {
+            Preset::Small => 51,
+            Preset::Big => 216,
+        }
+    }
+}
+
+/// One measured row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Task name, e.g. `430g`.
+    pub task: String,
+    /// Pressures `p1..p6`, bar.
+    pub pressures: Pressures,
+    /// Cable lengths `c1..c6`, m.
+    pub cables: Cables,
+}
+
+/// The task name of a load: `430g`.
+pub fn task_name(load_g: u32) -> String {
+    format!("{load_g}g")
+}
+
+/// The data set of `preset` for `loads` with the default parameters.
+pub fn dataset(preset: Preset, seed: u64, loads: &[u32]) -> Result<Vec<Row>, SimError> {
+    dataset_with(&SimParams::default(), preset, seed, loads)
+}
+
+/// The data set of `preset` for `loads` (each at most [`MAX_LOAD_G`], no repeats), tasks in the
+/// given order. Each task's noise comes from its own stream, seeded by `seed` and the load, so a
+/// task's numbers do not depend on which other loads are asked for.
+pub fn dataset_with(
+    params: &SimParams,
+    preset: Preset,
+    seed: u64,
+    loads: &[u32],
+) -> Result<Vec<Row>, SimError> {
+    if loads.is_empty() {
+        return Err(SimError::NoLoads);
+    }
+    for (k, &load) in loads.iter().enumerate() {
+        if load > MAX_LOAD_G {
+            return Err(SimError::LoadOutOfRange { load_g: load });
+        }
+        if loads[..k].contains(&load) {
+            return Err(SimError::DuplicateLoad { load_g: load });
+        }
+    }
+    let trunk = Trunk::new(params.clone())?;
+    let trajectory = preset.trajectory();
+    let mut rows = Vec::with_capacity(loads.len() * trajectory.len());
+    for &load in loads {
+        let mut rng = StdRng::seed_from_u64(task_seed(seed, load));
+        let cables = trunk.measure_trajectory(&trajectory, f64::from(load) / 1000.0, &mut rng)?;
+        let task = task_name(load);
+        rows.extend(trajectory.iter().zip(cables).map(|(p, c)| Row {
+            task: task.clone(),
+            pressures: *p,
+            cables: c,
+        }));
+    }
+    Ok(rows)
+}
+
+/// SplitMix64 of `seed` and the load: a well-spread, reproducible seed per task.
+fn task_seed(seed: u64, load_g: u32) -> u64 {
+    let mut z = seed ^ (u64::from(load_g) << 32 | 0x5eed);
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
