@@ -42,12 +42,12 @@ impl MeanSd {
 }
 
 /// The outcomes of one (method, amount, previous) cell over its repeats.
-pub fn outcomes_of<'a>(
-    results: &'a Results,
+pub fn outcomes_of(
+    results: &Results,
     method: Method,
     amount_pct: u32,
     previous: usize,
-) -> impl Iterator<Item = &'a Outcome> {
+) -> impl Iterator<Item = &Outcome> {
     results.outcomes.iter().filter(move |o| {
         o.cell.method == method && o.cell.amount_pct == amount_pct && o.cell.previous == previous
     })
