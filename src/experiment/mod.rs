@@ -46,6 +46,15 @@ pub struct ExperimentArgs {
     /// L-BFGS iterations per restart.
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
     pub max_iterations: u64,
+    /// Only these methods (names as in results.csv; default: all of the direction).
+    #[arg(long, value_delimiter = ',')]
+    pub methods: Option<Vec<String>>,
+    /// Only these training amounts, % (default: 5,10,20,70,90).
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub amounts: Option<Vec<u32>>,
+    /// Only these numbers of previously seen tasks, 0..=5 (default: all).
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u64).range(0..=5))]
+    pub prev: Option<Vec<u64>>,
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub threads: Option<u64>,
@@ -71,6 +80,35 @@ impl ExperimentArgs {
         );
         plan.restarts = self.restarts as usize;
         plan.max_iterations = self.max_iterations as usize;
+        if let Some(names) = &self.methods {
+            let allowed = Method::all(self.direction);
+            plan.methods = names
+                .iter()
+                .map(|name| {
+                    allowed
+                        .iter()
+                        .copied()
+                        .find(|m| m.name() == name)
+                        .with_context(|| {
+                            let known: Vec<&str> = allowed.iter().map(|m| m.name()).collect();
+                            format!(
+                                "unknown method {name:?} for the {} direction; known: {}",
+                                self.direction.name(),
+                                known.join(", ")
+                            )
+                        })
+                })
+                .collect::<anyhow::Result<_>>()?;
+        }
+        if let Some(amounts) = &self.amounts {
+            plan.amounts_pct = amounts.clone();
+        }
+        if let Some(prev) = &self.prev {
+            plan.previous = prev.iter().map(|&p| p as usize).collect();
+        }
+        if plan.methods.is_empty() || plan.amounts_pct.is_empty() || plan.previous.is_empty() {
+            bail!("--methods, --amounts and --prev must each name at least one value");
+        }
         if let Some(threads) = self.threads {
             plan.threads = threads as usize;
         }

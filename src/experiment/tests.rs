@@ -101,6 +101,34 @@ fn flags_build_the_plan_and_bad_ones_are_errors() {
     let big_inverse = parse(&["--preset", "big", "--direction", "inverse"]).unwrap();
     assert!(big_inverse.plan().is_err());
     assert!(parse(&["--preset", "small", "--repeats", "0"]).is_err());
+    let subset = parse(&[
+        "--preset",
+        "big",
+        "--methods",
+        "mtgp-features-cv,independent",
+        "--amounts",
+        "5,90",
+        "--prev",
+        "0,5",
+    ])
+    .unwrap()
+    .plan()
+    .unwrap();
+    assert_eq!(subset.methods, [Method::FeaturesCv, Method::Independent]);
+    assert_eq!(
+        (subset.amounts_pct, subset.previous),
+        (vec![5, 90], vec![0, 5])
+    );
+    let wrong_method = parse(&["--preset", "small", "--methods", "inv-inv"]).unwrap();
+    assert!(
+        wrong_method
+            .plan()
+            .unwrap_err()
+            .to_string()
+            .contains("inv-inv")
+    );
+    assert!(parse(&["--preset", "small", "--prev", "6"]).is_err());
+    assert!(parse(&["--preset", "small", "--amounts", "0"]).is_err());
     assert!(parse(&["--preset", "small", "--direction", "sideways"]).is_err());
     assert!(parse(&[]).is_err());
 }
