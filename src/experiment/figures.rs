@@ -59,6 +59,10 @@ pub fn write_all(results: &Results, problem: &Problem, dir: &Path) -> anyhow::Re
         written.push(name);
     }
     if problem.dim(plan.direction) == 1 {
+        let name = format!("fig-3.1-data-{}.svg", plan.direction.name());
+        data_figure(problem, plan.direction, &dir.join(&name))
+            .with_context(|| format!("drawing {name}"))?;
+        written.push(name);
         let name = format!("fig-3.9-{}.svg", featured(plan.direction).name());
         if posterior_figure(results, problem, &dir.join(&name))
             .with_context(|| format!("drawing {name}"))?
@@ -90,6 +94,65 @@ fn padded(values: impl IntoIterator<Item = f64>) -> std::ops::Range<f64> {
     }
     let pad = if hi > lo { 0.05 * (hi - lo) } else { 1.0 };
     (lo - pad)..(hi + pad)
+}
+
+/// Fig. 3.1 / 3.12: the measured rows of every task, coloured by load.
+fn data_figure(problem: &Problem, direction: Direction, path: &Path) -> anyhow::Result<()> {
+    let mut tasks: Vec<(u32, Vec<(f64, f64)>)> = (0..problem.loads().len())
+        .map(|t| {
+            let (x, y) = problem.task_rows(direction, t);
+            (problem.loads()[t], curve(&x, &y))
+        })
+        .collect();
+    tasks.sort_by_key(|(load, _)| *load);
+    let x_range = padded(tasks.iter().flat_map(|(_, c)| c.iter().map(|p| p.0)));
+    let y_range = padded(tasks.iter().flat_map(|(_, c)| c.iter().map(|p| p.1)));
+    let (x_desc, y_desc) = match direction {
+        Direction::Forward => ("p1 (bar)", "c4 (m)"),
+        Direction::Inverse => ("c4 (m)", "p1 (bar)"),
+    };
+    let root = SVGBackend::new(path, (640, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "simulated data, {} preset ({})",
+                problem.preset.name(),
+                direction.name()
+            ),
+            ("sans-serif", 16),
+        )
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x_range, y_range)
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(plot_error)?;
+    for (k, (load, points)) in tasks.into_iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(points.clone(), color.stroke_width(1)))
+            .map_err(plot_error)?
+            .label(format!("{load} g"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 2, color.filled())))
+            .map_err(plot_error)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(plot_error)?;
+    root.present().map_err(plot_error)?;
+    Ok(())
 }
 
 /// Fig. 3.8: mean validation nLL and RMSE against the number of previously seen tasks.

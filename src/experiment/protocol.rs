@@ -284,6 +284,12 @@ impl Problem {
         self.encode_rows(&self.rows[self.new_index()], direction, indices)
     }
 
+    /// All measured rows of load index `t` ([`Problem::loads`] order), encoded.
+    pub fn task_rows(&self, direction: Direction, t: usize) -> (Vec<f64>, Vec<f64>) {
+        let all: Vec<usize> = (0..self.rows_per_task()).collect();
+        self.encode_rows(&self.rows[t], direction, &all)
+    }
+
     /// The noise-free rows of load index `t` ([`Problem::loads`] order), encoded.
     pub fn true_rows(&self, direction: Direction, t: usize) -> (Vec<f64>, Vec<f64>) {
         let all: Vec<usize> = (0..self.rows_per_task()).collect();

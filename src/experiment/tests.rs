@@ -160,6 +160,7 @@ fn a_small_run_writes_the_csv_the_tables_and_the_figures() {
         written,
         [
             "fig-3.8-mtgp-features-cv.svg",
+            "fig-3.1-data-forward.svg",
             "fig-3.9-mtgp-features-cv.svg",
             "fig-3.4-mtgp-features-cv.svg"
         ]
