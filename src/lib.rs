@@ -3,7 +3,10 @@
 
 pub mod config;
 pub mod experiment;
+pub mod jobs;
+pub mod service;
 pub mod sim;
+pub mod store;
 
 /// Runs `mtgp serve` until SIGINT/SIGTERM.
 pub fn serve_from_args(_args: config::ServeArgs) -> anyhow::Result<()> {

@@ -1,0 +1,316 @@
+//! Adaptation to a new load from a few rows: a ready child model made synchronously against the
+//! parent's cached factor (`optimize: "new_task"` or `"none"`), or a queued full retrain (`"all"`).
+//! The new task and its rows go into the dataset in the same transaction as the child model.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use mtgp_gp::{AdaptOptions, Adapted, NewTask, TrainingData};
+use serde_json::{Value, json};
+
+use super::cache::LoadedModel;
+use super::datasets::{attribute_problems, name_problem};
+use super::ingest::read_values;
+use super::model_config::{ModelConfig, TaskSimilarityConfig};
+use super::types::{AdaptMode, AdaptRequest, ModelView};
+use super::{FieldError, Service, ServiceError, ServiceResult, blocking};
+use crate::jobs::TrainingSnapshot;
+use crate::jobs::report::{finite_or_null, hyperparameters_view};
+use crate::jobs::snapshot::OutputSnapshot;
+use crate::store::models::{ModelOutput, NewModel, ReadyModel};
+use crate::store::new_id;
+use crate::store::observations::{NewObservation, NewTaskRow};
+
+/// What an adaptation made.
+pub enum AdaptOutcome {
+    /// A ready child (201).
+    Ready(ModelView),
+    /// A queued retrain (202).
+    Queued(ModelView),
+}
+
+/// The new task's numeric attribute vector for a `descriptors` model (empty otherwise).
+fn descriptor_vector(
+    cfg: &ModelConfig,
+    attributes: &serde_json::Map<String, Value>,
+) -> ServiceResult<Vec<f64>> {
+    let TaskSimilarityConfig::Descriptors {
+        attributes: names, ..
+    } = &cfg.task_similarity
+    else {
+        return Ok(vec![]);
+    };
+    names
+        .iter()
+        .map(|a| {
+            attributes.get(a).and_then(Value::as_f64).ok_or_else(|| {
+                ServiceError::invalid(
+                    format!("attributes.{a}"),
+                    "required numeric attribute of this model",
+                )
+            })
+        })
+        .collect()
+}
+
+/// Appends `k` rows of a (possibly new) task to a training set.
+fn extend_data(
+    data: &TrainingData,
+    task: &str,
+    attrs: &[f64],
+    inputs: &[f64],
+    outputs: &[f64],
+) -> ServiceResult<TrainingData> {
+    let mut names = data.task_names().to_vec();
+    let mut attributes = data.task_attributes().to_vec();
+    let t = match data.task_index(task) {
+        Some(t) => t,
+        None => {
+            names.push(task.to_owned());
+            if !attributes.is_empty() {
+                attributes.push(attrs.to_vec());
+            }
+            names.len() - 1
+        }
+    };
+    let mut x = data.inputs().to_vec();
+    x.extend_from_slice(inputs);
+    let mut tasks = data.tasks().to_vec();
+    tasks.extend(std::iter::repeat_n(t, outputs.len()));
+    let mut y = data.outputs().to_vec();
+    y.extend_from_slice(outputs);
+    Ok(TrainingData::new(
+        x,
+        data.dim(),
+        tasks,
+        y,
+        names,
+        attributes,
+    )?)
+}
+
+impl Service {
+    /// `POST /v1/models/{id}/adapt`.
+    #[tracing::instrument(skip_all, fields(model_id = id, task = %req.task))]
+    pub async fn adapt(&self, id: &str, req: AdaptRequest) -> ServiceResult<AdaptOutcome> {
+        let parent = self.loaded(id).await?;
+        let record = self.store.model(id).await?;
+        let cfg: ModelConfig =
+            serde_json::from_str(&record.config).map_err(|e| ServiceError::Internal(e.into()))?;
+        let dataset_id = parent
+            .dataset_id
+            .clone()
+            .ok_or_else(|| ServiceError::Conflict("the model's dataset was deleted".into()))?;
+        let dataset = self.store.dataset(&dataset_id).await?;
+
+        let mut errors = attribute_problems("attributes", &req.attributes);
+        if let Some(p) = name_problem(&req.task) {
+            errors.push(FieldError::new("task", p));
+        }
+        if req.observations.is_empty() {
+            errors.push(FieldError::new("observations", "must not be empty"));
+        }
+        let rows: Vec<Vec<f64>> = req
+            .observations
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                read_values(
+                    &format!("observations[{i}].values"),
+                    &o.values,
+                    &dataset.columns,
+                    &mut errors,
+                )
+            })
+            .collect();
+        if !errors.is_empty() {
+            errors.truncate(20);
+            return Err(ServiceError::Invalid(errors));
+        }
+        let existing = self
+            .store
+            .tasks(&dataset.id)
+            .await?
+            .into_iter()
+            .find(|t| t.name == req.task);
+        let attributes = existing
+            .as_ref()
+            .map_or(req.attributes.clone(), |t| t.attributes.clone());
+        let descriptor = descriptor_vector(&cfg, &attributes)?;
+        let new_tasks: Vec<NewTaskRow> = match existing {
+            Some(_) => vec![],
+            None => vec![NewTaskRow {
+                name: req.task.clone(),
+                attributes: req.attributes.clone(),
+            }],
+        };
+        let stored: Vec<NewObservation> = rows
+            .iter()
+            .map(|r| NewObservation {
+                task: req.task.clone(),
+                values: r.clone(),
+            })
+            .collect();
+        let col = |name: &str| dataset.columns.iter().position(|c| c == name).unwrap_or(0);
+        let input_cols: Vec<usize> = parent.inputs.iter().map(|c| col(c)).collect();
+        let points: Vec<f64> = rows
+            .iter()
+            .flat_map(|r| input_cols.iter().map(|&c| r[c]))
+            .collect();
+        let targets: BTreeMap<String, Vec<f64>> = parent
+            .outputs
+            .iter()
+            .map(|(name, _)| (name.clone(), rows.iter().map(|r| r[col(name)]).collect()))
+            .collect();
+
+        if req.optimize == AdaptMode::All {
+            if matches!(
+                cfg.task_similarity,
+                TaskSimilarityConfig::FeaturesFrom { .. }
+            ) {
+                return Err(ServiceError::invalid(
+                    "optimize",
+                    "\"all\" cannot retrain a model with frozen task features",
+                ));
+            }
+            let parent_snapshot: TrainingSnapshot =
+                serde_json::from_str(&self.store.model_snapshot(id).await?)
+                    .map_err(|e| ServiceError::Internal(e.into()))?;
+            let mut snapshot = parent_snapshot.clone();
+            for (name, out) in snapshot.outputs.iter_mut() {
+                out.data = extend_data(&out.data, &req.task, &descriptor, &points, &targets[name])?;
+                out.spec.options.initial = None;
+            }
+            let new_id = self
+                .queue_model(
+                    cfg.name.clone(),
+                    Some(dataset.id.clone()),
+                    Some(id.to_owned()),
+                    &json!(cfg),
+                    &snapshot,
+                    &new_tasks,
+                    &stored,
+                )
+                .await?;
+            return Ok(AdaptOutcome::Queued(self.model(&new_id).await?));
+        }
+
+        let optimize = req.optimize == AdaptMode::NewTask;
+        let task = req.task.clone();
+        let started = Instant::now();
+        let work = parent.clone();
+        let adapted: Vec<(String, Adapted)> =
+            blocking(move || -> ServiceResult<Vec<(String, Adapted)>> {
+                work.outputs
+                    .iter()
+                    .map(|(name, post)| {
+                        let y = &targets[name];
+                        let a = match post.model().data().task_index(&task) {
+                            Some(t) => post.condition(t, &points, y)?,
+                            None => post.adapt(
+                                NewTask {
+                                    name: task.clone(),
+                                    attributes: descriptor.clone(),
+                                    inputs: points.clone(),
+                                    outputs: y.clone(),
+                                },
+                                AdaptOptions {
+                                    optimize,
+                                    ..AdaptOptions::default()
+                                },
+                            )?,
+                        };
+                        Ok((name.clone(), a))
+                    })
+                    .collect()
+            })
+            .await??;
+        let seconds = started.elapsed().as_secs_f64();
+        self.store_adapted(
+            &parent,
+            id,
+            &cfg,
+            &dataset.id,
+            adapted,
+            seconds,
+            optimize,
+            &new_tasks,
+            &stored,
+        )
+        .await
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    async fn store_adapted(
+        &self,
+        parent: &LoadedModel,
+        parent_id: &str,
+        cfg: &ModelConfig,
+        dataset_id: &str,
+        adapted: Vec<(String, Adapted)>,
+        seconds: f64,
+        optimized: bool,
+        new_tasks: &[NewTaskRow],
+        rows: &[NewObservation],
+    ) -> ServiceResult<AdaptOutcome> {
+        let internal = |e: serde_json::Error| ServiceError::Internal(e.into());
+        let mut outputs = Vec::new();
+        let mut reports = BTreeMap::new();
+        let mut snapshot = TrainingSnapshot {
+            inputs: parent.inputs.clone(),
+            outputs: BTreeMap::new(),
+        };
+        let mut posteriors = Vec::new();
+        for (name, a) in adapted {
+            let fm = &a.model;
+            let report = json!({
+                "hyperparameters": hyperparameters_view(fm.hyperparameters(), fm.data().task_names()),
+                "objective": finite_or_null(a.report.objective),
+                "log_marginal_likelihood": fm.log_marginal_likelihood().ok().map_or(Value::Null, finite_or_null),
+                "n": fm.data().len(),
+                "seconds": seconds,
+                "restarts": [],
+                "adaptation": {"optimized": optimized, "starts": a.report.starts},
+            });
+            outputs.push(ModelOutput {
+                output: name.clone(),
+                fitted: serde_json::to_string(fm).map_err(internal)?,
+                report: report.to_string(),
+            });
+            snapshot.outputs.insert(
+                name.clone(),
+                OutputSnapshot {
+                    spec: fm.spec().clone(),
+                    data: fm.data().clone(),
+                },
+            );
+            reports.insert(name.clone(), report);
+            posteriors.push((name, a.posterior));
+        }
+        let id = new_id();
+        let ready = ReadyModel {
+            model: NewModel {
+                id: id.clone(),
+                name: cfg.name.clone(),
+                dataset_id: Some(dataset_id.to_owned()),
+                parent_id: Some(parent_id.to_owned()),
+                config: json!(cfg).to_string(),
+                snapshot: serde_json::to_string(&snapshot).map_err(internal)?,
+                outputs: posteriors.iter().map(|(n, _)| n.clone()).collect(),
+            },
+            training: json!({ "outputs": reports }).to_string(),
+            outputs,
+        };
+        self.store
+            .create_ready_model(&ready, new_tasks, rows)
+            .await?;
+        self.cache.insert(Arc::new(LoadedModel {
+            id: id.clone(),
+            dataset_id: Some(dataset_id.to_owned()),
+            inputs: parent.inputs.clone(),
+            outputs: posteriors,
+        }));
+        Ok(AdaptOutcome::Ready(self.model(&id).await?))
+    }
+}

@@ -1,0 +1,137 @@
+//! Posteriors of ready models in memory: a least-recently-used cache bounded by
+//! `Posterior::memory_bytes`, filled lazily from the stored fitted models (after a restart or an
+//! eviction), one rebuild per model even under concurrent requests.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use hashlink::LruCache;
+use mtgp_gp::Posterior;
+use tokio::sync::OnceCell;
+
+/// A ready model's factored outputs.
+#[derive(Debug)]
+pub struct LoadedModel {
+    /// Id.
+    pub id: String,
+    /// Its dataset (None once deleted).
+    pub dataset_id: Option<String>,
+    /// The input columns.
+    pub inputs: Vec<String>,
+    /// Per output, by output name.
+    pub outputs: Vec<(String, Posterior)>,
+}
+
+impl LoadedModel {
+    /// Bytes held by the factors.
+    pub fn memory_bytes(&self) -> usize {
+        self.outputs.iter().map(|(_, p)| p.memory_bytes()).sum()
+    }
+    /// Training rows of the largest output (the cost of a prediction grows with it).
+    pub fn max_rows(&self) -> usize {
+        self.outputs
+            .iter()
+            .map(|(_, p)| p.model().data().len())
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+struct Entries {
+    lru: LruCache<String, Arc<LoadedModel>>,
+    bytes: usize,
+}
+
+/// The cache.
+pub struct ModelCache {
+    budget: usize,
+    entries: Mutex<Entries>,
+    loading: Mutex<HashMap<String, Arc<OnceCell<Arc<LoadedModel>>>>>,
+}
+
+impl ModelCache {
+    /// A cache holding at most `budget` bytes of factors (the most recent model is always kept).
+    pub fn new(budget: usize) -> Self {
+        Self {
+            budget,
+            entries: Mutex::new(Entries {
+                lru: LruCache::new_unbounded(),
+                bytes: 0,
+            }),
+            loading: Mutex::default(),
+        }
+    }
+
+    /// The cached model `id`, marking it recently used.
+    pub fn get(&self, id: &str) -> Option<Arc<LoadedModel>> {
+        self.entries.lock().ok()?.lru.get(id).cloned()
+    }
+
+    /// Adds a model, evicting the least recently used ones beyond the budget.
+    pub fn insert(&self, model: Arc<LoadedModel>) {
+        let Ok(mut e) = self.entries.lock() else {
+            return;
+        };
+        let size = model.memory_bytes();
+        if let Some(old) = e.lru.insert(model.id.clone(), model) {
+            e.bytes -= old.memory_bytes();
+        }
+        e.bytes += size;
+        while e.bytes > self.budget && e.lru.len() > 1 {
+            match e.lru.remove_lru() {
+                Some((id, evicted)) => {
+                    e.bytes -= evicted.memory_bytes();
+                    tracing::debug!(model_id = %id, "evicted from the model cache");
+                }
+                None => break,
+            }
+        }
+        metrics::gauge!("mtgp_models_cached").set(e.lru.len() as f64);
+    }
+
+    /// Drops a model (deleted).
+    pub fn remove(&self, id: &str) {
+        if let Ok(mut e) = self.entries.lock() {
+            if let Some(old) = e.lru.remove(id) {
+                e.bytes -= old.memory_bytes();
+            }
+            metrics::gauge!("mtgp_models_cached").set(e.lru.len() as f64);
+        }
+    }
+
+    /// Number of cached models.
+    pub fn len(&self) -> usize {
+        self.entries.lock().map(|e| e.lru.len()).unwrap_or(0)
+    }
+
+    /// Whether nothing is cached.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The cached model `id`, or `load` it once (concurrent callers wait for the same load).
+    pub async fn get_or_load<F, Fut, E>(&self, id: &str, load: F) -> Result<Arc<LoadedModel>, E>
+    where
+        F: FnOnce() -> Fut,
+        Fut: Future<Output = Result<LoadedModel, E>>,
+    {
+        if let Some(m) = self.get(id) {
+            return Ok(m);
+        }
+        let cell = {
+            let mut loading = self.loading.lock().unwrap_or_else(|p| p.into_inner());
+            loading.entry(id.to_owned()).or_default().clone()
+        };
+        let result = cell
+            .get_or_try_init(|| async { load().await.map(Arc::new) })
+            .await
+            .cloned();
+        if let Ok(model) = &result {
+            self.insert(model.clone());
+        }
+        if let Ok(mut loading) = self.loading.lock() {
+            loading.remove(id);
+        }
+        result
+    }
+}

@@ -1,0 +1,110 @@
+//! What a use case can fail with, in terms the HTTP layer maps to status codes (`http/error.rs`).
+
+use serde::Serialize;
+
+use crate::store::StoreError;
+
+/// One invalid field of a request.
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[schema(example = json!({"field": "observations[3].values.c4", "message": "must be a finite number"}))]
+pub struct FieldError {
+    /// Where, as a path into the request (`inputs[0]`, `objective.folds`, `line 7`).
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl FieldError {
+    /// A field error.
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Errors of the service's use cases.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    /// Malformed body: JSON or CSV that does not parse (400).
+    #[error("{detail}")]
+    Malformed {
+        /// What did not parse.
+        detail: String,
+        /// Where, when known.
+        field: Option<String>,
+    },
+    /// A dataset, task or model that does not exist (404).
+    #[error("{0} not found")]
+    NotFound(String),
+    /// A duplicate name, or a state that forbids the action (409).
+    #[error("{0}")]
+    Conflict(String),
+    /// The model is not ready (409).
+    #[error("model is {status}, not ready")]
+    NotReady {
+        /// Its status.
+        status: String,
+    },
+    /// Well-formed but invalid input (422), every problem listed.
+    #[error("invalid request")]
+    Invalid(Vec<FieldError>),
+    /// A body over the limit (413).
+    #[error("request body is larger than {limit} bytes")]
+    TooLarge {
+        /// The limit in bytes.
+        limit: usize,
+    },
+    /// A content type the endpoint does not take (415).
+    #[error("unsupported content type {0:?}")]
+    UnsupportedMediaType(String),
+    /// Anything else (500): logged, never shown.
+    #[error(transparent)]
+    Internal(#[from] anyhow::Error),
+}
+
+impl ServiceError {
+    /// A 422 with one field.
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        ServiceError::Invalid(vec![FieldError::new(field, message)])
+    }
+}
+
+impl From<StoreError> for ServiceError {
+    fn from(e: StoreError) -> Self {
+        match e {
+            StoreError::NotFound(what) => ServiceError::NotFound(what),
+            StoreError::Conflict(what) => ServiceError::Conflict(what),
+            StoreError::Other(e) => ServiceError::Internal(e),
+        }
+    }
+}
+
+impl From<mtgp_gp::GpError> for ServiceError {
+    fn from(e: mtgp_gp::GpError) -> Self {
+        use mtgp_gp::GpError as G;
+        match e {
+            G::InvalidSpec { field, message } => ServiceError::invalid(field, message),
+            G::UnknownTask { task } => {
+                ServiceError::invalid("task", format!("unknown task {task:?}"))
+            }
+            G::DimensionMismatch {
+                what,
+                expected,
+                got,
+            } => ServiceError::invalid(what, format!("expected {expected} values, got {got}")),
+            G::NonFinite { what, index } => {
+                ServiceError::invalid(format!("{what}[{index}]"), "must be a finite number")
+            }
+            G::EmptyData => ServiceError::invalid("observations", "no rows"),
+            G::EmptyTask { task } => {
+                ServiceError::invalid("tasks", format!("task {task:?} has no rows"))
+            }
+            other => ServiceError::Internal(anyhow::anyhow!(other)),
+        }
+    }
+}
+
+/// Shorthand.
+pub type ServiceResult<T> = Result<T, ServiceError>;

@@ -1,0 +1,191 @@
+//! Predict and evaluate against a cached posterior. A cached model costs no database call.
+//!
+//! Small requests run inline: a single point at n = 306 costs about 20 µs, less than a hop to the
+//! blocking pool. Anything whose work (`outputs × points × n²`, the triangular solves of the
+//! variances) exceeds [`INLINE_WORK`] goes to `spawn_blocking`, so the runtime's threads never
+//! stall on numerics.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use mtgp_gp::{PredictOptions, Prediction};
+
+use super::cache::LoadedModel;
+use super::ingest::read_values;
+use super::types::{
+    EvaluateRequest, EvaluateResponse, OutputMetrics, OutputPrediction, PredictRequest,
+    PredictResponse,
+};
+use super::{FieldError, Service, ServiceError, ServiceResult, blocking};
+
+/// Above this much work (`outputs × points × n²` flops, ≈ 1 ms) a request leaves the runtime.
+pub const INLINE_WORK: usize = 2_000_000;
+/// Most points in one request.
+pub const MAX_POINTS: usize = 100_000;
+
+/// The task's index in every output of `model`, or a 422 naming `field`.
+fn task_index(model: &LoadedModel, task: &str, field: &str) -> ServiceResult<usize> {
+    let (_, first) = model
+        .outputs
+        .first()
+        .ok_or_else(|| ServiceError::Internal(anyhow::anyhow!("a ready model without outputs")))?;
+    first.model().data().task_index(task).ok_or_else(|| {
+        ServiceError::invalid(field, format!("the model does not know task {task:?}"))
+    })
+}
+
+/// Predicts `points` (row-major, `model.inputs.len()` wide) of task `task` for every output.
+pub async fn predict_points(
+    model: Arc<LoadedModel>,
+    task: usize,
+    points: Vec<f64>,
+    options: PredictOptions,
+) -> ServiceResult<Vec<(String, Prediction)>> {
+    let p = points.len() / model.inputs.len().max(1);
+    let work = model.outputs.len() * p.max(1) * model.max_rows().pow(2);
+    let run = move || -> ServiceResult<Vec<(String, Prediction)>> {
+        model
+            .outputs
+            .iter()
+            .map(|(name, post)| Ok((name.clone(), post.predict(task, &points, options)?)))
+            .collect()
+    };
+    if work <= INLINE_WORK {
+        run()
+    } else {
+        blocking(run).await?
+    }
+}
+
+/// Checks the points' shape and finiteness, into a row-major vector.
+pub fn flatten_points(inputs: &[Vec<f64>], dim: usize) -> ServiceResult<Vec<f64>> {
+    if inputs.is_empty() {
+        return Err(ServiceError::invalid(
+            "inputs",
+            "must contain at least one point",
+        ));
+    }
+    if inputs.len() > MAX_POINTS {
+        return Err(ServiceError::invalid(
+            "inputs",
+            format!("at most {MAX_POINTS} points per request"),
+        ));
+    }
+    let mut errors = Vec::new();
+    let mut flat = Vec::with_capacity(inputs.len() * dim);
+    for (i, row) in inputs.iter().enumerate() {
+        if row.len() != dim {
+            errors.push(FieldError::new(
+                format!("inputs[{i}]"),
+                format!("expected {dim} values, got {}", row.len()),
+            ));
+        } else if row.iter().any(|x| !x.is_finite()) {
+            errors.push(FieldError::new(
+                format!("inputs[{i}]"),
+                "must be finite numbers",
+            ));
+        }
+        flat.extend_from_slice(row);
+        if errors.len() >= 20 {
+            break;
+        }
+    }
+    if errors.is_empty() {
+        Ok(flat)
+    } else {
+        Err(ServiceError::Invalid(errors))
+    }
+}
+
+impl Service {
+    /// `POST /v1/models/{id}/predict`.
+    pub async fn predict(&self, id: &str, req: PredictRequest) -> ServiceResult<PredictResponse> {
+        let model = self.loaded(id).await?;
+        let points = flatten_points(&req.inputs, model.inputs.len())?;
+        let task = task_index(&model, &req.task, "task")?;
+        let options = PredictOptions {
+            full_covariance: req.full_covariance,
+        };
+        let p = req.inputs.len();
+        let predictions = predict_points(model, task, points, options).await?;
+        let outputs = predictions
+            .into_iter()
+            .map(|(name, pr)| {
+                let variance = if req.include_noise {
+                    pr.noisy_variance
+                } else {
+                    pr.latent_variance
+                };
+                let covariance = pr
+                    .covariance
+                    .map(|c| c.chunks(p).map(<[f64]>::to_vec).collect());
+                (
+                    name,
+                    OutputPrediction {
+                        mean: pr.mean,
+                        variance,
+                        covariance,
+                    },
+                )
+            })
+            .collect();
+        Ok(PredictResponse {
+            task: req.task,
+            outputs,
+        })
+    }
+
+    /// `POST /v1/models/{id}/evaluate`: held-out nLL and RMSE per output.
+    pub async fn evaluate(
+        &self,
+        id: &str,
+        req: EvaluateRequest,
+    ) -> ServiceResult<EvaluateResponse> {
+        let model = self.loaded(id).await?;
+        if req.observations.is_empty() {
+            return Err(ServiceError::invalid("observations", "must not be empty"));
+        }
+        let task = task_index(&model, &req.task, "task")?;
+        let mut columns = model.inputs.clone();
+        columns.extend(model.outputs.iter().map(|(n, _)| n.clone()));
+        let mut errors = Vec::new();
+        let rows: Vec<Vec<f64>> = req
+            .observations
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                read_values(
+                    &format!("observations[{i}].values"),
+                    &o.values,
+                    &columns,
+                    &mut errors,
+                )
+            })
+            .collect();
+        if !errors.is_empty() {
+            errors.truncate(20);
+            return Err(ServiceError::Invalid(errors));
+        }
+        let d = model.inputs.len();
+        let points: Vec<f64> = rows.iter().flat_map(|r| r[..d].to_vec()).collect();
+        let n = rows.len();
+        let predictions =
+            predict_points(model.clone(), task, points, PredictOptions::default()).await?;
+        let mut outputs = BTreeMap::new();
+        for (k, (name, pr)) in predictions.into_iter().enumerate() {
+            let y: Vec<f64> = rows.iter().map(|r| r[d + k]).collect();
+            outputs.insert(
+                name,
+                OutputMetrics {
+                    nll: mtgp_gp::nll(&pr, &y),
+                    rmse: mtgp_gp::rmse(&pr, &y),
+                    n,
+                },
+            );
+        }
+        Ok(EvaluateResponse {
+            task: req.task,
+            outputs,
+        })
+    }
+}
