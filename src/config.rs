@@ -1,4 +1,10 @@
-//! Service configuration: flags, with `MTGP_*` environment variables as fallbacks.
+//! Service configuration: flags, with `MTGP_*` environment variables as fallbacks, then defaults.
+
+use std::time::Duration;
+
+use crate::http::HttpSettings;
+use crate::jobs::WorkerSettings;
+use crate::telemetry::LogFormat;
 
 /// `mtgp serve` flags.
 #[derive(Debug, Clone, clap::Args)]
@@ -9,7 +15,79 @@ pub struct ServeArgs {
     /// SQLite database URL (the file is created if missing).
     #[arg(long, env = "MTGP_DATABASE_URL", default_value = "sqlite://mtgp.db")]
     pub database_url: String,
-    /// Training worker threads.
+    /// Training worker threads (default: the number of CPUs).
     #[arg(long, env = "MTGP_WORKERS")]
     pub workers: Option<usize>,
+    /// Memory for cached model factors, in MiB.
+    #[arg(long, env = "MTGP_MODEL_CACHE_MB", default_value_t = 512)]
+    pub model_cache_mb: usize,
+    /// Log format.
+    #[arg(long, env = "MTGP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+    /// Seconds a training job's lease lasts without a heartbeat (a crashed worker's job is re-queued after this).
+    #[arg(long, env = "MTGP_LEASE_SECS", default_value_t = 30)]
+    pub lease_secs: u64,
+    /// Milliseconds between heartbeats of a running job (progress writes, cancel checks).
+    #[arg(long, env = "MTGP_HEARTBEAT_MS", default_value_t = 500)]
+    pub heartbeat_ms: u64,
+    /// Largest request body, in MiB.
+    #[arg(long, env = "MTGP_BODY_LIMIT_MB", default_value_t = 16)]
+    pub body_limit_mb: usize,
+    /// Longest a request may take, in seconds.
+    #[arg(long, env = "MTGP_REQUEST_TIMEOUT_SECS", default_value_t = 60)]
+    pub request_timeout_secs: u64,
+}
+
+/// Everything `run` needs.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// SQLite URL.
+    pub database_url: String,
+    /// Worker threads (0: none; tests drive `Worker::run_one`).
+    pub workers: usize,
+    /// Bytes for cached factors.
+    pub model_cache_bytes: usize,
+    /// Lease and heartbeat timing.
+    pub worker: WorkerSettings,
+    /// Body limit and timeout.
+    pub http: HttpSettings,
+}
+
+impl Config {
+    /// Defaults for a database URL.
+    pub fn new(database_url: impl Into<String>) -> Self {
+        Self {
+            database_url: database_url.into(),
+            workers: default_workers(),
+            model_cache_bytes: 512 << 20,
+            worker: WorkerSettings::default(),
+            http: HttpSettings {
+                body_limit: 16 << 20,
+                timeout: Duration::from_secs(60),
+            },
+        }
+    }
+}
+
+fn default_workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+impl From<&ServeArgs> for Config {
+    fn from(a: &ServeArgs) -> Self {
+        Self {
+            database_url: a.database_url.clone(),
+            workers: a.workers.unwrap_or_else(default_workers),
+            model_cache_bytes: a.model_cache_mb << 20,
+            worker: WorkerSettings {
+                lease: Duration::from_secs(a.lease_secs.max(1)),
+                heartbeat: Duration::from_millis(a.heartbeat_ms.max(10)),
+                poll: Duration::from_secs(1),
+            },
+            http: HttpSettings {
+                body_limit: a.body_limit_mb << 20,
+                timeout: Duration::from_secs(a.request_timeout_secs.max(1)),
+            },
+        }
+    }
 }

@@ -3,12 +3,117 @@
 
 pub mod config;
 pub mod experiment;
+pub mod http;
 pub mod jobs;
 pub mod service;
 pub mod sim;
 pub mod store;
+pub mod telemetry;
+
+use std::sync::Arc;
+
+use anyhow::Context;
+use tokio::net::TcpListener;
+
+use config::Config;
+use jobs::{Worker, WorkerPool};
+use service::Service;
+use store::{Store, now_millis};
+
+/// A started application: database open and migrated, workers running, not yet listening.
+pub struct App {
+    /// The use cases (tests reach the worker through `service.workers`).
+    pub service: Service,
+    config: Config,
+}
+
+impl App {
+    /// Opens the database (creating the file, running migrations), re-queues jobs whose lease
+    /// expired, and starts the worker threads.
+    pub async fn start(config: Config) -> anyhow::Result<Self> {
+        telemetry::metrics_handle();
+        let store = Store::connect(&config.database_url)
+            .await
+            .with_context(|| format!("opening {}", config.database_url))?;
+        let requeued = store.requeue_expired(now_millis()).await?;
+        if requeued > 0 {
+            tracing::info!(jobs = requeued, "re-queued jobs whose worker stopped");
+        }
+        let owner = format!("{}-{}", std::process::id(), store::new_id());
+        let worker = Worker::new(
+            store.clone(),
+            tokio::runtime::Handle::current(),
+            config.worker.clone(),
+            owner,
+        );
+        let pool = Arc::new(WorkerPool::start(worker, config.workers));
+        let service = Service::new(store, config.model_cache_bytes, pool);
+        Ok(Self { service, config })
+    }
+
+    /// Serves on `listener` until `shutdown` resolves; then stops accepting, finishes in-flight
+    /// requests, hands running jobs back to the queue and closes the database.
+    pub async fn serve(
+        self,
+        listener: TcpListener,
+        shutdown: impl Future<Output = ()> + Send + 'static,
+    ) -> anyhow::Result<()> {
+        let router = http::app(self.service.clone(), &self.config.http);
+        tracing::info!(addr = %listener.local_addr()?, workers = self.config.workers, "listening");
+        axum::serve(listener, router)
+            .with_graceful_shutdown(shutdown)
+            .await?;
+        let pool = self.service.workers.clone();
+        tokio::task::spawn_blocking(move || pool.shutdown()).await?;
+        self.service.store.close().await;
+        tracing::info!("stopped");
+        Ok(())
+    }
+}
+
+/// Starts the app and serves on `listener` until `shutdown` resolves.
+pub async fn run(
+    config: Config,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    App::start(config).await?.serve(listener, shutdown).await
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {},
+        () = term => {},
+    }
+    tracing::info!("shutting down");
+}
 
 /// Runs `mtgp serve` until SIGINT/SIGTERM.
-pub fn serve_from_args(_args: config::ServeArgs) -> anyhow::Result<()> {
-    anyhow::bail!("serve is not built yet")
+pub fn serve_from_args(args: config::ServeArgs) -> anyhow::Result<()> {
+    telemetry::init_logging(args.log_format);
+    let config = Config::from(&args);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async move {
+        let listener = TcpListener::bind(&args.addr)
+            .await
+            .with_context(|| format!("binding {}", args.addr))?;
+        run(config, listener, shutdown_signal()).await
+    })
 }

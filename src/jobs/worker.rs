@@ -271,7 +271,8 @@ struct Wakeup {
 pub struct WorkerPool {
     worker: Worker,
     wakeup: Arc<Wakeup>,
-    threads: Vec<JoinHandle<()>>,
+    threads: Mutex<Vec<JoinHandle<()>>>,
+    size: usize,
     alive: Arc<AtomicUsize>,
 }
 
@@ -298,7 +299,8 @@ impl WorkerPool {
         Self {
             worker,
             wakeup,
-            threads,
+            threads: Mutex::new(threads),
+            size: n,
             alive,
         }
     }
@@ -313,7 +315,7 @@ impl WorkerPool {
 
     /// Threads configured.
     pub fn size(&self) -> usize {
-        self.threads.len()
+        self.size
     }
 
     /// Threads still running.
@@ -328,10 +330,11 @@ impl WorkerPool {
 
     /// Stops the threads: running fits are cancelled and their jobs handed back to the queue.
     /// Blocking.
-    pub fn shutdown(self) {
+    pub fn shutdown(&self) {
         self.worker.shutdown.store(true, Ordering::SeqCst);
         self.notify();
-        for t in self.threads {
+        let threads = std::mem::take(&mut *self.threads.lock().unwrap_or_else(|p| p.into_inner()));
+        for t in threads {
             let _ = t.join();
         }
     }

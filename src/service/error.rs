@@ -51,11 +51,8 @@ pub enum ServiceError {
     #[error("invalid request")]
     Invalid(Vec<FieldError>),
     /// A body over the limit (413).
-    #[error("request body is larger than {limit} bytes")]
-    TooLarge {
-        /// The limit in bytes.
-        limit: usize,
-    },
+    #[error("the request body is larger than the limit")]
+    TooLarge,
     /// A content type the endpoint does not take (415).
     #[error("unsupported content type {0:?}")]
     UnsupportedMediaType(String),

@@ -189,3 +189,37 @@ impl Service {
         })
     }
 }
+
+impl Service {
+    /// Predictions (latent and noisy variances) of task `task` at `points` (row-major, the model's
+    /// input width), per output: the Open Inference Protocol view.
+    pub async fn predict_flat(
+        &self,
+        id: &str,
+        task: &str,
+        points: Vec<f64>,
+    ) -> ServiceResult<Vec<(String, Prediction)>> {
+        let model = self.loaded(id).await?;
+        let d = model.inputs.len();
+        if points.is_empty() || points.len() % d != 0 {
+            return Err(ServiceError::invalid(
+                "inputs",
+                format!("expected n × {d} values"),
+            ));
+        }
+        if points.iter().any(|x| !x.is_finite()) {
+            return Err(ServiceError::invalid("inputs", "must be finite numbers"));
+        }
+        let task = task_index(&model, task, "parameters.task")?;
+        predict_points(model, task, points, PredictOptions::default()).await
+    }
+
+    /// The input columns and output names of a ready model.
+    pub async fn model_signature(&self, id: &str) -> ServiceResult<(Vec<String>, Vec<String>)> {
+        let model = self.loaded(id).await?;
+        Ok((
+            model.inputs.clone(),
+            model.outputs.iter().map(|(n, _)| n.clone()).collect(),
+        ))
+    }
+}

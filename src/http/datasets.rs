@@ -1,0 +1,142 @@
+//! `/v1/datasets`: datasets, tasks, observations.
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Request, State};
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use super::error::{ApiResult, Problem};
+use super::extract::{Json, Path, Query, bytes_rejection, is_json, media_type, parse_json};
+use crate::service::ingest::{parse_csv, parse_json_rows};
+use crate::service::types::{
+    CreateDataset, CreateTask, DatasetList, DatasetView, Inserted, ObservationPage,
+    ObservationQuery, ObservationsUpload, TaskList, TaskView, UploadQuery,
+};
+use crate::service::{Service, ServiceError};
+
+/// The routes of this file.
+pub fn router() -> OpenApiRouter<Service> {
+    OpenApiRouter::new()
+        .routes(routes!(create_dataset, list_datasets))
+        .routes(routes!(get_dataset, delete_dataset))
+        .routes(routes!(create_task, list_tasks))
+        .routes(routes!(upload_observations, list_observations))
+}
+
+/// Create a dataset.
+#[utoipa::path(post, path = "/v1/datasets", tag = "datasets", request_body = CreateDataset,
+    responses((status = 201, body = DatasetView), (status = 409, body = Problem), (status = 422, body = Problem)))]
+async fn create_dataset(
+    State(s): State<Service>,
+    Json(req): Json<CreateDataset>,
+) -> ApiResult<impl IntoResponse> {
+    Ok((
+        StatusCode::CREATED,
+        axum::Json(s.create_dataset(req).await?),
+    ))
+}
+
+/// Every dataset.
+#[utoipa::path(get, path = "/v1/datasets", tag = "datasets", responses((status = 200, body = DatasetList)))]
+async fn list_datasets(State(s): State<Service>) -> ApiResult<axum::Json<DatasetList>> {
+    Ok(axum::Json(DatasetList {
+        datasets: s.datasets().await?,
+    }))
+}
+
+/// A dataset by id or name.
+#[utoipa::path(get, path = "/v1/datasets/{dataset}", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 200, body = DatasetView), (status = 404, body = Problem)))]
+async fn get_dataset(
+    State(s): State<Service>,
+    Path(key): Path<String>,
+) -> ApiResult<axum::Json<DatasetView>> {
+    Ok(axum::Json(s.dataset(&key).await?))
+}
+
+/// Delete a dataset with its tasks and rows (models keep their own copies).
+#[utoipa::path(delete, path = "/v1/datasets/{dataset}", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 204), (status = 404, body = Problem), (status = 409, body = Problem, description = "models are training on it")))]
+async fn delete_dataset(
+    State(s): State<Service>,
+    Path(key): Path<String>,
+) -> ApiResult<StatusCode> {
+    s.delete_dataset(&key).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// Create a task.
+#[utoipa::path(post, path = "/v1/datasets/{dataset}/tasks", tag = "datasets", request_body = CreateTask,
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 201, body = TaskView), (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
+async fn create_task(
+    State(s): State<Service>,
+    Path(key): Path<String>,
+    Json(req): Json<CreateTask>,
+) -> ApiResult<impl IntoResponse> {
+    Ok((
+        StatusCode::CREATED,
+        axum::Json(s.create_task(&key, req).await?),
+    ))
+}
+
+/// The tasks of a dataset with their row counts.
+#[utoipa::path(get, path = "/v1/datasets/{dataset}/tasks", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 200, body = TaskList), (status = 404, body = Problem)))]
+async fn list_tasks(
+    State(s): State<Service>,
+    Path(key): Path<String>,
+) -> ApiResult<axum::Json<TaskList>> {
+    Ok(axum::Json(TaskList {
+        tasks: s.tasks(&key).await?,
+    }))
+}
+
+/// Upload rows, all or nothing: JSON, or `text/csv` with header `task,<columns>`.
+#[utoipa::path(post, path = "/v1/datasets/{dataset}/observations", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name"), UploadQuery),
+    request_body(content(
+        (ObservationsUpload = "application/json"),
+        (String = "text/csv", example = json!("task,p1,c4\n0g,0.0,0.1213\n0g,0.03,0.1219\n"))
+    )),
+    responses((status = 201, body = Inserted), (status = 400, body = Problem), (status = 404, body = Problem),
+        (status = 413, body = Problem), (status = 415, body = Problem), (status = 422, body = Problem)))]
+async fn upload_observations(
+    State(s): State<Service>,
+    Path(key): Path<String>,
+    Query(q): Query<UploadQuery>,
+    req: Request,
+) -> ApiResult<impl IntoResponse> {
+    let media = media_type(req.headers());
+    let bytes = Bytes::from_request(req, &())
+        .await
+        .map_err(bytes_rejection)?;
+    let columns = s.dataset(&key).await?.columns;
+    let rows = if media == "text/csv" {
+        parse_csv(&bytes, &columns)?
+    } else if is_json(&media) {
+        let upload: ObservationsUpload = parse_json(&bytes)?;
+        parse_json_rows(&upload.observations, &columns)?
+    } else {
+        return Err(ServiceError::UnsupportedMediaType(media).into());
+    };
+    let inserted = s.insert_observations(&key, rows, q.create_tasks).await?;
+    Ok((StatusCode::CREATED, axum::Json(Inserted { inserted })))
+}
+
+/// A page of rows, oldest first.
+#[utoipa::path(get, path = "/v1/datasets/{dataset}/observations", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name"), ObservationQuery),
+    responses((status = 200, body = ObservationPage), (status = 404, body = Problem), (status = 422, body = Problem)))]
+async fn list_observations(
+    State(s): State<Service>,
+    Path(key): Path<String>,
+    Query(q): Query<ObservationQuery>,
+) -> ApiResult<axum::Json<ObservationPage>> {
+    Ok(axum::Json(s.observations(&key, q).await?))
+}

@@ -1,0 +1,131 @@
+//! Extractors that own their rejections: malformed input gets our problem+json naming the field,
+//! never axum's plain-text default.
+
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::{StatusCode, header, request::Parts};
+use serde::de::DeserializeOwned;
+
+use super::error::ApiError;
+use crate::service::{FieldError, ServiceError};
+
+/// A JSON body.
+pub struct Json<T>(pub T);
+
+/// 413 for a body over the limit, 400 for one that could not be read.
+pub fn bytes_rejection(r: BytesRejection) -> ServiceError {
+    if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        ServiceError::TooLarge
+    } else {
+        ServiceError::Malformed {
+            detail: r.body_text(),
+            field: None,
+        }
+    }
+}
+
+/// The media type of a request, lower-cased, without parameters.
+pub fn media_type(parts: &axum::http::HeaderMap) -> String {
+    parts
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .map(|v| v.trim().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+/// Whether a media type is JSON (`application/json`, `application/*+json`).
+pub fn is_json(media: &str) -> bool {
+    media == "application/json" || (media.starts_with("application/") && media.ends_with("+json"))
+}
+
+/// Parses JSON into `T`: syntax errors are 400, type errors 422 naming the field's path.
+pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ServiceError> {
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        let message = strip_position(&inner.to_string());
+        let field = if path == "." { "body".to_owned() } else { path };
+        match inner.classify() {
+            serde_json::error::Category::Data => {
+                ServiceError::Invalid(vec![FieldError::new(field, message)])
+            }
+            _ => ServiceError::Malformed {
+                detail: format!("malformed JSON: {inner}"),
+                field: None,
+            },
+        }
+    })?;
+    de.end().map_err(|e| ServiceError::Malformed {
+        detail: format!("malformed JSON: {e}"),
+        field: None,
+    })?;
+    Ok(value)
+}
+
+/// serde_json's messages end in " at line L column C", which means nothing to an API client.
+fn strip_position(message: &str) -> String {
+    match message.rfind(" at line ") {
+        Some(i) => message[..i].to_owned(),
+        None => message.to_owned(),
+    }
+}
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Json<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+        let media = media_type(req.headers());
+        if !is_json(&media) {
+            return Err(ApiError(ServiceError::UnsupportedMediaType(media)));
+        }
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(bytes_rejection)?;
+        Ok(Json(parse_json(&bytes)?))
+    }
+}
+
+/// A query string.
+pub struct Query<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for Query<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, ApiError> {
+        let query = parts.uri.query().unwrap_or_default();
+        let de = serde_urlencoded::Deserializer::new(form_urlencoded::parse(query.as_bytes()));
+        serde_path_to_error::deserialize(de)
+            .map(Query)
+            .map_err(|e| {
+                let path = e.path().to_string();
+                let field = if path == "." {
+                    "query".to_owned()
+                } else {
+                    path
+                };
+                ApiError(ServiceError::invalid(field, e.into_inner().to_string()))
+            })
+    }
+}
+
+/// Path parameters.
+pub struct Path<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for Path<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ApiError> {
+        axum::extract::Path::<T>::from_request_parts(parts, state)
+            .await
+            .map(|p| Path(p.0))
+            .map_err(|r| {
+                ApiError(ServiceError::Malformed {
+                    detail: r.body_text(),
+                    field: Some("path".into()),
+                })
+            })
+    }
+}
