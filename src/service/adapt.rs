@@ -193,7 +193,7 @@ impl Service {
                     &stored,
                 )
                 .await?;
-            return Ok(AdaptOutcome::Queued(self.model(&new_id).await?));
+            return Ok(AdaptOutcome::Queued(self.accepted(&new_id).await?));
         }
 
         let optimize = req.optimize == AdaptMode::NewTask;

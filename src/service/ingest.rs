@@ -1,6 +1,6 @@
 //! Observation upload (JSON or CSV), all or nothing, and paging through stored rows.
 
-use std::collections::{BTreeMap, BTreeSet, HashSet};
+use std::collections::{BTreeMap, HashSet};
 
 use serde_json::{Map, Value};
 
@@ -173,11 +173,13 @@ impl Service {
             .into_iter()
             .map(|t| t.name)
             .collect();
-        let unknown: BTreeSet<&str> = rows
-            .iter()
-            .map(|r| r.task.as_str())
-            .filter(|t| !known.contains(*t))
-            .collect();
+        // New tasks are created in the order they first appear in the upload.
+        let mut unknown: Vec<&str> = Vec::new();
+        for r in &rows {
+            if !known.contains(&r.task) && !unknown.contains(&r.task.as_str()) {
+                unknown.push(&r.task);
+            }
+        }
         let mut new_tasks = Vec::new();
         if !unknown.is_empty() {
             if !create_tasks {

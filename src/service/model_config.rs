@@ -19,6 +19,7 @@ use crate::store::tasks::Task;
 /// `task_similarity`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[schema(example = json!({"type": "features", "dim": 2}))]
 pub enum TaskSimilarityConfig {
     /// Learned task features (the default, `dim` 2).
     Features {
@@ -69,6 +70,7 @@ fn yes() -> bool {
 /// `objective`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[schema(example = json!({"type": "cross_validation", "folds": 4}))]
 pub enum ObjectiveConfig {
     /// `log p(y | X)`.
     MarginalLikelihood,

@@ -77,7 +77,16 @@ impl Service {
                 &[],
             )
             .await?;
-        self.model(&id).await
+        self.accepted(&id).await
+    }
+
+    /// The model as the request that queued it left it (a worker may already have claimed it).
+    pub(crate) async fn accepted(&self, id: &str) -> ServiceResult<ModelView> {
+        let mut view = self.model(id).await?;
+        if view.status == "training" {
+            view.status = "queued".into();
+        }
+        Ok(view)
     }
 
     /// Stores a queued model (and, for a retrain, the rows it adds) and wakes the workers.

@@ -279,6 +279,7 @@ pub struct ValuesIn {
 /// How much an adaptation re-optimizes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
+#[schema(example = "new_task")]
 pub enum AdaptMode {
     /// Optimize only the new task's features (synchronous).
     #[default]

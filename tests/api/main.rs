@@ -1,1 +1,9 @@
-//! API tests.
+//! The API driven over HTTP: the real app on 127.0.0.1:0 with a temporary SQLite file.
+
+mod bad_input;
+mod datasets;
+mod flow;
+mod helpers;
+mod jobs;
+mod openapi;
+mod recovery;
