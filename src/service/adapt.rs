@@ -309,6 +309,7 @@ impl Service {
             id: id.clone(),
             dataset_id: Some(dataset_id.to_owned()),
             inputs: parent.inputs.clone(),
+            descriptors: parent.descriptors.clone(),
             outputs: posteriors,
         }));
         Ok(AdaptOutcome::Ready(self.model(&id).await?))

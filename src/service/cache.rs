@@ -18,6 +18,8 @@ pub struct LoadedModel {
     pub dataset_id: Option<String>,
     /// The input columns.
     pub inputs: Vec<String>,
+    /// The task attributes a `descriptors` model predicts unseen tasks from.
+    pub descriptors: Option<Vec<String>>,
     /// Per output, by output name.
     pub outputs: Vec<(String, Posterior)>,
 }
@@ -133,5 +135,91 @@ impl ModelCache {
             loading.remove(id);
         }
         result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use mtgp_gp::{
+        FittedModel, Hyperparameters, ModelHyperparameters, ModelKind, ModelSpec, TrainingData,
+    };
+
+    use super::*;
+
+    /// A pooled one-task model on `n` rows.
+    fn model(id: &str, n: usize) -> Arc<LoadedModel> {
+        let x: Vec<f64> = (0..n).map(|i| i as f64 / n as f64).collect();
+        let y: Vec<f64> = x.iter().map(|x| x.sin()).collect();
+        let data = TrainingData::new(x, 1, vec![0; n], y, vec!["a".into()], vec![]).unwrap();
+        let spec = ModelSpec {
+            kind: ModelKind::Pooled,
+            ..ModelSpec::default()
+        };
+        let h = Hyperparameters {
+            signal_variance: 1.0,
+            lengthscales: vec![0.3],
+            noise_variance: 1e-2,
+            ..Hyperparameters::default()
+        };
+        let fitted = FittedModel::new(spec, data, ModelHyperparameters::Shared(h)).unwrap();
+        Arc::new(LoadedModel {
+            id: id.into(),
+            dataset_id: None,
+            inputs: vec!["x".into()],
+            descriptors: None,
+            outputs: vec![("y".into(), fitted.posterior().unwrap())],
+        })
+    }
+
+    #[test]
+    fn evicts_the_least_recently_used_beyond_the_byte_budget() {
+        let (a, b, c) = (model("a", 40), model("b", 40), model("c", 40));
+        let size = a.memory_bytes();
+        assert_eq!(size, b.memory_bytes());
+        let cache = ModelCache::new(2 * size);
+        cache.insert(a);
+        cache.insert(b);
+        assert!(cache.get("a").is_some()); // a is now the most recent
+        cache.insert(c);
+        assert_eq!(cache.len(), 2);
+        assert!(cache.get("b").is_none());
+        assert!(cache.get("a").is_some() && cache.get("c").is_some());
+        cache.remove("a");
+        assert_eq!(cache.len(), 1);
+    }
+
+    #[test]
+    fn keeps_the_newest_model_even_over_budget() {
+        let cache = ModelCache::new(1);
+        cache.insert(model("a", 10));
+        cache.insert(model("b", 10));
+        assert_eq!(cache.len(), 1);
+        assert!(cache.get("b").is_some());
+    }
+
+    #[tokio::test]
+    async fn concurrent_misses_load_once() {
+        let cache = Arc::new(ModelCache::new(usize::MAX));
+        let loads = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let tasks: Vec<_> = (0..8)
+            .map(|_| {
+                let (cache, loads) = (cache.clone(), loads.clone());
+                tokio::spawn(async move {
+                    cache
+                        .get_or_load("m", || async {
+                            loads.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+                            Ok::<_, ()>(Arc::try_unwrap(model("m", 5)).unwrap())
+                        })
+                        .await
+                        .unwrap()
+                })
+            })
+            .collect();
+        for t in tasks {
+            t.await.unwrap();
+        }
+        assert_eq!(loads.load(std::sync::atomic::Ordering::SeqCst), 1);
+        assert_eq!(cache.len(), 1);
     }
 }

@@ -553,6 +553,21 @@ fn initial_hyperparameters(
             ));
         }
     }
+    let want = if cfg.kernel == DataKernel::Se {
+        1
+    } else {
+        data.dim()
+    };
+    if h.lengthscales.len() != want {
+        return Err(ServiceError::invalid(
+            format!("{field}.lengthscales"),
+            format!(
+                "expected {want} length scale(s) for kernel {:?} on {} input(s)",
+                cfg.kernel,
+                data.dim()
+            ),
+        ));
+    }
     if h.lengthscales.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
         return Err(ServiceError::invalid(
             format!("{field}.lengthscales"),

@@ -8,7 +8,7 @@ use mtgp_gp::{FittedModel, Progress};
 use serde_json::{Value, json};
 
 use super::cache::LoadedModel;
-use super::model_config::ModelConfig;
+use super::model_config::{ModelConfig, TaskSimilarityConfig};
 use super::types::{ModelTask, ModelTasks, ModelView, OutputTasks};
 use super::{Service, ServiceError, ServiceResult, blocking};
 use crate::jobs::TrainingSnapshot;
@@ -172,10 +172,15 @@ impl Service {
                             .map_err(|e| ServiceError::Internal(e.into()))?;
                         posteriors.push((o.output, posterior));
                     }
+                    let descriptors = match config.task_similarity {
+                        TaskSimilarityConfig::Descriptors { attributes, .. } => Some(attributes),
+                        _ => None,
+                    };
                     Ok(LoadedModel {
                         id,
                         dataset_id: m.dataset_id,
                         inputs: config.inputs,
+                        descriptors,
                         outputs: posteriors,
                     })
                 })

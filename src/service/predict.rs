@@ -22,6 +22,8 @@ use super::{FieldError, Service, ServiceError, ServiceResult, blocking};
 pub const INLINE_WORK: usize = 2_000_000;
 /// Most points in one request.
 pub const MAX_POINTS: usize = 100_000;
+/// Most points with `full_covariance` (the answer holds `p²` numbers).
+pub const MAX_COVARIANCE_POINTS: usize = 2_000;
 
 /// The task's index in every output of `model`, or a 422 naming `field`.
 fn task_index(model: &LoadedModel, task: &str, field: &str) -> ServiceResult<usize> {
@@ -102,12 +104,23 @@ impl Service {
     pub async fn predict(&self, id: &str, req: PredictRequest) -> ServiceResult<PredictResponse> {
         let model = self.loaded(id).await?;
         let points = flatten_points(&req.inputs, model.inputs.len())?;
-        let task = task_index(&model, &req.task, "task")?;
+        if req.full_covariance && req.inputs.len() > MAX_COVARIANCE_POINTS {
+            return Err(ServiceError::invalid(
+                "full_covariance",
+                format!("at most {MAX_COVARIANCE_POINTS} points with the full covariance"),
+            ));
+        }
         let options = PredictOptions {
             full_covariance: req.full_covariance,
         };
         let p = req.inputs.len();
-        let predictions = predict_points(model, task, points, options).await?;
+        let predictions = match task_index(&model, &req.task, "task") {
+            Ok(task) => predict_points(model, task, points, options).await?,
+            Err(unknown) => self
+                .predict_unseen(model, &req.task, points, options)
+                .await
+                .map_err(|_| unknown)?,
+        };
         let outputs = predictions
             .into_iter()
             .map(|(name, pr)| {
@@ -191,6 +204,49 @@ impl Service {
 }
 
 impl Service {
+    /// Zero-shot prediction of a task the model has no rows of, from its attributes in the
+    /// dataset (`descriptors` models only).
+    async fn predict_unseen(
+        &self,
+        model: Arc<LoadedModel>,
+        task: &str,
+        points: Vec<f64>,
+        options: PredictOptions,
+    ) -> ServiceResult<Vec<(String, Prediction)>> {
+        let (Some(names), Some(dataset)) = (&model.descriptors, &model.dataset_id) else {
+            return Err(ServiceError::invalid("task", "unknown task"));
+        };
+        let attrs = self
+            .store
+            .tasks(dataset)
+            .await?
+            .into_iter()
+            .find(|t| t.name == task);
+        let attributes: Vec<f64> = names
+            .iter()
+            .map(|a| {
+                attrs
+                    .as_ref()
+                    .and_then(|t| t.attributes.get(a))
+                    .and_then(serde_json::Value::as_f64)
+            })
+            .collect::<Option<_>>()
+            .ok_or_else(|| ServiceError::invalid("task", "no attributes"))?;
+        blocking(move || -> ServiceResult<Vec<(String, Prediction)>> {
+            model
+                .outputs
+                .iter()
+                .map(|(name, post)| {
+                    Ok((
+                        name.clone(),
+                        post.predict_attributes(&attributes, &points, options)?,
+                    ))
+                })
+                .collect()
+        })
+        .await?
+    }
+
     /// Predictions (latent and noisy variances) of task `task` at `points` (row-major, the model's
     /// input width), per output: the Open Inference Protocol view.
     pub async fn predict_flat(

@@ -298,6 +298,22 @@ async fn every_bad_input_is_a_clear_4xx_and_writes_nothing() {
             422,
             Some("columns[1]"),
         ),
+        json_case(
+            "/v1/models",
+            model(
+                json!({"optimize": false, "hyperparameters": {"c4": {"signal_variance": 1.0, "lengthscales": [1.0, 2.0], "noise_variance": 1e-3}}}),
+            ),
+            422,
+            Some("hyperparameters.c4.lengthscales"),
+        ),
+        json_case(
+            "/v1/models",
+            model(
+                json!({"hyperparameters": {"c9": {"signal_variance": 1.0, "lengthscales": [1.0], "noise_variance": 1e-3}}}),
+            ),
+            422,
+            Some("hyperparameters.c9"),
+        ),
         // Predicting a task the model does not know.
         json_case(
             &predict,

@@ -267,3 +267,66 @@ async fn a_model_survives_a_restart_and_multi_output_predicts_every_output() {
     app.stop().await;
     drop(dir);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_descriptors_model_predicts_a_load_it_has_no_rows_of() {
+    let app = spawn_app(1).await;
+    app.post_json(
+        "/v1/datasets",
+        &json!({"name": "bha", "columns": COLUMNS}),
+        201,
+    )
+    .await;
+    for load in [0, 78, 200, 300, 430, 600] {
+        let task = json!({"name": format!("{load}g"), "attributes": {"load_g": load}});
+        app.post_json("/v1/datasets/bha/tasks", &task, 201).await;
+    }
+    let (train_csv, held) = split_task(simulated_csv("small"), "430g");
+    expect(
+        app.post_csv("/v1/datasets/bha/observations", train_csv)
+            .await,
+        201,
+    )
+    .await;
+    let mut cfg = quick_config("bha", &["c4"]);
+    cfg["task_similarity"] = json!({"type": "descriptors", "attributes": ["load_g"]});
+    let id = app.post_json("/v1/models", &cfg, 202).await["id"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    assert_eq!(
+        app.wait_model(&id, Duration::from_secs(120)).await["status"],
+        "ready"
+    );
+
+    let inputs: Vec<Vec<f64>> = held.iter().step_by(10).map(|r| vec![r[0]]).collect();
+    let p = app
+        .post_json(
+            &format!("/v1/models/{id}/predict"),
+            &json!({"task": "430g", "inputs": inputs}),
+            200,
+        )
+        .await;
+    let store = open_store(&app.db_url).await;
+    let fitted: FittedModel =
+        serde_json::from_str(&store.model_outputs(&id).await.unwrap()[0].fitted).unwrap();
+    assert!(fitted.data().task_index("430g").is_none());
+    let flat: Vec<f64> = inputs.iter().flatten().copied().collect();
+    let expected = fitted
+        .posterior()
+        .unwrap()
+        .predict_attributes(&[430.0], &flat, PredictOptions::default())
+        .unwrap();
+    assert_eq!(floats(&p["outputs"]["c4"]["mean"]), expected.mean);
+    // A task with no attributes to go on is still unknown.
+    expect(
+        app.post(
+            &format!("/v1/models/{id}/predict"),
+            &json!({"task": "999g", "inputs": [[0.1]]}),
+        )
+        .await,
+        422,
+    )
+    .await;
+    app.stop().await;
+}
