@@ -10,6 +10,7 @@ pub mod model_config;
 pub mod models;
 pub mod predict;
 pub mod types;
+pub mod validate;
 
 use std::sync::Arc;
 

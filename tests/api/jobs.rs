@@ -167,3 +167,75 @@ async fn shutdown_hands_a_running_job_back_to_the_queue() {
     let jobs = store.jobs_of(&id).await.unwrap();
     assert_eq!((jobs[0].state.as_str(), jobs[0].attempts), ("queued", 0));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn adapt_none_conditions_a_known_task_and_all_queues_a_retrain() {
+    let app = spawn_app(0).await;
+    let (train_csv, held) = split_task(simulated_csv("small"), "430g");
+    dataset_from_csv(&app, "bha", &train_csv).await;
+    let id = app
+        .post_json("/v1/models", &quick_config("bha", &["c4"]), 202)
+        .await["id"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    app.run_one().await;
+
+    // Two more rows of a known load, no optimization: a ready child with the parent's
+    // hyperparameters and two more rows.
+    let rows_0g = split_task(simulated_csv("small"), "0g").1;
+    let two: Vec<Value> = [3, 7]
+        .iter()
+        .map(|&i| values_row(&rows_0g[i], &COLUMNS))
+        .collect();
+    let child = app
+        .post_json(
+            &format!("/v1/models/{id}/adapt"),
+            &json!({"task": "0g", "observations": two, "optimize": "none"}),
+            201,
+        )
+        .await;
+    let parent = app.get_json(&format!("/v1/models/{id}"), 200).await;
+    let (p, c) = (
+        &parent["training"]["outputs"]["c4"],
+        &child["training"]["outputs"]["c4"],
+    );
+    assert_eq!(c["n"].as_u64(), Some(p["n"].as_u64().unwrap() + 2));
+    assert_eq!(c["hyperparameters"], p["hyperparameters"]);
+    assert_eq!(
+        app.get_json("/v1/datasets/bha", 200).await["observation_count"],
+        257
+    );
+
+    // A new load with a full retrain: 202, queued, then ready after one worker step.
+    let three: Vec<Value> = [0, 25, 50]
+        .iter()
+        .map(|&i| values_row(&held[i], &COLUMNS))
+        .collect();
+    let retrain = app
+        .post_json(
+            &format!("/v1/models/{id}/adapt"),
+            &json!({"task": "430g", "observations": three, "optimize": "all"}),
+            202,
+        )
+        .await;
+    assert_eq!(
+        (retrain["status"].as_str(), retrain["parent"].as_str()),
+        (Some("queued"), Some(id.as_str()))
+    );
+    let rid = retrain["id"].as_str().unwrap().to_owned();
+    assert!(matches!(
+        app.run_one().await,
+        Outcome::Succeeded { ready: true, .. }
+    ));
+    let done = app.get_json(&format!("/v1/models/{rid}"), 200).await;
+    assert_eq!(done["training"]["outputs"]["c4"]["n"], 258);
+    assert_eq!(
+        done["training"]["outputs"]["c4"]["hyperparameters"]["task_features"]
+            .as_object()
+            .unwrap()
+            .len(),
+        6
+    );
+    app.stop().await;
+}
