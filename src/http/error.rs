@@ -151,5 +151,22 @@ pub async fn not_found() -> ApiError {
     ApiError(ServiceError::NotFound("route".into()))
 }
 
+/// 405 for a known path with another method, as a problem.
+pub async fn method_not_allowed() -> Response {
+    let problem = Problem {
+        kind: "https://mtgp.dev/problems/method-not-allowed".into(),
+        title: "Method not allowed".into(),
+        status: 405,
+        detail: "this path does not take that method".into(),
+        errors: vec![],
+    };
+    let mut response = (StatusCode::METHOD_NOT_ALLOWED, Json(problem)).into_response();
+    response.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("application/problem+json"),
+    );
+    response
+}
+
 /// What a `/v1` handler returns.
 pub type ApiResult<T> = Result<T, ApiError>;

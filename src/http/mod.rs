@@ -45,6 +45,7 @@ pub fn app(service: Service, settings: &HttpSettings) -> Router {
             get(move || async move { ([(header::CONTENT_TYPE, "application/json")], doc_json) }),
         )
         .fallback(error::not_found)
+        .method_not_allowed_fallback(error::method_not_allowed)
         .with_state(service)
         .layer(
             ServiceBuilder::new()

@@ -410,5 +410,13 @@ async fn every_bad_input_is_a_clear_4xx_and_writes_nothing() {
         assert!(body["errors"][0]["field"].is_string(), "{q}: {body}");
     }
     expect(app.get("/v1/no/such/route").await, 404).await;
+    let put = app
+        .client
+        .put(app.url("/v1/datasets"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(put.status(), 405);
+    assert_eq!(put.headers()["content-type"], "application/problem+json");
     app.stop().await;
 }
