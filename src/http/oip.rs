@@ -231,20 +231,19 @@ async fn infer(
     }
     let mut data = Vec::new();
     flatten(&x.data, &mut data)?;
-    let n = match x.shape.as_slice() {
-        [n, _] | [n] if *n >= 1 && x.shape.iter().product::<i64>() == data.len() as i64 => {
-            *n as usize
-        }
-        _ => {
-            return Err(ServiceError::invalid(
-                "inputs[0].shape",
-                "must be [n, D] and match the data",
-            )
-            .into());
-        }
-    };
-    let predictions = s.predict_flat(&id, &task, data).await?;
+    let elements = x
+        .shape
+        .iter()
+        .try_fold(1i64, |a, &b| if b >= 1 { a.checked_mul(b) } else { None });
+    if !matches!(x.shape.len(), 1 | 2) || elements != Some(data.len() as i64) {
+        return Err(
+            ServiceError::invalid("inputs[0].shape", "must be [n, D] and match the data").into(),
+        );
+    }
+    let width = x.shape.get(1).copied().unwrap_or(1);
+    let predictions = s.predict_flat(&id, &task, data, width).await?;
     let k = predictions.len();
+    let n = predictions.first().map_or(0, |(_, p)| p.mean.len());
     let names: Vec<&str> = predictions.iter().map(|(n, _)| n.as_str()).collect();
     let shape = if k == 1 { vec![n] } else { vec![n, k] };
     let tensor = |name: &str, pick: &dyn Fn(&mtgp_gp::Prediction) -> &Vec<f64>| InferOutput {

@@ -248,16 +248,17 @@ impl Service {
     }
 
     /// Predictions (latent and noisy variances) of task `task` at `points` (row-major, the model's
-    /// input width), per output: the Open Inference Protocol view.
+    /// input width, which `width` must state), per output: the Open Inference Protocol view.
     pub async fn predict_flat(
         &self,
         id: &str,
         task: &str,
         points: Vec<f64>,
+        width: i64,
     ) -> ServiceResult<Vec<(String, Prediction)>> {
         let model = self.loaded(id).await?;
         let d = model.inputs.len();
-        if points.is_empty() || points.len() % d != 0 {
+        if width != d as i64 || points.is_empty() || points.len() % d != 0 {
             return Err(ServiceError::invalid(
                 "inputs",
                 format!("expected n × {d} values"),

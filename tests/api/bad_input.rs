@@ -339,6 +339,24 @@ async fn every_bad_input_is_a_clear_4xx_and_writes_nothing() {
             422,
             None,
         ),
+        json_case(
+            &format!("/v2/models/{ready}/infer"),
+            json!({"parameters": {"task": "0g"}, "inputs": [{"name": "x", "datatype": "FP64", "shape": [1, 2], "data": [0.1, 0.2]}]}),
+            422,
+            None,
+        ),
+        json_case(
+            &format!("/v2/models/{ready}/infer"),
+            json!({"parameters": {"task": "0g"}, "inputs": [{"name": "x", "datatype": "FP64", "shape": [i64::MAX, 2], "data": [0.1, 0.2]}]}),
+            422,
+            None,
+        ),
+        json_case(
+            &format!("/v2/models/{ready}/infer"),
+            json!({"inputs": [{"name": "x", "datatype": "FP64", "shape": [1, 1], "data": [0.1]}]}),
+            422,
+            None,
+        ),
         // A model not ready.
         json_case(
             &format!("/v1/models/{queued}/predict"),
