@@ -197,12 +197,14 @@ impl Worker {
                 })
             }
             Ok(Err(GpError::Cancelled)) if !stopped_by_user.load(Ordering::SeqCst) => {
-                self.runtime.block_on(self.store.release_job(job.id))?;
+                self.runtime
+                    .block_on(self.store.release_job(job.id, &self.owner))?;
                 tracing::info!("handed back to the queue");
                 Ok(Outcome::Released { model_id })
             }
             Ok(Err(GpError::Cancelled)) => {
-                self.runtime.block_on(self.store.cancel_job(job.id))?;
+                self.runtime
+                    .block_on(self.store.cancel_job(job.id, &self.owner))?;
                 tracing::info!("cancelled");
                 Ok(Outcome::Cancelled { model_id })
             }

@@ -212,29 +212,34 @@ impl Store {
         Ok(())
     }
 
-    /// Ends a job that stopped because its model was cancelled.
+    /// Ends a job that stopped because its model was cancelled (only while `owner` holds it: a
+    /// job whose lease ran out may already be another worker's).
     #[tracing::instrument(skip_all, fields(job_id))]
-    pub async fn cancel_job(&self, job_id: i64) -> Result<(), StoreError> {
+    pub async fn cancel_job(&self, job_id: i64, owner: &str) -> Result<(), StoreError> {
         sqlx::query(
             "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $2 WHERE id = $1 AND state = 'running'",
+             updated_at = $2 WHERE id = $1 AND state = 'running' AND lease_owner = $3",
         )
         .bind(job_id)
         .bind(now_text())
+        .bind(owner)
         .execute(self.pool())
         .await?;
         Ok(())
     }
 
-    /// Hands a running job back to the queue (shutdown): the interrupted claim does not count.
+    /// Hands a running job `owner` holds back to the queue (shutdown): the interrupted claim does
+    /// not count.
     #[tracing::instrument(skip_all, fields(job_id))]
-    pub async fn release_job(&self, job_id: i64) -> Result<(), StoreError> {
+    pub async fn release_job(&self, job_id: i64, owner: &str) -> Result<(), StoreError> {
         sqlx::query(
             "UPDATE jobs SET state = 'queued', attempts = attempts - 1, lease_owner = NULL, \
-             lease_expires_at = NULL, updated_at = $2 WHERE id = $1 AND state = 'running'",
+             lease_expires_at = NULL, updated_at = $2 \
+             WHERE id = $1 AND state = 'running' AND lease_owner = $3",
         )
         .bind(job_id)
         .bind(now_text())
+        .bind(owner)
         .execute(self.pool())
         .await?;
         Ok(())

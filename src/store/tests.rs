@@ -179,7 +179,15 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
         .await
         .unwrap()
         .unwrap();
-    store.release_job(job.id).await.unwrap();
+    store.release_job(job.id, "someone else").await.unwrap();
+    assert!(
+        store
+            .claim_job("w", now_millis() + 60_000)
+            .await
+            .unwrap()
+            .is_none()
+    );
+    store.release_job(job.id, "w").await.unwrap();
     let again = store
         .claim_job("w", now_millis() + 60_000)
         .await
