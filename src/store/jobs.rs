@@ -251,6 +251,16 @@ impl Store {
     pub async fn requeue_expired(&self, now_ms: i64) -> Result<u64, StoreError> {
         let mut tx = self.write_tx().await?;
         let now = now_text();
+        // A dead worker's job whose model was cancelled meanwhile just ends.
+        sqlx::query(
+            "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
+             updated_at = $2 WHERE state = 'running' AND lease_expires_at < $1 \
+             AND model_id IN (SELECT id FROM models WHERE status NOT IN ('queued', 'training'))",
+        )
+        .bind(now_ms)
+        .bind(&now)
+        .execute(&mut *tx)
+        .await?;
         let exhausted: Vec<(i64, String, String)> = sqlx::query_as(
             "UPDATE jobs SET state = 'failed', error = 'the worker stopped responding too often', \
              lease_owner = NULL, lease_expires_at = NULL, updated_at = $3 \

@@ -245,3 +245,24 @@ async fn a_failed_job_fails_its_model_and_cancels_its_siblings() {
         .collect();
     assert_eq!(states, ["failed", "cancelled"]);
 }
+
+#[tokio::test]
+async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .await
+        .unwrap();
+    store.claim_job("w", 1000).await.unwrap().unwrap();
+    store.cancel_model("m").await.unwrap();
+    assert_eq!(store.requeue_expired(2000).await.unwrap(), 0);
+    let states: Vec<String> = store
+        .jobs_of("m")
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|j| j.state)
+        .collect();
+    assert_eq!(states, ["cancelled"]);
+}
