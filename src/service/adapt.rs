@@ -198,47 +198,44 @@ impl Service {
 
         let optimize = req.optimize == AdaptMode::NewTask;
         let task = req.task.clone();
-        let started = Instant::now();
         let work = parent.clone();
-        let adapted: Vec<(String, Adapted)> =
-            blocking(move || -> ServiceResult<Vec<(String, Adapted)>> {
-                work.outputs
-                    .iter()
-                    .map(|(name, post)| {
-                        let y = &targets[name];
-                        let a = match post.model().data().task_index(&task) {
-                            Some(t) => post.condition(t, &points, y)?,
-                            None => post.adapt(
-                                NewTask {
-                                    name: task.clone(),
-                                    attributes: descriptor.clone(),
-                                    inputs: points.clone(),
-                                    outputs: y.clone(),
-                                },
-                                AdaptOptions {
-                                    optimize,
-                                    ..AdaptOptions::default()
-                                },
-                            )?,
-                        };
-                        Ok((name.clone(), a))
-                    })
-                    .collect()
-            })
-            .await??;
-        let seconds = started.elapsed().as_secs_f64();
-        self.store_adapted(
-            &parent,
-            id,
-            &cfg,
-            &dataset.id,
-            adapted,
-            seconds,
-            optimize,
-            &new_tasks,
-            &stored,
-        )
-        .await
+        // The adaptation and everything derived from the child factors (reports, the JSON of the
+        // fitted outputs) run off the runtime.
+        let records = blocking(move || -> ServiceResult<AdaptedRecords> {
+            let started = Instant::now();
+            let adapted = work
+                .outputs
+                .iter()
+                .map(|(name, post)| {
+                    let y = &targets[name];
+                    let a = match post.model().data().task_index(&task) {
+                        Some(t) => post.condition(t, &points, y)?,
+                        None => post.adapt(
+                            NewTask {
+                                name: task.clone(),
+                                attributes: descriptor.clone(),
+                                inputs: points.clone(),
+                                outputs: y.clone(),
+                            },
+                            AdaptOptions {
+                                optimize,
+                                ..AdaptOptions::default()
+                            },
+                        )?,
+                    };
+                    Ok((name.clone(), a))
+                })
+                .collect::<ServiceResult<Vec<(String, Adapted)>>>()?;
+            adapted_records(
+                &work.inputs,
+                adapted,
+                started.elapsed().as_secs_f64(),
+                optimize,
+            )
+        })
+        .await??;
+        self.store_adapted(&parent, id, &cfg, &dataset.id, records, &new_tasks, &stored)
+            .await
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -248,46 +245,16 @@ impl Service {
         parent_id: &str,
         cfg: &ModelConfig,
         dataset_id: &str,
-        adapted: Vec<(String, Adapted)>,
-        seconds: f64,
-        optimized: bool,
+        records: AdaptedRecords,
         new_tasks: &[NewTaskRow],
         rows: &[NewObservation],
     ) -> ServiceResult<AdaptOutcome> {
-        let internal = |e: serde_json::Error| ServiceError::Internal(e.into());
-        let mut outputs = Vec::new();
-        let mut reports = BTreeMap::new();
-        let mut snapshot = TrainingSnapshot {
-            inputs: parent.inputs.clone(),
-            outputs: BTreeMap::new(),
-        };
-        let mut posteriors = Vec::new();
-        for (name, a) in adapted {
-            let fm = &a.model;
-            let report = json!({
-                "hyperparameters": hyperparameters_view(fm.hyperparameters(), fm.data().task_names()),
-                "objective": finite_or_null(a.report.objective),
-                "log_marginal_likelihood": fm.log_marginal_likelihood().ok().map_or(Value::Null, finite_or_null),
-                "n": fm.data().len(),
-                "seconds": seconds,
-                "restarts": [],
-                "adaptation": {"optimized": optimized, "starts": a.report.starts},
-            });
-            outputs.push(ModelOutput {
-                output: name.clone(),
-                fitted: serde_json::to_string(fm).map_err(internal)?,
-                report: report.to_string(),
-            });
-            snapshot.outputs.insert(
-                name.clone(),
-                OutputSnapshot {
-                    spec: fm.spec().clone(),
-                    data: fm.data().clone(),
-                },
-            );
-            reports.insert(name.clone(), report);
-            posteriors.push((name, a.posterior));
-        }
+        let AdaptedRecords {
+            outputs,
+            snapshot,
+            reports,
+            posteriors,
+        } = records;
         let id = new_id();
         let ready = ReadyModel {
             model: NewModel {
@@ -296,7 +263,7 @@ impl Service {
                 dataset_id: Some(dataset_id.to_owned()),
                 parent_id: Some(parent_id.to_owned()),
                 config: json!(cfg).to_string(),
-                snapshot: serde_json::to_string(&snapshot).map_err(internal)?,
+                snapshot,
                 outputs: posteriors.iter().map(|(n, _)| n.clone()).collect(),
             },
             training: json!({ "outputs": reports }).to_string(),
@@ -314,4 +281,65 @@ impl Service {
         }));
         Ok(AdaptOutcome::Ready(self.model(&id).await?))
     }
+}
+
+/// What the store and the cache get of an adaptation, built off the runtime.
+struct AdaptedRecords {
+    outputs: Vec<ModelOutput>,
+    /// The child's training snapshot, as JSON.
+    snapshot: String,
+    reports: BTreeMap<String, Value>,
+    posteriors: Vec<(String, mtgp_gp::Posterior)>,
+}
+
+/// Reports, stored fitted outputs and the snapshot of adapted outputs. Blocking: the JSON of
+/// `n` rows per output.
+fn adapted_records(
+    inputs: &[String],
+    adapted: Vec<(String, Adapted)>,
+    seconds: f64,
+    optimized: bool,
+) -> ServiceResult<AdaptedRecords> {
+    let internal = |e: serde_json::Error| ServiceError::Internal(e.into());
+    let mut outputs = Vec::new();
+    let mut reports = BTreeMap::new();
+    let mut snapshot = TrainingSnapshot {
+        inputs: inputs.to_vec(),
+        outputs: BTreeMap::new(),
+    };
+    let mut posteriors = Vec::new();
+    for (name, a) in adapted {
+        let fm = &a.model;
+        // The child's own factor gives the likelihood; `fm.log_marginal_likelihood()` would
+        // factor the covariance again.
+        let report = json!({
+            "hyperparameters": hyperparameters_view(fm.hyperparameters(), fm.data().task_names()),
+            "objective": finite_or_null(a.report.objective),
+            "log_marginal_likelihood": finite_or_null(a.posterior.log_marginal_likelihood()),
+            "n": fm.data().len(),
+            "seconds": seconds,
+            "restarts": [],
+            "adaptation": {"optimized": optimized, "starts": a.report.starts},
+        });
+        outputs.push(ModelOutput {
+            output: name.clone(),
+            fitted: serde_json::to_string(fm).map_err(internal)?,
+            report: report.to_string(),
+        });
+        snapshot.outputs.insert(
+            name.clone(),
+            OutputSnapshot {
+                spec: fm.spec().clone(),
+                data: fm.data().clone(),
+            },
+        );
+        reports.insert(name.clone(), report);
+        posteriors.push((name, a.posterior));
+    }
+    Ok(AdaptedRecords {
+        outputs,
+        snapshot: serde_json::to_string(&snapshot).map_err(internal)?,
+        reports,
+        posteriors,
+    })
 }

@@ -192,30 +192,36 @@ impl Service {
     /// Per output: task names, features, similarity matrix, rows per task.
     pub async fn model_tasks(&self, id: &str) -> ServiceResult<ModelTasks> {
         let m = self.loaded(id).await?;
-        let mut outputs = BTreeMap::new();
-        for (name, p) in &m.outputs {
-            let fm = p.model();
-            let features = fm.task_features();
-            let rows = fm.data().rows_per_task();
-            let tasks = fm
-                .data()
-                .task_names()
-                .iter()
-                .enumerate()
-                .map(|(i, t)| ModelTask {
-                    name: t.clone(),
-                    features: features.as_ref().and_then(|f| f.get(i).cloned()),
-                    rows: rows[i],
-                })
-                .collect();
-            outputs.insert(
-                name.clone(),
-                OutputTasks {
-                    tasks,
-                    similarity: fm.task_similarity(),
-                },
-            );
-        }
-        Ok(ModelTasks { outputs })
+        // The similarity matrices are kernel evaluations: off the runtime.
+        blocking(move || model_tasks_of(&m)).await
     }
+}
+
+/// Per output: task names, features, similarity matrix, rows per task.
+fn model_tasks_of(m: &LoadedModel) -> ModelTasks {
+    let mut outputs = BTreeMap::new();
+    for (name, p) in &m.outputs {
+        let fm = p.model();
+        let features = fm.task_features();
+        let rows = fm.data().rows_per_task();
+        let tasks = fm
+            .data()
+            .task_names()
+            .iter()
+            .enumerate()
+            .map(|(i, t)| ModelTask {
+                name: t.clone(),
+                features: features.as_ref().and_then(|f| f.get(i).cloned()),
+                rows: rows[i],
+            })
+            .collect();
+        outputs.insert(
+            name.clone(),
+            OutputTasks {
+                tasks,
+                similarity: fm.task_similarity(),
+            },
+        );
+    }
+    ModelTasks { outputs }
 }

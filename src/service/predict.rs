@@ -1,9 +1,7 @@
 //! Predict and evaluate against a cached posterior. A cached model costs no database call.
 //!
-//! Small requests run inline: a single point at n = 306 costs about 20 µs, less than a hop to the
-//! blocking pool. Anything whose work (`outputs × points × n²`, the triangular solves of the
-//! variances) exceeds [`INLINE_WORK`] goes to `spawn_blocking`, so the runtime's threads never
-//! stall on numerics.
+//! Every prediction, however small, runs on the blocking pool (`spawn_blocking`): the runtime's
+//! worker threads only parse, route and answer, so one large request never delays the others.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -18,8 +16,6 @@ use super::types::{
 };
 use super::{FieldError, Service, ServiceError, ServiceResult, blocking};
 
-/// Above this much work (`outputs × points × n²` flops, ≈ 1 ms) a request leaves the runtime.
-pub const INLINE_WORK: usize = 2_000_000;
 /// Most points in one request.
 pub const MAX_POINTS: usize = 100_000;
 /// Most points with `full_covariance` (the answer holds `p²` numbers).
@@ -43,20 +39,21 @@ pub async fn predict_points(
     points: Vec<f64>,
     options: PredictOptions,
 ) -> ServiceResult<Vec<(String, Prediction)>> {
-    let p = points.len() / model.inputs.len().max(1);
-    let work = model.outputs.len() * p.max(1) * model.max_rows().pow(2);
-    let run = move || -> ServiceResult<Vec<(String, Prediction)>> {
-        model
-            .outputs
-            .iter()
-            .map(|(name, post)| Ok((name.clone(), post.predict(task, &points, options)?)))
-            .collect()
-    };
-    if work <= INLINE_WORK {
-        run()
-    } else {
-        blocking(run).await?
-    }
+    blocking(move || predict_each(&model, task, &points, options)).await?
+}
+
+/// The predictions of every output, on the calling thread (call it off the runtime).
+fn predict_each(
+    model: &LoadedModel,
+    task: usize,
+    points: &[f64],
+    options: PredictOptions,
+) -> ServiceResult<Vec<(String, Prediction)>> {
+    model
+        .outputs
+        .iter()
+        .map(|(name, post)| Ok((name.clone(), post.predict(task, points, options)?)))
+        .collect()
 }
 
 /// Checks the points' shape and finiteness, into a row-major vector.
@@ -182,20 +179,24 @@ impl Service {
         let d = model.inputs.len();
         let points: Vec<f64> = rows.iter().flat_map(|r| r[..d].to_vec()).collect();
         let n = rows.len();
-        let predictions =
-            predict_points(model.clone(), task, points, PredictOptions::default()).await?;
-        let mut outputs = BTreeMap::new();
-        for (k, (name, pr)) in predictions.into_iter().enumerate() {
-            let y: Vec<f64> = rows.iter().map(|r| r[d + k]).collect();
-            outputs.insert(
-                name,
-                OutputMetrics {
-                    nll: mtgp_gp::nll(&pr, &y),
-                    rmse: mtgp_gp::rmse(&pr, &y),
-                    n,
-                },
-            );
-        }
+        // Prediction and metrics in one hop to the blocking pool.
+        let outputs = blocking(move || -> ServiceResult<BTreeMap<String, OutputMetrics>> {
+            let predictions = predict_each(&model, task, &points, PredictOptions::default())?;
+            let mut outputs = BTreeMap::new();
+            for (k, (name, pr)) in predictions.into_iter().enumerate() {
+                let y: Vec<f64> = rows.iter().map(|r| r[d + k]).collect();
+                outputs.insert(
+                    name,
+                    OutputMetrics {
+                        nll: mtgp_gp::nll(&pr, &y),
+                        rmse: mtgp_gp::rmse(&pr, &y),
+                        n,
+                    },
+                );
+            }
+            Ok(outputs)
+        })
+        .await??;
         Ok(EvaluateResponse {
             task: req.task,
             outputs,
