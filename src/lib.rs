@@ -18,7 +18,7 @@ use tokio::net::TcpListener;
 use config::Config;
 use jobs::{Worker, WorkerPool};
 use service::Service;
-use store::{Store, now_millis};
+use store::Store;
 
 /// A started application: database open and migrated, workers running, not yet listening.
 pub struct App {
@@ -28,18 +28,24 @@ pub struct App {
 }
 
 impl App {
-    /// Opens the database (creating the file, running migrations), re-queues jobs whose lease
-    /// expired, and starts the worker threads.
+    /// Opens the database (creating the file, running migrations), re-queues the jobs a previous
+    /// process left running, and starts the worker threads.
     pub async fn start(config: Config) -> anyhow::Result<Self> {
         telemetry::metrics_handle();
         let store = Store::connect(&config.database_url)
             .await
             .with_context(|| format!("opening {}", config.database_url))?;
-        let requeued = store.requeue_expired(now_millis()).await?;
-        if requeued > 0 {
-            tracing::info!(jobs = requeued, "re-queued jobs whose worker stopped");
-        }
+        // This process's instance id (random per start), recorded as the holder of every lease
+        // its workers take.
         let owner = format!("{}-{}", std::process::id(), store::new_id());
+        // The embedded SQLite deployment is one process per database file, so a job still
+        // `running` under another instance was held by a process that is gone (`kill -9`, power
+        // loss): hand it back now instead of waiting for its lease. A deployment with several
+        // processes on one database would rely on the workers' expired-lease sweep alone.
+        let requeued = store.requeue_other_instances(&owner).await?;
+        if requeued > 0 {
+            tracing::info!(jobs = requeued, "re-queued jobs of a previous instance");
+        }
         let worker = Worker::new(
             store.clone(),
             tokio::runtime::Handle::current(),

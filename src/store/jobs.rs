@@ -2,7 +2,8 @@
 //!
 //! A worker claims the oldest queued job with a single `UPDATE … RETURNING` (atomic in SQLite; on
 //! PostgreSQL the inner `SELECT` takes `FOR UPDATE SKIP LOCKED`), extends its lease with every
-//! heartbeat, and finishes it. A lease that runs out (the worker died) puts the job back in the queue.
+//! heartbeat, and finishes it. A lease that runs out (the worker died) puts the job back in the queue;
+//! at start-up of the single-process SQLite deployment, so does a lease held by an earlier instance.
 
 use std::collections::BTreeMap;
 
@@ -49,6 +50,13 @@ pub enum Completion {
     Ready,
     /// The model was cancelled or deleted meanwhile; the result was dropped.
     Dropped,
+}
+
+/// The running jobs `requeue_stale` sweeps ($1: lease ended before, $2: held by another than).
+macro_rules! stale {
+    () => {
+        "state = 'running' AND (lease_expires_at < $1 OR lease_owner <> $2)"
+    };
 }
 
 impl Store {
@@ -247,40 +255,67 @@ impl Store {
 
     /// Puts running jobs whose lease ended before `now_ms` back in the queue, or fails them (and
     /// their models) once they have used up their attempts. Returns how many were re-queued.
-    #[tracing::instrument(skip_all)]
     pub async fn requeue_expired(&self, now_ms: i64) -> Result<u64, StoreError> {
+        self.requeue_stale(Some(now_ms), None).await
+    }
+
+    /// Puts every running job held by an instance other than `instance` back in the queue (or
+    /// fails it once its attempts are used up), whatever its lease. Only sound when no other
+    /// instance can be alive: the embedded SQLite deployment is one process per database file,
+    /// so at start-up every running job belongs to a process that is gone (e.g. after `kill -9`).
+    pub async fn requeue_other_instances(&self, instance: &str) -> Result<u64, StoreError> {
+        self.requeue_stale(None, Some(instance)).await
+    }
+
+    /// Requeues (or fails, or ends if cancelled) the running jobs that are stale: whose lease
+    /// ended before `expired_before`, or whose holder is not `held_not_by`. An unset condition
+    /// binds NULL, which selects nothing (`x < NULL` is not true).
+    #[tracing::instrument(skip_all)]
+    async fn requeue_stale(
+        &self,
+        expired_before: Option<i64>,
+        held_not_by: Option<&str>,
+    ) -> Result<u64, StoreError> {
         let mut tx = self.write_tx().await?;
         let now = now_text();
         // A dead worker's job whose model was cancelled meanwhile just ends.
-        sqlx::query(
+        sqlx::query(concat!(
             "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $2 WHERE state = 'running' AND lease_expires_at < $1 \
-             AND model_id IN (SELECT id FROM models WHERE status NOT IN ('queued', 'training'))",
-        )
-        .bind(now_ms)
+             updated_at = $3 WHERE ",
+            stale!(),
+            " AND model_id IN (SELECT id FROM models WHERE status NOT IN ('queued', 'training'))"
+        ))
+        .bind(expired_before)
+        .bind(held_not_by)
         .bind(&now)
         .execute(&mut *tx)
         .await?;
-        let exhausted: Vec<(i64, String, String)> = sqlx::query_as(
+        let exhausted: Vec<(i64, String, String)> = sqlx::query_as(concat!(
             "UPDATE jobs SET state = 'failed', error = 'the worker stopped responding too often', \
              lease_owner = NULL, lease_expires_at = NULL, updated_at = $3 \
-             WHERE state = 'running' AND lease_expires_at < $1 AND attempts >= $2 \
-             RETURNING id, model_id, output",
-        )
-        .bind(now_ms)
-        .bind(MAX_ATTEMPTS)
+             WHERE ",
+            stale!(),
+            " AND attempts >= $4 \
+             RETURNING id, model_id, output"
+        ))
+        .bind(expired_before)
+        .bind(held_not_by)
         .bind(&now)
+        .bind(MAX_ATTEMPTS)
         .fetch_all(&mut *tx)
         .await?;
         for (_, model_id, output) in &exhausted {
             let message = format!("output {output}: training was interrupted {MAX_ATTEMPTS} times");
             fail_model(&mut tx, model_id, &message, &now).await?;
         }
-        let requeued = sqlx::query(
+        let requeued = sqlx::query(concat!(
             "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $2 WHERE state = 'running' AND lease_expires_at < $1",
-        )
-        .bind(now_ms)
+             updated_at = $3 WHERE ",
+            stale!(),
+            ""
+        ))
+        .bind(expired_before)
+        .bind(held_not_by)
         .bind(&now)
         .execute(&mut *tx)
         .await?

@@ -266,3 +266,54 @@ async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
         .collect();
     assert_eq!(states, ["cancelled"]);
 }
+
+#[tokio::test]
+async fn start_up_requeues_jobs_of_other_instances_whatever_their_lease() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[])
+        .await
+        .unwrap();
+    let far = now_millis() + 3_600_000;
+    let old = store.claim_job("old", far).await.unwrap().unwrap();
+    let mine = store.claim_job("me", far).await.unwrap().unwrap();
+    // Neither lease has run out: the expiry sweep leaves both alone.
+    assert_eq!(store.requeue_expired(now_millis()).await.unwrap(), 0);
+    assert_eq!(store.requeue_other_instances("me").await.unwrap(), 1);
+    let jobs = store.jobs_of("m").await.unwrap();
+    let state = |output: &str| {
+        let j = jobs.iter().find(|j| j.output == output).unwrap();
+        (j.state.clone(), j.attempts)
+    };
+    assert_eq!(state(&old.output), ("queued".to_owned(), 1));
+    assert_eq!(state(&mine.output), ("running".to_owned(), 1));
+    // The interrupted claim counts: the job comes back as its second attempt.
+    let again = store.claim_job("me", far).await.unwrap().unwrap();
+    assert_eq!((again.id, again.attempts), (old.id, 2));
+    assert!(store.heartbeat(mine.id, "me", far, None).await.unwrap());
+}
+
+#[tokio::test]
+async fn other_instances_jobs_fail_once_their_attempts_run_out() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .await
+        .unwrap();
+    let far = now_millis() + 3_600_000;
+    for attempt in 1..=MAX_ATTEMPTS {
+        let job = store
+            .claim_job(&format!("run{attempt}"), far)
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(job.attempts, attempt);
+        let requeued = store.requeue_other_instances("next").await.unwrap();
+        assert_eq!(requeued, u64::from(attempt < MAX_ATTEMPTS));
+    }
+    let m = store.model("m").await.unwrap();
+    assert_eq!(m.status, "failed");
+    assert!(m.error.unwrap().contains("interrupted"));
+}

@@ -1,4 +1,5 @@
-//! Crash recovery: `kill -9` the real binary mid-fit, restart it, and the model becomes ready.
+//! Crash recovery: `kill -9` the real binary mid-fit, restart it, and the model becomes ready. The
+//! lease is the default 30 s: the restarted process hands the dead one's job back at start-up.
 
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -18,7 +19,6 @@ fn serve(db_url: &str, port: u16) -> Child {
             "--workers",
             "1",
         ])
-        .env("MTGP_LEASE_SECS", "1")
         .env("MTGP_HEARTBEAT_MS", "50")
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
