@@ -52,6 +52,13 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ServiceError> 
             serde_json::error::Category::Data => {
                 ServiceError::Invalid(vec![FieldError::new(field, message)])
             }
+            // Well-formed JSON whose number (e.g. `1e999`) no f64 holds: a bad value, not bad syntax.
+            serde_json::error::Category::Syntax if message.starts_with("number out of range") => {
+                ServiceError::Invalid(vec![FieldError::new(
+                    field,
+                    "number out of range (not a finite 64-bit float)",
+                )])
+            }
             _ => ServiceError::Malformed {
                 detail: format!("malformed JSON: {inner}"),
                 field: None,
@@ -127,5 +134,47 @@ impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for Path<T>
                     field: Some("path".into()),
                 })
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use serde::Deserialize;
+
+    use super::*;
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    struct Upload {
+        observations: Vec<Row>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    struct Row {
+        values: BTreeMap<String, serde_json::Value>,
+    }
+
+    #[test]
+    fn an_out_of_range_number_is_a_422_naming_its_field() {
+        let body = br#"{"observations":[{"values":{"p1":0.5}},{"values":{"p1":0.5,"c4":1e999}}]}"#;
+        match parse_json::<Upload>(body) {
+            Err(ServiceError::Invalid(errors)) => {
+                assert_eq!(errors.len(), 1);
+                assert_eq!(errors[0].field, "observations[1].values.c4");
+                assert!(errors[0].message.contains("out of range"));
+            }
+            other => panic!("expected a 422, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_syntax_stays_a_400() {
+        assert!(matches!(
+            parse_json::<Upload>(br#"{"observations":[{"values":{"p1":0.5,}}]}"#),
+            Err(ServiceError::Malformed { .. })
+        ));
     }
 }

@@ -8,18 +8,18 @@ pub mod health;
 pub mod models;
 pub mod oip;
 pub mod openapi;
+pub mod timeout;
 
 use std::time::{Duration, Instant};
 
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request};
-use axum::http::{HeaderName, StatusCode, header};
+use axum::http::{HeaderName, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use tower::ServiceBuilder;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
 use crate::service::Service;
@@ -60,7 +60,7 @@ pub fn app(service: Service, settings: &HttpSettings) -> Router {
                 }))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
                 .layer(middleware::from_fn(record_metrics))
-                .layer(TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, settings.timeout))
+                .layer(middleware::from_fn_with_state(settings.timeout, timeout::request_timeout))
                 .layer(DefaultBodyLimit::max(settings.body_limit)),
         )
 }

@@ -221,6 +221,14 @@ async fn every_bad_input_is_a_clear_4xx_and_writes_nothing() {
             422,
             Some("observations[0].values.p1"),
         ),
+        // A number no f64 holds is a bad value of its field, not bad syntax.
+        raw_case(
+            up,
+            "application/json",
+            r#"{"observations": [{"task": "0g", "values": {"p1": 1e999}}]}"#,
+            422,
+            Some("observations[0].values.p1"),
+        ),
         json_case(
             &predict,
             json!({"task": "0g", "inputs": [[0.1, 0.2]]}),
