@@ -1,0 +1,158 @@
+#!/usr/bin/env bash
+# Load test of the service on loopback: single-point predictions per second with p50/p99 at
+# concurrency 32 for (a) a one-input, one-output model of `--preset small` (n = 306) and (b) a
+# three-input, six-output model of `--preset big` (n = 1296 per output); a batch predict of 1,000
+# points; `adapt` with 8 rows, end to end. Prints a summary table.
+#
+# Usage: scripts/loadtest.sh            (builds release, uses both cores for about two minutes)
+# Environment: DURATION (wrk, default 20s), CONNECTIONS (32), THREADS (2), RUNS (timed runs of the
+# batch and adapt, 7), PORT (18080), MTGP_BIN (a prebuilt binary: skips the release build).
+set -euo pipefail
+
+DURATION=${DURATION:-20s}
+CONNECTIONS=${CONNECTIONS:-32}
+THREADS=${THREADS:-2}
+RUNS=${RUNS:-7}
+PORT=${PORT:-18080}
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+BASE="http://127.0.0.1:$PORT"
+JSON='content-type: application/json'
+
+if [[ -z "${MTGP_BIN:-}" ]]; then
+  (cd "$ROOT" && cargo build --release --bin mtgp)
+  MTGP_BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release/mtgp"
+fi
+if ! command -v wrk >/dev/null; then
+  apt-get install -y wrk
+fi
+
+TMP=$(mktemp -d)
+SERVER_PID=
+cleanup() {
+  if [[ -n "$SERVER_PID" ]]; then
+    kill "$SERVER_PID" 2>/dev/null || true
+    wait "$SERVER_PID" 2>/dev/null || true
+  fi
+  rm -rf "$TMP"
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+RUST_LOG=warn "$MTGP_BIN" serve --addr "127.0.0.1:$PORT" --database-url "sqlite://$TMP/load.db" \
+  >"$TMP/server.log" 2>&1 &
+SERVER_PID=$!
+for _ in $(seq 100); do
+  curl -sf "$BASE/readyz" >/dev/null && break
+  sleep 0.1
+done
+curl -sf "$BASE/readyz" >/dev/null || { echo "the server did not come up:" >&2; cat "$TMP/server.log" >&2; exit 1; }
+
+post() { # path body -> response body; fails on a non-2xx status
+  curl -sf "$BASE$1" -H "$JSON" -d "$2"
+}
+# "status seconds" lines -> the seconds, failing on any status but $1
+expect() { awk -v want="$1" '$1 != want {print "unexpected status " $1 >"/dev/stderr"; exit 1} {print $2}'; }
+median() { sort -n | awk '{a[NR] = $1} END {print (NR % 2) ? a[(NR + 1) / 2] : (a[NR / 2] + a[NR / 2 + 1]) / 2}'; }
+
+COLUMNS_JSON='["p1","p2","p3","p4","p5","p6","c1","c2","c3","c4","c5","c6"]'
+# Fixed hyperparameters (`optimize: false`): the cost of a prediction does not depend on their values.
+FEATURES='{"0g":[0.0,0.3],"78g":[0.13,0.3],"200g":[0.33,0.3],"300g":[0.5,0.3],"430g":[0.72,0.3],"600g":[1.0,0.3]}'
+hyper() { # lengthscales-json -> one output's hyperparameters
+  echo "{\"signal_variance\":1e-3,\"lengthscales\":$1,\"noise_variance\":1e-5,\"task_features\":$FEATURES}"
+}
+
+# dataset name, preset, inputs, outputs -> model id (ready)
+make_model() {
+  local name=$1 preset=$2 inputs=$3 outputs=$4 lengths=$5
+  "$MTGP_BIN" simulate --preset "$preset" >"$TMP/$name.csv"
+  post /v1/datasets "{\"name\":\"$name\",\"columns\":$COLUMNS_JSON}" >/dev/null
+  curl -sf "$BASE/v1/datasets/$name/observations?create_tasks=true" -H 'content-type: text/csv' \
+    --data-binary "@$TMP/$name.csv" >/dev/null
+  local hp
+  hp=$(jq -cn --argjson outs "$outputs" --argjson h "$(hyper "$lengths")" '[$outs[] | {(.): $h}] | add')
+  local id
+  id=$(post /v1/models "{\"dataset\":\"$name\",\"inputs\":$inputs,\"outputs\":$outputs,\"optimize\":false,\"hyperparameters\":$hp}" | jq -r .id)
+  for _ in $(seq 1200); do
+    local status
+    status=$(curl -sf "$BASE/v1/models/$id" | jq -r .status)
+    case $status in
+      ready) echo "$id"; return ;;
+      failed|cancelled) echo "model $name: $status: $(curl -s "$BASE/v1/models/$id")" >&2; exit 1 ;;
+    esac
+    sleep 0.5
+  done
+  echo "model $name not ready after 10 minutes" >&2
+  exit 1
+}
+
+# model id, dimension, points -> a predict body of `points` points spread over [0, 1.5] bar
+points_body() {
+  awk -v d="$2" -v p="$3" 'BEGIN {
+    printf "{\"task\":\"430g\",\"inputs\":["
+    for (i = 0; i < p; i++) {
+      printf "%s[", (i ? "," : "")
+      for (j = 0; j < d; j++) printf "%s%.4f", (j ? "," : ""), 1.5 * ((i * (j + 1) * 7919) % 1000) / 1000
+      printf "]"
+    }
+    printf "]}"
+  }'
+}
+
+# model id, csv name, inputs -> 8 rows of the 430g load as an adapt body for a new task
+adapt_body() {
+  grep '^430g' "$TMP/$2.csv" | awk -F, -v task="$3" 'NR % 25 == 1 && n < 8 {
+      n++
+      rows = rows sprintf("%s{\"values\":{\"p1\":%s,\"p2\":%s,\"p3\":%s,\"p4\":%s,\"p5\":%s,\"p6\":%s,\"c1\":%s,\"c2\":%s,\"c3\":%s,\"c4\":%s,\"c5\":%s,\"c6\":%s}}", (n > 1 ? "," : ""), $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)
+    }
+    END { printf "{\"task\":\"%s\",\"observations\":[%s]}", task, rows }'
+}
+
+# label, model id, single-point body -> "rps p50 p99 errors"
+run_wrk() {
+  post "/v1/models/$2/predict" "$3" >/dev/null # rebuilds the factors once, outside the measurement
+  WRK_BODY=$3 wrk -t"$THREADS" -c"$CONNECTIONS" -d"$DURATION" --latency \
+    -s "$ROOT/scripts/wrk/predict.lua" "$BASE/v1/models/$2/predict" >"$TMP/wrk-$1.txt"
+  sed -n 's/^RESULT rps=\([0-9.]*\) p50_ms=\([0-9.]*\) p99_ms=\([0-9.]*\) errors=\([0-9]*\)$/\1 \2 \3 \4/p' "$TMP/wrk-$1.txt"
+}
+
+# model id, body file -> median seconds of RUNS predicts
+time_batch() {
+  for _ in $(seq "$RUNS"); do
+    curl -s -o /dev/null -w '%{http_code} %{time_total}\n' "$BASE/v1/models/$1/predict" -H "$JSON" --data-binary "@$2"
+  done | expect 200 | median
+}
+
+# model id, csv name, label -> median seconds of RUNS adaptations (each a new task)
+time_adapt() {
+  for i in $(seq "$RUNS"); do
+    adapt_body "$1" "$2" "new-$3-$i" >"$TMP/adapt.json"
+    curl -s -o /dev/null -w '%{http_code} %{time_total}\n' "$BASE/v1/models/$1/adapt" -H "$JSON" --data-binary "@$TMP/adapt.json"
+  done | expect 201 | median
+}
+
+echo "creating the models ..." >&2
+A=$(make_model small small '["p1"]' '["c4"]' '[0.4]')
+B=$(make_model big big '["p1","p2","p3"]' '["c1","c2","c3","c4","c5","c6"]' '[0.5,0.5,0.5]')
+
+echo "wrk -t$THREADS -c$CONNECTIONS -d$DURATION on (a) and (b) ..." >&2
+read -r A_RPS A_P50 A_P99 A_ERR < <(run_wrk a "$A" '{"task":"430g","inputs":[[0.5]]}')
+read -r B_RPS B_P50 B_P99 B_ERR < <(run_wrk b "$B" '{"task":"430g","inputs":[[0.5,1.0,1.0]]}')
+
+echo "batch predicts and adaptations, $RUNS runs each ..." >&2
+points_body "$A" 1 1000 >"$TMP/batch-a.json"
+points_body "$B" 3 1000 >"$TMP/batch-b.json"
+A_BATCH=$(time_batch "$A" "$TMP/batch-a.json")
+B_BATCH=$(time_batch "$B" "$TMP/batch-b.json")
+A_ADAPT=$(time_adapt "$A" small a)
+B_ADAPT=$(time_adapt "$B" big b)
+
+ms() { awk -v s="$1" 'BEGIN {printf "%.1f", 1000 * s}'; }
+echo
+echo "| measurement (loopback, $("$MTGP_BIN" --version 2>/dev/null || echo mtgp)) | (a) small, c4 ~ p1, n = 306 | (b) big, c1..c6 ~ p1..p3, n = 1296 × 6 | target (a) / (b) |"
+echo "| --- | --- | --- | --- |"
+echo "| single-point predict, requests/s (wrk -c$CONNECTIONS -d$DURATION) | $A_RPS | $B_RPS | ≥ 5000 / ≥ 1000 |"
+echo "| single-point predict p50, ms | $A_P50 | $B_P50 | |"
+echo "| single-point predict p99, ms | $A_P99 | $B_P99 | ≤ 10 / ≤ 20 |"
+echo "| failed responses during wrk | $A_ERR | $B_ERR | 0 |"
+echo "| batch predict of 1,000 points, median of $RUNS, ms | $(ms "$A_BATCH") | $(ms "$B_BATCH") | |"
+echo "| adapt with 8 rows (new task), median of $RUNS, ms | $(ms "$A_ADAPT") | $(ms "$B_ADAPT") | ≤ 50 |"
