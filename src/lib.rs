@@ -2,6 +2,7 @@
 //! lifts, trains it in durable background jobs, and serves predictions with variances over HTTP.
 
 pub mod config;
+pub mod dashboard;
 pub mod experiment;
 pub mod sim;
 

@@ -1,0 +1,279 @@
+//! What every plot shares: the error type, the size, fonts, input checks, axis ranges, the SVG
+//! rendering wrapper and the legend column.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use thiserror::Error;
+
+/// Why a plot could not be drawn. Every invalid input ends here; nothing panics.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PlotError {
+    /// A list that must hold at least one value (or at least two, for a grid) held too few.
+    #[error("{field} must have at least {min} value(s)")]
+    TooFew {
+        /// The input field, e.g. `series[0].mean`.
+        field: String,
+        /// The smallest accepted length.
+        min: usize,
+    },
+    /// Two lists that must be parallel have different lengths.
+    #[error("{field} has {got} values, expected {expected}")]
+    LengthMismatch {
+        /// The input field that has the wrong length.
+        field: String,
+        /// The length it must have.
+        expected: usize,
+        /// The length it has.
+        got: usize,
+    },
+    /// A value is NaN or infinite.
+    #[error("{field} contains a value that is not finite")]
+    NotFinite {
+        /// The input field holding the value.
+        field: String,
+    },
+    /// Any other invalid input, described.
+    #[error("{0}")]
+    Invalid(String),
+    /// The drawing library failed (not expected with a string backend).
+    #[error("drawing failed: {0}")]
+    Draw(String),
+}
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
+    fn from(err: DrawingAreaErrorKind<E>) -> Self {
+        PlotError::Draw(err.to_string())
+    }
+}
+
+/// Width and height of the SVG in pixels; also its `viewBox` (`0 0 width height`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlotSize {
+    /// Pixels, 200..=4000.
+    pub width: u32,
+    /// Pixels, 150..=4000.
+    pub height: u32,
+}
+
+impl Default for PlotSize {
+    fn default() -> Self {
+        PlotSize {
+            width: 640,
+            height: 400,
+        }
+    }
+}
+
+impl PlotSize {
+    /// The accepted widths; smaller plots have no room for axes and a legend.
+    pub const WIDTH_RANGE: std::ops::RangeInclusive<u32> = 200..=4000;
+    /// The accepted heights.
+    pub const HEIGHT_RANGE: std::ops::RangeInclusive<u32> = 150..=4000;
+
+    pub(crate) fn check(self) -> Result<Self, PlotError> {
+        if Self::WIDTH_RANGE.contains(&self.width) && Self::HEIGHT_RANGE.contains(&self.height) {
+            Ok(self)
+        } else {
+            Err(PlotError::Invalid(format!(
+                "size {}x{} is outside 200..=4000 x 150..=4000",
+                self.width, self.height
+            )))
+        }
+    }
+}
+
+/// The stroke colour of the rectangle drawn around every plotting area; tests find the frame by it.
+pub const FRAME_COLOUR: RGBColor = RGBColor(0x33, 0x33, 0x33);
+/// Opacity of a ±2σ band's fill.
+pub const BAND_OPACITY: f64 = 0.25;
+
+/// plotters writes `font-size = size / 1.24` into the SVG, so ask for `px * 1.24` to get `px`.
+pub(crate) fn font(px: f64) -> FontDesc<'static> {
+    ("sans-serif", px * 1.24).into_font()
+}
+
+pub(crate) const TITLE_PX: f64 = 18.0;
+pub(crate) const AXIS_DESC_PX: f64 = 14.0;
+pub(crate) const TICK_PX: f64 = 12.0;
+pub(crate) const LEGEND_PX: f64 = 13.0;
+
+/// A sans-serif text width estimate (about 0.6 em per character, no font files needed), used to
+/// size label areas.
+pub(crate) fn text_width(text: &str, px: f64) -> f64 {
+    text.chars().count() as f64 * px * 0.6
+}
+
+pub(crate) fn check_min_len(field: &str, len: usize, min: usize) -> Result<(), PlotError> {
+    if len < min {
+        return Err(PlotError::TooFew {
+            field: field.to_string(),
+            min,
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_len(field: &str, expected: usize, got: usize) -> Result<(), PlotError> {
+    if expected != got {
+        return Err(PlotError::LengthMismatch {
+            field: field.to_string(),
+            expected,
+            got,
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_finite(field: &str, values: &[f64]) -> Result<(), PlotError> {
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(PlotError::NotFinite {
+            field: field.to_string(),
+        });
+    }
+    Ok(())
+}
+
+/// Fraction of the data span added on each side of an axis so markers are not cut by the frame.
+pub const AXIS_PADDING: f64 = 0.05;
+
+/// The axis range for data spanning `[lo, hi]`: padded by [`AXIS_PADDING`] of the span on each
+/// side; a span of (nearly) zero widens to ±10 % of the value, or ±1 around zero.
+pub(crate) fn padded_range(lo: f64, hi: f64) -> (f64, f64) {
+    let span = hi - lo;
+    if span <= 1e-12 * (1.0 + lo.abs().max(hi.abs())) {
+        let half = if lo.abs() > 0.0 { 0.1 * lo.abs() } else { 1.0 };
+        return (lo - half, hi + half);
+    }
+    (lo - AXIS_PADDING * span, hi + AXIS_PADDING * span)
+}
+
+/// Smallest and largest of the values; `None` for none.
+pub(crate) fn min_max(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    values.into_iter().fold(None, |acc, v| match acc {
+        None => Some((v, v)),
+        Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+    })
+}
+
+/// A short label for a number: fixed point for ordinary magnitudes, scientific otherwise.
+pub(crate) fn format_value(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e4).contains(&a) {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+/// Draws onto a fresh white SVG of `size` and returns the document.
+pub(crate) fn render(
+    size: PlotSize,
+    draw: impl FnOnce(&Area<'_>) -> Result<(), PlotError>,
+) -> Result<String, PlotError> {
+    let size = size.check()?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (size.width, size.height)).into_drawing_area();
+        root.fill(&WHITE)?;
+        draw(&root)?;
+        root.present()?;
+    }
+    Ok(svg)
+}
+
+/// Splits off the title strip and, when `legend` is not empty, a right-hand legend column sized to
+/// its longest label. Returns (plot area, legend area).
+pub(crate) fn title_and_legend_areas<'a>(
+    root: &Area<'a>,
+    title: &str,
+    legend: &[LegendEntry],
+) -> Result<(Area<'a>, Option<Area<'a>>), PlotError> {
+    let body = root.titled(title, font(TITLE_PX))?;
+    if legend.is_empty() {
+        return Ok((body, None));
+    }
+    let (width, _) = body.dim_in_pixel();
+    let longest = legend
+        .iter()
+        .map(|e| text_width(&e.label, LEGEND_PX))
+        .fold(0.0, f64::max);
+    let legend_width = (longest + 48.0).clamp(90.0, 0.4 * width as f64) as u32;
+    let (plot, legend_area) = body.split_horizontally(width.saturating_sub(legend_width));
+    Ok((plot, Some(legend_area)))
+}
+
+/// What a legend entry's small picture shows.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Glyph {
+    /// A line, solid or dashed, optionally over a translucent band of the same colour.
+    Line {
+        colour: RGBColor,
+        width: u32,
+        dashed: bool,
+        band: bool,
+    },
+    /// A filled dot, optionally ringed in black (highlighted points).
+    Marker {
+        colour: RGBColor,
+        radius: i32,
+        ring: bool,
+    },
+}
+
+/// One legend row.
+#[derive(Debug, Clone)]
+pub(crate) struct LegendEntry {
+    pub label: String,
+    pub glyph: Glyph,
+}
+
+const LEGEND_ROW: i32 = 22;
+
+/// Draws the legend rows top-down into `area` (pixel coordinates of that area).
+pub(crate) fn draw_legend(area: &Area<'_>, entries: &[LegendEntry]) -> Result<(), PlotError> {
+    let style = font(LEGEND_PX)
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Left, VPos::Center));
+    for (row, entry) in entries.iter().enumerate() {
+        let y = 24 + row as i32 * LEGEND_ROW;
+        let (x0, x1) = (8, 32);
+        match entry.glyph {
+            Glyph::Line {
+                colour,
+                width,
+                dashed,
+                band,
+            } => {
+                if band {
+                    area.draw(&Rectangle::new(
+                        [(x0, y - 7), (x1, y + 7)],
+                        colour.mix(BAND_OPACITY).filled(),
+                    ))?;
+                }
+                let stroke = colour.stroke_width(width);
+                if dashed {
+                    area.draw(&PathElement::new(vec![(x0, y), (x0 + 9, y)], stroke))?;
+                    area.draw(&PathElement::new(vec![(x1 - 9, y), (x1, y)], stroke))?;
+                } else {
+                    area.draw(&PathElement::new(vec![(x0, y), (x1, y)], stroke))?;
+                }
+            }
+            Glyph::Marker {
+                colour,
+                radius,
+                ring,
+            } => {
+                let centre = ((x0 + x1) / 2, y);
+                area.draw(&Circle::new(centre, radius, colour.filled()))?;
+                if ring {
+                    area.draw(&Circle::new(centre, radius, BLACK.stroke_width(2)))?;
+                }
+            }
+        }
+        area.draw(&Text::new(entry.label.clone(), (x1 + 8, y), style.clone()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,23 @@
+//! Server-side SVG plots of a trained model, drawn with plotters' SVG backend (text becomes
+//! `<text font-family="sans-serif">`, so no font files are needed).
+//!
+//! Each plot is a pure function from a plain input struct (`Vec<f64>` and `String` only) to an
+//! SVG document with a fixed `viewBox="0 0 width height"`. Invalid input — NaN, mismatched
+//! lengths, empty lists — is a [`PlotError`], never a panic. Colours are colour-blind safe: the
+//! Okabe–Ito palette for series, viridis for the heat map ([`palette`]).
+
+mod band;
+mod common;
+mod error_lines;
+mod features;
+pub mod palette;
+mod similarity;
+
+pub use band::{BandPlot, BandSeries, NEW_TASK_RADIUS, TRAIN_RADIUS, band_svg};
+pub use common::{AXIS_PADDING, BAND_OPACITY, FRAME_COLOUR, PlotError, PlotSize};
+pub use error_lines::{ErrorLinesPlot, ErrorSeries, error_lines_svg};
+pub use features::{FeaturesPlot, TaskFeatures, features_svg};
+pub use similarity::{MAX_TASKS_WITH_VALUES, SimilarityPlot, similarity_svg};
+
+#[cfg(test)]
+mod tests;

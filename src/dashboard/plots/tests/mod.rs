@@ -1,0 +1,7 @@
+//! Tests of the plots, asserting on the SVG documents they produce.
+
+mod band;
+mod error_lines;
+mod features;
+mod similarity;
+mod svg;
