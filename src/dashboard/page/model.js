@@ -33,8 +33,9 @@ function renderSummary(m) {
     ['created', pick(m, 'created_at') || ''],
   ];
   if (m.error) rows.push(['error', h('span', { class: 'model-error' }, errorText(m.error))]);
+  const shown = rows.filter(([k, v]) => k === 'progress' ? !FINAL.includes(m.status) : v !== '');
   document.getElementById('model-summary').replaceChildren(
-    ...rows.flatMap(([k, v]) => [h('dt', {}, k), h('dd', { 'data-field': k }, v)]));
+    ...shown.flatMap(([k, v]) => [h('dt', {}, k), h('dd', { 'data-field': k }, v)]));
 }
 
 function renderLineage(m, models) {
@@ -159,6 +160,7 @@ function followEvents(id) {
 }
 
 async function refreshModel(id, tick) {
+  refreshHealth();
   const m = await api(`/v1/models/${encodeURIComponent(id)}`);
   page.model = m;
   renderSummary(m);
