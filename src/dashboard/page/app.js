@@ -55,6 +55,8 @@ function formatProgress(p) {
   if (!p || typeof p !== 'object') return '';
   const parts = [];
   if (p.output) parts.push(String(p.output));
+  const total = pick(p, 'outputs_total');
+  if (typeof total === 'number' && total > 1) parts.push(`output ${Math.min(total, (pick(p, 'outputs_done') || 0) + 1)} of ${total}`);
   const restart = pick(p, 'restart', 'current_restart');
   const restarts = pick(p, 'restarts', 'total_restarts', 'of');
   if (restart !== undefined) parts.push(restarts !== undefined ? `restart ${restart} of ${restarts}` : `restart ${restart}`);

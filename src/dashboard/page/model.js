@@ -118,6 +118,18 @@ function flatten(prefix, value, out) {
   return out;
 }
 
+/** One restart as flat columns: its final objective first, then the other scalar fields (the
+ * start's hyperparameters are an object and are left out). */
+function restartRow(r) {
+  if (typeof r === 'number') return { objective: r };
+  const row = { objective: pick(r, 'objective', 'final_objective') };
+  for (const [k, v] of Object.entries(r || {})) {
+    if (k === 'objective' || k === 'final_objective' || (v && typeof v === 'object')) continue;
+    row[k] = v;
+  }
+  return row;
+}
+
 function renderTraining(m) {
   const outs = (m.training && m.training.outputs) || {};
   const hyper = [];
@@ -129,7 +141,7 @@ function renderTraining(m) {
     hyper.push(h('table', { class: 'hyperparameters', 'data-output': output },
       h('caption', {}, output),
       h('tbody', {}, rows.map(([k, v]) => h('tr', {}, h('th', {}, k), h('td', { class: 'num' }, fmtValue(v)))))));
-    const starts = (t.restarts || []).map((r) => (typeof r === 'number' ? { objective: r } : (r || {})));
+    const starts = (t.restarts || []).map(restartRow);
     const cols = [...new Set(['objective', ...starts.flatMap((r) => Object.keys(r))])];
     const best = starts.reduce((b, r, i) => (typeof r.objective === 'number' && (b < 0 || r.objective > starts[b].objective) ? i : b), -1);
     restarts.push(h('table', { class: 'restarts', 'data-output': output },

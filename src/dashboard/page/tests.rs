@@ -153,6 +153,9 @@ out(formatFixed({ p2: '1.5', p3: 2 }));
 out(route('#/models/abc%20d'));
 out(route('#/'));
 out(formatProgress({ restart: 3, restarts: 10, iteration: 42, best_objective: -12.345678 }));
+out(formatProgress({ outputs_done: 2, outputs_total: 6, restart: 1, restarts: 4, iteration: null, best_objective: null }));
+out(restartRow({ task: null, start: { signal_variance: 1 }, final_objective: -3.5, iterations: 12, converged: true }));
+out(restartRow(-7));
 out(progressFraction({ restart: 3, restarts: 10 }));
 out(progressFraction({}));
 out(childrenOf([{ id: 'a' }, { id: 'b', parent: 'a' }, { id: 'c', parent: { id: 'a' } }, { id: 'd', parent: 'b' }], 'a').map((m) => m.id));
@@ -173,6 +176,9 @@ out(taskNames({ tasks: ['x', 'y'] }, 'c4'));
         serde_json::json!({ "view": "model", "id": "abc d" }),
         serde_json::json!({ "view": "overview" }),
         "restart 3 of 10 · iteration 42 · best -12.346".into(),
+        "output 3 of 6 · restart 1 of 4".into(),
+        serde_json::json!({ "objective": -3.5, "task": null, "iterations": 12, "converged": true }),
+        serde_json::json!({ "objective": -7 }),
         serde_json::json!(0.2),
         serde_json::Value::Null,
         serde_json::json!(["b", "c"]),
