@@ -58,7 +58,7 @@ pub fn band_svg(plot: &BandPlot) -> Result<String, PlotError> {
     let (x_lo, x_hi) = validate(plot)?;
     let (y_lo, y_hi) = y_range(plot, x_lo, x_hi);
     let legend = legend_entries(plot);
-    render(plot.size, |root| {
+    render(plot.size, "band", &plot.title, |root| {
         let (area, legend_area) = title_and_legend_areas(root, &plot.title, &legend)?;
         let mut chart = ChartBuilder::on(&area)
             .margin(12)

@@ -168,9 +168,13 @@ pub(crate) fn format_value(v: f64) -> String {
 
 pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
-/// Draws onto a fresh white SVG of `size` and returns the document.
+/// Draws onto a fresh white SVG of `size` and returns the document. The root element is marked
+/// for readers and embedders: `class="mtgp-plot mtgp-{kind}"`, `role="img"`, an `aria-label` and
+/// a `<title>`, both holding `title`.
 pub(crate) fn render(
     size: PlotSize,
+    kind: &str,
+    title: &str,
     draw: impl FnOnce(&Area<'_>) -> Result<(), PlotError>,
 ) -> Result<String, PlotError> {
     let size = size.check()?;
@@ -181,7 +185,28 @@ pub(crate) fn render(
         draw(&root)?;
         root.present()?;
     }
-    Ok(svg)
+    let title = escape_xml(title);
+    let marked = svg.replacen(
+        "<svg ",
+        &format!("<svg class=\"mtgp-plot mtgp-{kind}\" role=\"img\" aria-label=\"{title}\" "),
+        1,
+    );
+    // plotters ends the opening tag with ">\n"; the title is the first child.
+    Ok(match marked.find(">\n") {
+        Some(end) => format!(
+            "{}<title>{title}</title>\n{}",
+            &marked[..end + 2],
+            &marked[end + 2..]
+        ),
+        None => marked,
+    })
+}
+
+fn escape_xml(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// Splits off the title strip and, when `legend` is not empty, a right-hand legend column sized to

@@ -68,7 +68,7 @@ pub fn error_lines_svg(plot: &ErrorLinesPlot) -> Result<String, PlotError> {
         })
         .collect();
 
-    render(plot.size, |root| {
+    render(plot.size, "error-lines", &plot.title, |root| {
         let (area, legend_area) = title_and_legend_areas(root, &plot.title, &legend)?;
         let mut chart = ChartBuilder::on(&area)
             .margin(12)

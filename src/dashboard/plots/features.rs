@@ -61,7 +61,7 @@ pub fn features_svg(plot: &FeaturesPlot) -> Result<String, PlotError> {
         d => format!("{} (first 2 of {d} feature dimensions)", plot.title),
     };
 
-    render(plot.size, |root| {
+    render(plot.size, "features", &title, |root| {
         let area = root.titled(&title, font(super::common::TITLE_PX))?;
         let build = |x: (f64, f64), y: (f64, f64)| {
             ChartBuilder::on(&area)

@@ -59,7 +59,7 @@ pub fn similarity_svg(plot: &SimilarityPlot) -> Result<String, PlotError> {
     };
     let to_unit = |v: f64| (v - lo) / (hi - lo);
 
-    render(plot.size, |root| {
+    render(plot.size, "similarity", &plot.title, |root| {
         let area = root.titled(&plot.title, font(TITLE_PX))?;
         let (width, height) = area.dim_in_pixel();
         let (width, height) = (width as i32, height as i32);

@@ -270,3 +270,18 @@ fn invalid_input_is_an_error_value() {
         })
     );
 }
+
+#[test]
+fn the_root_element_is_marked_and_titled_for_embedders() {
+    let mut plot = two_tasks(10);
+    plot.title = "c4 & friends <test>".to_string();
+    let svg = band_svg(&plot).unwrap();
+    let doc = parse(&svg);
+    let root = doc.root_element();
+    assert_eq!(root.attribute("class"), Some("mtgp-plot mtgp-band"));
+    assert_eq!(root.attribute("role"), Some("img"));
+    assert_eq!(root.attribute("aria-label"), Some("c4 & friends <test>"));
+    let first = root.children().find(|n| n.is_element()).unwrap();
+    assert_eq!(first.tag_name().name(), "title");
+    assert_eq!(first.text(), Some("c4 & friends <test>"));
+}

@@ -29,6 +29,10 @@ fn one_line_per_series_with_a_marker_at_each_point_at_the_right_pixel() {
     let p = fig_3_8();
     let doc_text = error_lines_svg(&p).unwrap();
     let doc = parse(&doc_text);
+    assert_eq!(
+        doc.root_element().attribute("class"),
+        Some("mtgp-plot mtgp-error-lines")
+    );
     let (fx, fy, fw, fh) = frame(&doc);
     // x spans [0, 4] and y [0, 3], each padded by 5 % of its span.
     let (x_range, y_range) = ((-0.2, 4.2), (-0.15, 3.15));

@@ -41,6 +41,10 @@ fn two_d_features_are_drawn_to_one_scale_on_both_axes_with_their_names() {
     let svg = features_svg(&p).unwrap();
     let doc = parse(&svg);
     assert_eq!(view_box(&doc).2, "0 0 640 400");
+    assert_eq!(
+        doc.root_element().attribute("class"),
+        Some("mtgp-plot mtgp-features")
+    );
     let (fx, fy, fw, fh) = frame(&doc);
     let drawn = markers(&doc);
     assert_eq!(drawn.len(), 4);

@@ -32,6 +32,10 @@ fn there_is_one_cell_per_task_pair() {
         let doc_text = similarity_svg(&kernel_plot(m)).unwrap();
         let doc = parse(&doc_text);
         assert_eq!(cells(&doc).len(), m * m, "M = {m}");
+        assert_eq!(
+            doc.root_element().attribute("class"),
+            Some("mtgp-plot mtgp-similarity")
+        );
         assert_eq!(elements(&doc, "polygon").len(), 32, "colour bar steps");
     }
 }
