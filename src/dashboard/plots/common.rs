@@ -27,8 +27,8 @@ pub enum PlotError {
         /// The length it has.
         got: usize,
     },
-    /// A value is NaN or infinite.
-    #[error("{field} contains a value that is not finite")]
+    /// A value is NaN, infinite, or larger in magnitude than [`MAX_MAGNITUDE`].
+    #[error("{field} contains a value that is not finite or exceeds 1e100 in magnitude")]
     NotFinite {
         /// The input field holding the value.
         field: String,
@@ -125,8 +125,15 @@ pub(crate) fn check_len(field: &str, expected: usize, got: usize) -> Result<(), 
     Ok(())
 }
 
+/// The largest magnitude a plotted value may have. Beyond it axis spans overflow (plotters loops
+/// forever on an infinite span), and no model output is meaningful there anyway.
+pub const MAX_MAGNITUDE: f64 = 1e100;
+
 pub(crate) fn check_finite(field: &str, values: &[f64]) -> Result<(), PlotError> {
-    if values.iter().any(|v| !v.is_finite()) {
+    if values
+        .iter()
+        .any(|v| !v.is_finite() || v.abs() > MAX_MAGNITUDE)
+    {
         return Err(PlotError::NotFinite {
             field: field.to_string(),
         });
@@ -225,7 +232,8 @@ pub(crate) fn title_and_legend_areas<'a>(
         .iter()
         .map(|e| text_width(&e.label, LEGEND_PX))
         .fold(0.0, f64::max);
-    let legend_width = (longest + 48.0).clamp(90.0, 0.4 * width as f64) as u32;
+    // max then min, not clamp: clamp panics when a narrow plot makes the bounds cross.
+    let legend_width = (longest + 48.0).max(90.0).min(0.4 * width as f64) as u32;
     let (plot, legend_area) = body.split_horizontally(width.saturating_sub(legend_width));
     Ok((plot, Some(legend_area)))
 }

@@ -14,7 +14,7 @@ pub mod palette;
 mod similarity;
 
 pub use band::{BandPlot, BandSeries, NEW_TASK_RADIUS, TRAIN_RADIUS, band_svg};
-pub use common::{AXIS_PADDING, BAND_OPACITY, FRAME_COLOUR, PlotError, PlotSize};
+pub use common::{AXIS_PADDING, BAND_OPACITY, FRAME_COLOUR, MAX_MAGNITUDE, PlotError, PlotSize};
 pub use error_lines::{ErrorLinesPlot, ErrorSeries, error_lines_svg};
 pub use features::{FeaturesPlot, TaskFeatures, features_svg};
 pub use similarity::{MAX_TASKS_WITH_VALUES, SimilarityPlot, similarity_svg};

@@ -46,7 +46,7 @@ pub fn similarity_svg(plot: &SimilarityPlot) -> Result<String, PlotError> {
         check_finite(&format!("matrix[{i}]"), row)?;
     }
     let (lo, hi) = match plot.scale {
-        Some((lo, hi)) if lo.is_finite() && hi.is_finite() && lo < hi => (lo, hi),
+        Some((lo, hi)) if check_finite("scale", &[lo, hi]).is_ok() && lo < hi => (lo, hi),
         Some(_) => {
             return Err(PlotError::Invalid(
                 "scale must be two finite numbers with low < high".to_string(),
@@ -68,13 +68,13 @@ pub fn similarity_svg(plot: &SimilarityPlot) -> Result<String, PlotError> {
             .iter()
             .map(|t| text_width(t, TICK_PX))
             .fold(0.0, f64::max);
-        let left = (longest as i32 + 14).clamp(30, width * 2 / 5);
+        let left = (longest as i32 + 14).max(30).min(width * 2 / 5);
         let avail_w = width - left - BAR_COLUMN - 8;
         // Column labels horizontal when they fit under a cell, otherwise rotated to read upwards.
         let horizontal_cell = (avail_w.max(1) / m as i32).min(height);
         let rotate = longest + 6.0 > horizontal_cell as f64;
         let bottom = if rotate {
-            (longest as i32 + 14).clamp(24, height * 2 / 5)
+            (longest as i32 + 14).max(24).min(height * 2 / 5)
         } else {
             26
         };

@@ -3,5 +3,6 @@
 mod band;
 mod error_lines;
 mod features;
+mod limits;
 mod similarity;
 mod svg;
