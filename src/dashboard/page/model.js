@@ -24,7 +24,7 @@ function renderSummary(m) {
     ['id', h('span', { class: 'mono' }, m.id)],
     ['status', statusBadge(m.status)],
     ['progress', progressCell(m)],
-    ['dataset', pick(m, 'dataset') || cfg.dataset || ''],
+    ['dataset', cfg.dataset || datasetName(pick(m, 'dataset') || '')],
     ['kind', cfg.kind || ''],
     ['inputs', (cfg.inputs || []).join(', ')],
     ['outputs', (cfg.outputs || []).join(', ')],

@@ -40,6 +40,11 @@ function errorText(err) {
   return pick(err, 'message', 'detail', 'title') || JSON.stringify(err);
 }
 
+/** A dataset's name for its id, once the dataset list has been read. */
+function datasetName(key) {
+  return (state.datasetNames && state.datasetNames[key]) || key;
+}
+
 function renderModels(models) {
   const body = document.querySelector('#models tbody');
   if (models.length === 0) {
@@ -51,7 +56,7 @@ function renderModels(models) {
       return h('tr', { class: 'model-row', 'data-model-id': m.id, 'data-status': m.status },
         h('td', {}, modelLink(m.id, modelName(m))),
         h('td', { class: 'mono' }, m.id),
-        h('td', {}, pick(m, 'dataset') || pick(cfg, 'dataset') || ''),
+        h('td', {}, datasetName(pick(m, 'dataset') || pick(cfg, 'dataset') || '')),
         h('td', {}, (pick(m, 'outputs') || cfg.outputs || []).join(', ')),
         h('td', {}, statusBadge(m.status)),
         h('td', {}, progressCell(m)),
@@ -73,6 +78,7 @@ function taskRows(t) {
 
 async function renderDatasets() {
   const datasets = listOf(await api('/v1/datasets'), 'datasets');
+  state.datasetNames = Object.fromEntries(datasets.map((d) => [d.id, d.name]));
   const holder = document.getElementById('datasets');
   if (datasets.length === 0) { holder.replaceChildren(h('p', { class: 'empty' }, 'no datasets yet')); return; }
   const cards = await Promise.all(datasets.map(async (d) => {
@@ -93,9 +99,18 @@ async function renderDatasets() {
   holder.replaceChildren(...cards);
 }
 
+/** Live models whose list entry carries no progress get it from `GET /v1/models/{id}`. */
+async function withProgress(models) {
+  const live = models.filter((m) => (m.status === 'training' || m.status === 'queued') && !m.progress);
+  const details = await Promise.all(live.map((m) =>
+    api(`/v1/models/${encodeURIComponent(m.id)}`).catch(() => null)));
+  details.forEach((d, i) => { if (d) Object.assign(live[i], { status: d.status, progress: d.progress, error: d.error }); });
+  return models;
+}
+
 async function refreshOverview(tick) {
-  const jobs = [refreshHealth(), api('/v1/models').then((b) => {
-    state.models = listOf(b, 'models');
+  const jobs = [refreshHealth(), api('/v1/models').then(async (b) => {
+    state.models = await withProgress(listOf(b, 'models'));
     renderModels(state.models);
   })];
   if (tick === 1 || tick % DATASET_EVERY === 0) jobs.push(renderDatasets());

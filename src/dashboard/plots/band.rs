@@ -46,6 +46,15 @@ pub struct BandSeries {
     pub train_y: Vec<f64>,
     /// Marks the task a model was adapted to: its training rows are drawn larger, ringed in black.
     pub new_task: bool,
+    /// The palette entry to draw in; `None` takes the series' position. Passing the task's index
+    /// in the model keeps a task's colour the same in every plot, whichever tasks are drawn.
+    pub palette_index: Option<usize>,
+}
+
+impl BandSeries {
+    fn colour(&self, position: usize) -> RGBColor {
+        series_colour(self.palette_index.unwrap_or(position))
+    }
 }
 
 /// Radius of an ordinary training marker, pixels.
@@ -77,14 +86,14 @@ pub fn band_svg(plot: &BandPlot) -> Result<String, PlotError> {
 
         // Bands first, so every line and marker stays visible on top of them.
         for (i, s) in plot.series.iter().enumerate() {
-            let colour = series_colour(i);
+            let colour = s.colour(i);
             chart.draw_series(std::iter::once(Polygon::new(
                 band_polygon(&plot.grid, &s.mean, &s.variance),
                 colour.mix(BAND_OPACITY).filled(),
             )))?;
         }
         for (i, s) in plot.series.iter().enumerate() {
-            let colour = series_colour(i);
+            let colour = s.colour(i);
             if let Some(truth) = &s.truth {
                 chart.draw_series(DashedLineSeries::new(
                     plot.grid.iter().copied().zip(truth.iter().copied()),
@@ -99,7 +108,7 @@ pub fn band_svg(plot: &BandPlot) -> Result<String, PlotError> {
             ))?;
         }
         for (i, s) in plot.series.iter().enumerate() {
-            let colour = series_colour(i);
+            let colour = s.colour(i);
             let points = s
                 .train_x
                 .iter()
@@ -213,7 +222,7 @@ fn legend_entries(plot: &BandPlot) -> Vec<LegendEntry> {
                 format!("{}: mean ± 2σ", s.task)
             },
             glyph: Glyph::Line {
-                colour: series_colour(i),
+                colour: s.colour(i),
                 width: 2,
                 dashed: false,
                 band: true,

@@ -29,6 +29,7 @@ fn two_tasks(n: usize) -> BandPlot {
                 train_x: vec![0.5, 1.5, 2.5],
                 train_y: vec![0.5f64.sin(), 1.5f64.sin(), 2.5f64.sin()],
                 new_task: false,
+                palette_index: None,
             },
             BandSeries {
                 task: "600g".to_string(),
@@ -38,6 +39,7 @@ fn two_tasks(n: usize) -> BandPlot {
                 train_x: vec![1.0, 2.0],
                 train_y: vec![1.3, 1.4],
                 new_task: true,
+                palette_index: None,
             },
         ],
         grid,
@@ -284,4 +286,22 @@ fn the_root_element_is_marked_and_titled_for_embedders() {
     let first = root.children().find(|n| n.is_element()).unwrap();
     assert_eq!(first.tag_name().name(), "title");
     assert_eq!(first.text(), Some("c4 & friends <test>"));
+}
+
+#[test]
+fn a_palette_index_keeps_a_task_in_its_own_colour() {
+    let mut plot = two_tasks(10);
+    plot.series.remove(0);
+    plot.series[0].palette_index = Some(4);
+    let svg = band_svg(&plot).unwrap();
+    let doc = parse(&svg);
+    let band = &elements(&doc, "polygon")[0];
+    assert_eq!(band.attribute("fill"), Some(hex(series_colour(4)).as_str()));
+    let colour = hex(series_colour(4));
+    assert!(
+        elements(&doc, "polyline")
+            .iter()
+            .any(|l| l.attribute("stroke") == Some(colour.as_str()) && points(l).len() == 10),
+        "the mean line is drawn in the same colour"
+    );
 }
