@@ -67,12 +67,23 @@ function formatProgress(p) {
   return parts.join(' · ');
 }
 
-/** Share of the restarts finished, 0..1, or null when unknown. */
+/** Share of the work finished, 0..1, or null when unknown: finished outputs plus the finished
+ * restarts of the running one, over all outputs. */
 function progressFraction(p) {
   const restart = Number(pick(p, 'restart', 'current_restart'));
   const restarts = Number(pick(p, 'restarts', 'total_restarts', 'of'));
   if (!isFinite(restart) || !isFinite(restarts) || restarts <= 0) return null;
-  return Math.min(1, Math.max(0, (restart - 1) / restarts));
+  const total = Number(pick(p, 'outputs_total'));
+  const done = Number(pick(p, 'outputs_done') || 0);
+  const outputs = isFinite(total) && total >= 1 ? total : 1;
+  const within = Math.min(1, Math.max(0, (restart - 1) / restarts));
+  return Math.min(1, (Math.min(done, outputs - 1) + within) / outputs);
+}
+
+/** The first eight characters of an id, enough to tell models apart in a table. */
+function shortId(id) {
+  const s = String(id);
+  return s.length > 9 ? s.slice(0, 8) + '…' : s;
 }
 
 /** `p2:1.5,p3:1.5` from {p2: 1.5, p3: 1.5}; blank or non-numeric entries are left to the server default. */

@@ -40,7 +40,7 @@ function renderSummary(m) {
 
 function renderLineage(m, models) {
   const parent = parentId(m);
-  document.getElementById('lineage-parent').replaceChildren(parent ? modelLink(parent) : 'none');
+  document.getElementById('lineage-parent').replaceChildren(parent ? modelLink(parent, parentLabel(models, parent)) : 'none');
   const kids = childrenOf(models, m.id);
   document.getElementById('lineage-children').replaceChildren(...(kids.length
     ? kids.map((c) => h('li', { class: 'lineage-child', 'data-model-id': c.id },

@@ -45,6 +45,11 @@ function datasetName(key) {
   return (state.datasetNames && state.datasetNames[key]) || key;
 }
 
+function parentLabel(models, id) {
+  const p = models.find((m) => m.id === id);
+  return p ? `${modelName(p)} (${shortId(id)})` : shortId(id);
+}
+
 function renderModels(models) {
   const body = document.querySelector('#models tbody');
   if (models.length === 0) {
@@ -55,12 +60,12 @@ function renderModels(models) {
       const parent = parentId(m);
       return h('tr', { class: 'model-row', 'data-model-id': m.id, 'data-status': m.status },
         h('td', {}, modelLink(m.id, modelName(m))),
-        h('td', { class: 'mono' }, m.id),
+        h('td', { class: 'mono model-id', title: m.id }, shortId(m.id)),
         h('td', {}, datasetName(pick(m, 'dataset') || pick(cfg, 'dataset') || '')),
         h('td', {}, (pick(m, 'outputs') || cfg.outputs || []).join(', ')),
         h('td', {}, statusBadge(m.status)),
         h('td', {}, progressCell(m)),
-        h('td', {}, parent ? modelLink(parent) : ''));
+        h('td', {}, parent ? modelLink(parent, parentLabel(models, parent)) : ''));
     }));
   }
   const failed = models.filter((m) => m.status === 'failed');

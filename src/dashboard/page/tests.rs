@@ -158,6 +158,8 @@ out(restartRow({ task: null, start: { signal_variance: 1 }, final_objective: -3.
 out(restartRow(-7));
 out(progressFraction({ restart: 3, restarts: 10 }));
 out(progressFraction({}));
+out(progressFraction({ outputs_done: 1, outputs_total: 2, restart: 3, restarts: 4 }));
+out(shortId('a50eeecf-78b8-4bb1'));
 out(childrenOf([{ id: 'a' }, { id: 'b', parent: 'a' }, { id: 'c', parent: { id: 'a' } }, { id: 'd', parent: 'b' }], 'a').map((m) => m.id));
 out(listOf({ models: [1, 2] }, 'models'));
 out(listOf([3], 'models'));
@@ -181,6 +183,8 @@ out(taskNames({ tasks: ['x', 'y'] }, 'c4'));
         serde_json::json!({ "objective": -7 }),
         serde_json::json!(0.2),
         serde_json::Value::Null,
+        serde_json::json!(0.75),
+        "a50eeecf…".into(),
         serde_json::json!(["b", "c"]),
         serde_json::json!([1, 2]),
         serde_json::json!([3]),

@@ -217,7 +217,7 @@ fn legend_entries(plot: &BandPlot) -> Vec<LegendEntry> {
         .enumerate()
         .map(|(i, s)| LegendEntry {
             label: if s.new_task {
-                format!("{} (new task): mean ± 2σ", s.task)
+                format!("{} (new): mean ± 2σ", s.task)
             } else {
                 format!("{}: mean ± 2σ", s.task)
             },

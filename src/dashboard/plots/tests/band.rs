@@ -127,7 +127,7 @@ fn legend_entries_title_and_axis_labels_are_written() {
         "p1 [bar]",
         "c4 [m]",
         "430g: mean ± 2σ",
-        "600g (new task): mean ± 2σ",
+        "600g (new): mean ± 2σ",
         "true function",
         "training points",
         "new-task points",
