@@ -64,7 +64,7 @@ function renderModels(models) {
         h('td', {}, datasetName(pick(m, 'dataset') || pick(cfg, 'dataset') || '')),
         h('td', {}, (pick(m, 'outputs') || cfg.outputs || []).join(', ')),
         h('td', {}, statusBadge(m.status)),
-        h('td', {}, progressCell(m)),
+        h('td', { class: 'progress-cell' }, progressCell(m)),
         h('td', {}, parent ? modelLink(parent, parentLabel(models, parent)) : ''));
     }));
   }

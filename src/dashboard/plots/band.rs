@@ -102,9 +102,10 @@ pub fn band_svg(plot: &BandPlot) -> Result<String, PlotError> {
                     colour.stroke_width(1),
                 ))?;
             }
+            // The new task's line is the one a reader looks for: a little heavier.
             chart.draw_series(LineSeries::new(
                 plot.grid.iter().copied().zip(s.mean.iter().copied()),
-                colour.stroke_width(2),
+                colour.stroke_width(if s.new_task { 3 } else { 2 }),
             ))?;
         }
         for (i, s) in plot.series.iter().enumerate() {
