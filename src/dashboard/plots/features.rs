@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::common::{
-    AXIS_DESC_PX, FRAME_COLOUR, PlotError, PlotSize, TICK_PX, check_finite, check_len,
+    AXIS_DESC_PX, FRAME_COLOUR, PlotError, PlotSize, TICK_PX, TITLE_PX, check_finite, check_len,
     check_min_len, font, min_max, padded_range, render,
 };
 use super::palette::series_colour;
@@ -62,7 +62,7 @@ pub fn features_svg(plot: &FeaturesPlot) -> Result<String, PlotError> {
     };
 
     render(plot.size, "features", &title, |root| {
-        let area = root.titled(&title, font(super::common::TITLE_PX))?;
+        let area = root.titled(&title, font(TITLE_PX))?;
         let build = |x: (f64, f64), y: (f64, f64)| {
             ChartBuilder::on(&area)
                 .margin(16)

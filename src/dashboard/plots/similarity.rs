@@ -7,8 +7,8 @@ use plotters::style::FontTransform;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::common::{
-    FRAME_COLOUR, PlotError, PlotSize, TICK_PX, TITLE_PX, check_finite, check_len, check_min_len,
-    font, format_value, min_max, render, text_width,
+    Area, FRAME_COLOUR, PlotError, PlotSize, TICK_PX, TITLE_PX, check_finite, check_len,
+    check_min_len, font, format_value, min_max, render, text_width,
 };
 use super::palette::{needs_light_text, viridis};
 
@@ -143,7 +143,7 @@ pub fn similarity_svg(plot: &SimilarityPlot) -> Result<String, PlotError> {
 /// The colour scale: `BAR_STEPS` stacked polygons from `lo` (bottom) to `hi` (top), with the
 /// ends and the middle labelled.
 fn draw_colour_bar(
-    area: &super::common::Area<'_>,
+    area: &Area<'_>,
     x: i32,
     top: i32,
     length: i32,
