@@ -111,7 +111,9 @@ pub fn similarity_svg(plot: &SimilarityPlot) -> Result<String, PlotError> {
             [(x0, y0), (x0 + m as i32 * cell, y0 + m as i32 * cell)],
             FRAME_COLOUR.stroke_width(1),
         ))?;
-        for (i, name) in plot.tasks.iter().enumerate() {
+        // Cells shorter than a line of text get every k-th name only, so names never overlap.
+        let every = ((TICK_PX + 2.0) / cell as f64).ceil().max(1.0) as usize;
+        for (i, name) in plot.tasks.iter().enumerate().step_by(every) {
             let centre = i as i32 * cell + cell / 2;
             let row_style = font(TICK_PX)
                 .color(&BLACK)

@@ -95,6 +95,38 @@ fn values_are_printed_only_for_small_matrices_and_names_label_both_axes() {
 }
 
 #[test]
+fn many_tasks_are_labelled_sparsely_so_names_do_not_overlap() {
+    let m = 60;
+    let doc_text = similarity_svg(&kernel_plot(m)).unwrap();
+    let doc = parse(&doc_text);
+    let (_, fy, _, fh) = frame(&doc);
+    let cell = fh / m as f64;
+    // Row labels: right-aligned text left of the cells, at the rows' centres.
+    let rows: Vec<f64> = elements(&doc, "text")
+        .iter()
+        .filter(|t| t.attribute("text-anchor") == Some("end") && t.attribute("transform").is_none())
+        .filter(|t| t.text().is_some_and(|s| s.trim().starts_with("task")))
+        .map(|t| num(t, "y"))
+        .collect();
+    assert!(
+        rows.len() > 1 && rows.len() < m,
+        "{} row labels",
+        rows.len()
+    );
+    assert!(
+        (rows[0] - (fy + cell / 2.0)).abs() <= 1.0,
+        "the first task is labelled"
+    );
+    for pair in rows.windows(2) {
+        assert!(
+            pair[1] - pair[0] >= 12.0,
+            "labels {} px apart",
+            pair[1] - pair[0]
+        );
+    }
+}
+
+#[test]
 fn an_explicit_scale_moves_the_colours() {
     let mut p = kernel_plot(2);
     p.scale = Some((0.0, 2.0));
