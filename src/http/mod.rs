@@ -1,6 +1,7 @@
 //! The HTTP API: routers, tower layers (request id, tracing, metrics, body limit, timeout), and the
 //! OpenAPI document. Handlers are thin: extract, one service call, respond.
 
+pub mod dashboard;
 pub mod datasets;
 pub mod error;
 pub mod extract;

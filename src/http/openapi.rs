@@ -21,7 +21,8 @@ use crate::service::{FieldError, Service};
         (name = "datasets", description = "Datasets, tasks (loads) and observations"),
         (name = "models", description = "Training, prediction, adaptation, evaluation"),
         (name = "oip", description = "Open Inference Protocol (KServe V2) view"),
-        (name = "health", description = "Liveness, readiness, metrics")
+        (name = "health", description = "Liveness, readiness, metrics"),
+        (name = "dashboard", description = "The dashboard page, SVG plots of a model, its progress events")
     )
 )]
 struct ApiDoc;
@@ -33,6 +34,7 @@ pub fn routes() -> OpenApiRouter<Service> {
         .merge(super::datasets::router())
         .merge(super::models::router())
         .merge(super::oip::router())
+        .merge(super::dashboard::router())
 }
 
 /// The document as pretty JSON with a trailing newline (the form of `openapi/openapi.json`).

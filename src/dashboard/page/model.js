@@ -154,21 +154,31 @@ function renderTraining(m) {
   document.getElementById('restarts').replaceChildren(...(restarts.length ? restarts : [h('p', { class: 'empty' }, 'not trained yet')]));
 }
 
-/** Live progress from `GET /v1/models/{id}/events` when the server offers it; polling goes on regardless. */
+/**
+ * Live progress from `GET /v1/models/{id}/events` when the server offers it; polling goes on
+ * regardless. The server answers one change per response and asks for an immediate reconnect
+ * (`retry`), which `EventSource` does itself; a `204` (final state reached) or a `404` (no stream)
+ * closes it for good.
+ */
 function followEvents(id) {
   if (state.events || typeof EventSource === 'undefined') return;
   const es = new EventSource(`/v1/models/${encodeURIComponent(id)}/events`);
   state.events = es;
-  es.onmessage = (ev) => {
+  const merge = (ev) => {
     let data;
     try { data = JSON.parse(ev.data); } catch (_) { return; }
     if (!page.model || page.id !== id) return;
     if (data && data.progress === undefined && data.status === undefined) data = { progress: data };
+    if (data && data.id !== undefined && data.id !== id) return;
+    delete data.id;
     Object.assign(page.model, data);
     renderSummary(page.model);
   };
-  // No stream (404) or a closed one: stay on polling, and do not reconnect every second.
-  es.onerror = () => { es.close(); };
+  es.onmessage = merge;
+  es.addEventListener('progress', merge);
+  es.addEventListener('status', (ev) => { merge(ev); es.close(); });
+  // A reconnecting stream is in state CONNECTING; only a refused one is CLOSED.
+  es.onerror = () => { if (es.readyState === EventSource.CLOSED) es.close(); };
 }
 
 async function refreshModel(id, tick) {
