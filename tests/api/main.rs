@@ -1,6 +1,7 @@
 //! The API driven over HTTP: the real app on 127.0.0.1:0 with a temporary SQLite file.
 
 mod bad_input;
+mod browser;
 mod dashboard;
 mod datasets;
 mod flow;
