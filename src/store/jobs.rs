@@ -212,29 +212,34 @@ impl Store {
         Ok(())
     }
 
-    /// Ends a job that stopped because its model was cancelled.
+    /// Ends a job that stopped because its model was cancelled (only while `owner` holds it: a
+    /// job whose lease ran out may already be another worker's).
     #[tracing::instrument(skip_all, fields(job_id))]
-    pub async fn cancel_job(&self, job_id: i64) -> Result<(), StoreError> {
+    pub async fn cancel_job(&self, job_id: i64, owner: &str) -> Result<(), StoreError> {
         sqlx::query(
             "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $2 WHERE id = $1 AND state = 'running'",
+             updated_at = $2 WHERE id = $1 AND state = 'running' AND lease_owner = $3",
         )
         .bind(job_id)
         .bind(now_text())
+        .bind(owner)
         .execute(self.pool())
         .await?;
         Ok(())
     }
 
-    /// Hands a running job back to the queue (shutdown): the interrupted claim does not count.
+    /// Hands a running job `owner` holds back to the queue (shutdown): the interrupted claim does
+    /// not count.
     #[tracing::instrument(skip_all, fields(job_id))]
-    pub async fn release_job(&self, job_id: i64) -> Result<(), StoreError> {
+    pub async fn release_job(&self, job_id: i64, owner: &str) -> Result<(), StoreError> {
         sqlx::query(
             "UPDATE jobs SET state = 'queued', attempts = attempts - 1, lease_owner = NULL, \
-             lease_expires_at = NULL, updated_at = $2 WHERE id = $1 AND state = 'running'",
+             lease_expires_at = NULL, updated_at = $2 \
+             WHERE id = $1 AND state = 'running' AND lease_owner = $3",
         )
         .bind(job_id)
         .bind(now_text())
+        .bind(owner)
         .execute(self.pool())
         .await?;
         Ok(())
@@ -246,6 +251,16 @@ impl Store {
     pub async fn requeue_expired(&self, now_ms: i64) -> Result<u64, StoreError> {
         let mut tx = self.write_tx().await?;
         let now = now_text();
+        // A dead worker's job whose model was cancelled meanwhile just ends.
+        sqlx::query(
+            "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
+             updated_at = $2 WHERE state = 'running' AND lease_expires_at < $1 \
+             AND model_id IN (SELECT id FROM models WHERE status NOT IN ('queued', 'training'))",
+        )
+        .bind(now_ms)
+        .bind(&now)
+        .execute(&mut *tx)
+        .await?;
         let exhausted: Vec<(i64, String, String)> = sqlx::query_as(
             "UPDATE jobs SET state = 'failed', error = 'the worker stopped responding too often', \
              lease_owner = NULL, lease_expires_at = NULL, updated_at = $3 \

@@ -179,7 +179,15 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
         .await
         .unwrap()
         .unwrap();
-    store.release_job(job.id).await.unwrap();
+    store.release_job(job.id, "someone else").await.unwrap();
+    assert!(
+        store
+            .claim_job("w", now_millis() + 60_000)
+            .await
+            .unwrap()
+            .is_none()
+    );
+    store.release_job(job.id, "w").await.unwrap();
     let again = store
         .claim_job("w", now_millis() + 60_000)
         .await
@@ -236,4 +244,25 @@ async fn a_failed_job_fails_its_model_and_cancels_its_siblings() {
         .map(|j| j.state)
         .collect();
     assert_eq!(states, ["failed", "cancelled"]);
+}
+
+#[tokio::test]
+async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .await
+        .unwrap();
+    store.claim_job("w", 1000).await.unwrap().unwrap();
+    store.cancel_model("m").await.unwrap();
+    assert_eq!(store.requeue_expired(2000).await.unwrap(), 0);
+    let states: Vec<String> = store
+        .jobs_of("m")
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|j| j.state)
+        .collect();
+    assert_eq!(states, ["cancelled"]);
 }

@@ -339,6 +339,24 @@ async fn every_bad_input_is_a_clear_4xx_and_writes_nothing() {
             422,
             None,
         ),
+        json_case(
+            &format!("/v2/models/{ready}/infer"),
+            json!({"parameters": {"task": "0g"}, "inputs": [{"name": "x", "datatype": "FP64", "shape": [1, 2], "data": [0.1, 0.2]}]}),
+            422,
+            None,
+        ),
+        json_case(
+            &format!("/v2/models/{ready}/infer"),
+            json!({"parameters": {"task": "0g"}, "inputs": [{"name": "x", "datatype": "FP64", "shape": [i64::MAX, 2], "data": [0.1, 0.2]}]}),
+            422,
+            None,
+        ),
+        json_case(
+            &format!("/v2/models/{ready}/infer"),
+            json!({"inputs": [{"name": "x", "datatype": "FP64", "shape": [1, 1], "data": [0.1]}]}),
+            422,
+            None,
+        ),
         // A model not ready.
         json_case(
             &format!("/v1/models/{queued}/predict"),
@@ -410,5 +428,13 @@ async fn every_bad_input_is_a_clear_4xx_and_writes_nothing() {
         assert!(body["errors"][0]["field"].is_string(), "{q}: {body}");
     }
     expect(app.get("/v1/no/such/route").await, 404).await;
+    let put = app
+        .client
+        .put(app.url("/v1/datasets"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(put.status(), 405);
+    assert_eq!(put.headers()["content-type"], "application/problem+json");
     app.stop().await;
 }
