@@ -116,3 +116,81 @@ impl Service {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use serde_json::{Value, json};
+
+    use super::*;
+
+    fn view(status: &str, progress: Option<Value>) -> ModelView {
+        ModelView {
+            id: "m1".into(),
+            name: None,
+            status: status.into(),
+            dataset: None,
+            parent: None,
+            config: json!({}),
+            progress,
+            error: None,
+            training: None,
+            created_at: String::new(),
+            updated_at: String::new(),
+        }
+    }
+
+    #[test]
+    fn the_id_changes_with_the_state_and_only_with_it() {
+        let at = |it: u64| {
+            view(
+                "training",
+                Some(json!({"restart": 1, "restarts": 3, "iteration": it})),
+            )
+        };
+        assert_eq!(ModelEvent::of(&at(4)).id, ModelEvent::of(&at(4)).id);
+        assert_ne!(ModelEvent::of(&at(4)).id, ModelEvent::of(&at(5)).id);
+        assert_ne!(
+            ModelEvent::of(&at(4)).id,
+            ModelEvent::of(&view("ready", None)).id
+        );
+    }
+
+    #[test]
+    fn final_states_are_status_events_and_the_rest_progress() {
+        for (status, kind) in [
+            ("queued", "progress"),
+            ("training", "progress"),
+            ("ready", "status"),
+            ("failed", "status"),
+            ("cancelled", "status"),
+        ] {
+            assert_eq!(ModelEvent::of(&view(status, None)).kind, kind, "{status}");
+        }
+    }
+
+    #[test]
+    fn an_event_is_one_sse_block_whose_data_parses_back() {
+        let v = view(
+            "training",
+            Some(json!({"iteration": 7, "best_objective": -1.5})),
+        );
+        let e = ModelEvent::of(&v);
+        let wire = e.to_sse();
+        assert!(wire.ends_with("\n\n") && !wire[..wire.len() - 2].contains("\n\n"));
+        let field = |name: &str| {
+            wire.lines()
+                .find_map(|l| l.strip_prefix(name))
+                .map(str::to_owned)
+        };
+        assert_eq!(field("retry: "), Some(RETRY_MS.to_string()));
+        assert_eq!(field("id: "), Some(e.id.clone()));
+        assert_eq!(field("event: ").as_deref(), Some("progress"));
+        let data: Value = serde_json::from_str(&field("data: ").unwrap()).unwrap();
+        assert_eq!(
+            data,
+            json!({"id": "m1", "status": "training",
+            "progress": {"iteration": 7, "best_objective": -1.5}, "error": null})
+        );
+        assert!(!keep_alive_sse().contains("data:"));
+    }
+}

@@ -3,9 +3,8 @@
 //! No HTTP type here: the handlers pass the decoded query pairs and serve the string returned.
 
 use std::collections::HashMap;
-use std::sync::Arc;
 
-use mtgp_gp::{ModelKind, PredictOptions, TrainingData};
+use mtgp_gp::{ModelKind, Posterior, PredictOptions, TrainingData};
 
 use super::plots::{
     BandPlot, BandSeries, FeaturesPlot, PlotError, SimilarityPlot, TaskFeatures, band_svg,
@@ -40,14 +39,19 @@ async fn draw(
     blocking(f).await?.map_err(unplottable)
 }
 
-/// The training data of `output` in a loaded model.
-fn output_data<'a>(model: &'a LoadedModel, output: &str) -> ServiceResult<&'a TrainingData> {
+/// The posterior of `output` in a loaded model.
+fn posterior_of<'a>(model: &'a LoadedModel, output: &str) -> ServiceResult<&'a Posterior> {
     model
         .outputs
         .iter()
         .find(|(name, _)| name == output)
-        .map(|(_, p)| p.model().data())
+        .map(|(_, p)| p)
         .ok_or_else(|| ServiceError::invalid("output", format!("{output} is not an output")))
+}
+
+/// The training data of `output` in a loaded model (original units).
+fn output_data<'a>(model: &'a LoadedModel, output: &str) -> ServiceResult<&'a TrainingData> {
+    posterior_of(model, output).map(|p| p.model().data())
 }
 
 fn output_names(model: &LoadedModel) -> Vec<String> {
@@ -206,16 +210,4 @@ impl Service {
             .map(|(name, _)| name.clone())
             .collect()
     }
-}
-
-fn posterior_of<'a>(
-    model: &'a Arc<LoadedModel>,
-    output: &str,
-) -> ServiceResult<&'a mtgp_gp::Posterior> {
-    model
-        .outputs
-        .iter()
-        .find(|(name, _)| name == output)
-        .map(|(_, p)| p)
-        .ok_or_else(|| ServiceError::invalid("output", format!("{output} is not an output")))
 }
