@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use super::{DEFAULT_LOADS, Preset, SimParams, csv, dataset_with};
+use super::{DEFAULT_LOADS, Preset, SimError, SimParams, csv, dataset_with};
 
 /// `mtgp simulate` flags.
 #[derive(Debug, Clone, clap::Args)]
@@ -47,10 +47,18 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
         None => {
             let stdout = std::io::stdout().lock();
-            csv::write(&rows, stdout).context("writing to standard output")?;
+            match csv::write(&rows, stdout) {
+                // A reader that closes the pipe early (`mtgp simulate | head`) is not a failure.
+                Err(SimError::Csv(e)) if is_broken_pipe(&e) => {}
+                result => result.context("writing to standard output")?,
+            }
         }
     }
     Ok(())
+}
+
+fn is_broken_pipe(error: &::csv::Error) -> bool {
+    matches!(error.kind(), ::csv::ErrorKind::Io(io) if io.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
 #[cfg(test)]
