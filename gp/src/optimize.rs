@@ -1,8 +1,16 @@
 //! L-BFGS with a line search, seeded random restarts, progress and cancellation. (Owner: model work.)
 //!
-//! The solver is argmin's `LBFGS` (memory 10) with the More–Thuente line search (strong Wolfe
-//! conditions), driven one iteration at a time by [`maximize`] so that progress is reported and the
-//! cancel flag is polled between iterations.
+//! The solver is argmin's `LBFGS` (memory 100) with the More–Thuente line search (strong
+//! Wolfe conditions), driven one iteration at a time by [`maximize`] so that progress is reported
+//! and the cancel flag is polled between iterations.
+//!
+//! **Memory.** The history is long (100 pairs, i.e. full BFGS curvature for the usual 5–50
+//! parameters). Multi-task likelihoods have long curved valleys: strongly correlated tasks put the
+//! maximum at the end of a ridge in the task features, which are also free to rotate and translate
+//! together. With a 10-pair history the curvature across 15 parameters is forgotten and L-BFGS
+//! crawls along the ridge with a gradient norm still ~0.1 per row at the iteration cap; a long
+//! history converges (gradient or cost tolerance) in about half the iterations, to better maxima.
+//! Its cost, O(memory · parameters) per iteration, is nothing next to one O(n³) factorization.
 //!
 //! **Bounds.** L-BFGS is unconstrained, so every entry with finite bounds `(lo, hi)` is optimized
 //! through the smooth map `θ = c + h·tanh((z − c)/h)`, `c = (lo+hi)/2`, `h = (hi−lo)/2`: the
@@ -31,8 +39,8 @@ use crate::objective::Evaluation;
 /// The objective to maximize: value, gradient and the jitter its factorization needed.
 pub type ObjectiveFn<'a> = dyn FnMut(&[f64]) -> Result<Evaluation, GpError> + 'a;
 
-/// L-BFGS history length.
-const MEMORY: usize = 10;
+/// L-BFGS history length (see the module docs).
+const MEMORY: usize = 100;
 /// Convergence: gradient norm of the scaled objective (per row) below this.
 const TOLERANCE_GRAD: f64 = 1e-5;
 /// Convergence: change of the scaled objective (per row) in one iteration below this.

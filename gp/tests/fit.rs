@@ -112,6 +112,38 @@ fn the_task_similarity_of_a_sampled_mtgp_is_recovered() {
 }
 
 #[test]
+fn a_multitask_fit_with_a_curved_valley_declares_convergence_within_the_cap() {
+    // Six phase-shifted, scaled sines `(1 + l)·sin(1.4x + l)` with little noise: the tasks are
+    // nearly rank-2 correlated, so the features' maximum lies at the end of a long curved valley
+    // in 15 parameters — the case where a short L-BFGS history crawls to the iteration cap.
+    // Every restart must stop on a convergence criterion instead.
+    let mut rng = StdRng::seed_from_u64(7);
+    let (tasks, rows) = (6, 51);
+    let (mut x, mut t, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    for task in 0..tasks {
+        let load = task as f64 / tasks as f64;
+        for _ in 0..rows {
+            let p: f64 = rng.random_range(0.0..3.0);
+            y.push((1.4 * p + load).sin() * (1.0 + load) + 0.05 * (rng.random::<f64>() - 0.5));
+            x.push(p);
+            t.push(task);
+        }
+    }
+    let names = (0..tasks).map(|i| format!("t{i}")).collect();
+    let d = TrainingData::new(x, 1, t, y, names, vec![]).unwrap();
+    let mut s = spec(ModelKind::Multitask, true);
+    s.options.restarts = 4;
+    s.options.max_iterations = 200;
+    let f = quiet(d, &s).unwrap();
+    for r in &f.report.restarts {
+        assert!(
+            r.converged && r.iterations < s.options.max_iterations,
+            "{r:?}"
+        );
+    }
+}
+
+#[test]
 fn the_same_seed_gives_bit_identical_results_and_another_seed_other_starts() {
     let d = data(3, 15, 2, 8);
     let mut cv = spec(ModelKind::Multitask, true);
