@@ -2,6 +2,7 @@
 //! evaluate. Handlers call one function here; nothing here knows about HTTP.
 
 pub mod adapt;
+pub mod batch;
 pub mod cache;
 pub mod datasets;
 pub mod error;
@@ -18,6 +19,7 @@ pub use error::{FieldError, ServiceError, ServiceResult};
 
 use crate::jobs::WorkerPool;
 use crate::store::Store;
+use batch::Batcher;
 use cache::ModelCache;
 
 /// Everything a use case needs; cheap to clone.
@@ -29,6 +31,8 @@ pub struct Service {
     pub cache: Arc<ModelCache>,
     /// The training workers (woken when a job is queued).
     pub workers: Arc<WorkerPool>,
+    /// Coalesces concurrent predictions of one model.
+    pub batcher: Arc<Batcher>,
 }
 
 impl Service {
@@ -38,6 +42,7 @@ impl Service {
             store,
             cache: Arc::new(ModelCache::new(cache_bytes)),
             workers,
+            batcher: Arc::default(),
         }
     }
 

@@ -2,6 +2,7 @@
 //!
 //! Every prediction, however small, runs on the blocking pool (`spawn_blocking`): the runtime's
 //! worker threads only parse, route and answer, so one large request never delays the others.
+//! Concurrent small predictions of one model share a solve (`batch`).
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -112,7 +113,7 @@ impl Service {
         };
         let p = req.inputs.len();
         let predictions = match task_index(&model, &req.task, "task") {
-            Ok(task) => predict_points(model, task, points, options).await?,
+            Ok(task) => self.batcher.predict(model, task, points, options).await?,
             Err(unknown) => self
                 .predict_unseen(model, &req.task, points, options)
                 .await
@@ -269,7 +270,9 @@ impl Service {
             return Err(ServiceError::invalid("inputs", "must be finite numbers"));
         }
         let task = task_index(&model, task, "parameters.task")?;
-        predict_points(model, task, points, PredictOptions::default()).await
+        self.batcher
+            .predict(model, task, points, PredictOptions::default())
+            .await
     }
 
     /// The input columns and output names of a ready model.
