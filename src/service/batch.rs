@@ -15,7 +15,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
-use mtgp_gp::{PredictOptions, Prediction};
+use mtgp_gp::{GpError, Posterior, PredictOptions, Prediction};
 use tokio::sync::oneshot;
 
 use super::cache::LoadedModel;
@@ -185,9 +185,27 @@ fn solve_group(group: &[Job]) -> Vec<Answer> {
         .flat_map(|j| j.points.iter().copied())
         .collect();
     let dim = model.inputs.len().max(1);
+    let task = group[0].task;
+    let predict = |outputs: &[(String, Posterior)]| -> Vec<Result<Prediction, GpError>> {
+        outputs
+            .iter()
+            .map(|(_, post)| post.predict(task, &stacked, PredictOptions::default()))
+            .collect()
+    };
+    // Each output's solve reads its own factor: two threads read two factors at once.
+    let (first, second) = model.outputs.split_at(model.outputs.len() / 2);
+    let results = std::thread::scope(|scope| {
+        let other = scope.spawn(|| predict(first));
+        let mine = predict(second);
+        let mut all = other
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        all.extend(mine);
+        all
+    });
     let mut answers: Vec<Vec<(String, Prediction)>> = vec![Vec::new(); group.len()];
-    for (name, post) in &model.outputs {
-        let all = match post.predict(group[0].task, &stacked, PredictOptions::default()) {
+    for ((name, _), result) in model.outputs.iter().zip(results) {
+        let all = match result {
             Ok(all) => all,
             Err(e) => return group.iter().map(|_| Err(e.clone().into())).collect(),
         };

@@ -111,6 +111,13 @@ async fn concurrent_requests_share_a_batch_and_match_single_predictions() {
     assert_eq!(batcher.batches(), 1);
     assert_eq!(batcher.largest_batch(), 32);
     assert_eq!(batcher.queued("m"), 0);
+    // The leader answers before it looks again and removes the emptied queue.
+    for _ in 0..5_000 {
+        if batcher.queues.lock().unwrap().is_empty() {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+    }
     assert!(batcher.queues.lock().unwrap().is_empty());
 }
 
