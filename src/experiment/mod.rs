@@ -4,10 +4,11 @@
 //! {5, 10, 20, 70, 90} % of the rest; the previously seen tasks 0, 600, 78, 200, 300 g are added
 //! in that order with all their rows; every cell is repeated over `R` random draws of the
 //! training subset. Output `c4` from `p1` (small) or `p1..p3` (big); the inverse direction
-//! learns `p1` from `c4` (small). See [`protocol`] for the data and methods, [`runner`] for the
+//! learns `p1` from `c4` (small) or from `c1..c3` (big). See [`protocol`] for the data and methods, [`runner`] for the
 //! fits, [`report`] for the tables and [`figures`] for the plots.
 
 pub mod figures;
+pub mod journal;
 pub mod protocol;
 pub mod report;
 pub mod runner;
@@ -20,6 +21,8 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use journal::Journal;
+
 pub use protocol::{Direction, Method, Problem};
 pub use runner::{Cell, Outcome, Plan, Results};
 
@@ -31,7 +34,7 @@ pub struct ExperimentArgs {
     /// Which data set: `small` (input p1) or `big` (inputs p1..p3).
     #[arg(long, value_enum)]
     pub preset: Preset,
-    /// Forward (c4 from pressures) or inverse (p1 from c4, small only).
+    /// Forward (c4 from pressures) or inverse (p1 from c4 for small, from c1..c3 for big).
     #[arg(long, value_enum, default_value_t = Direction::Forward)]
     pub direction: Direction,
     /// Random draws of the training subset per cell.
@@ -64,14 +67,16 @@ pub struct ExperimentArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Carry on from the fits already in `--out`'s results.csv (same preset, direction, seed,
+    /// restarts and iterations); more repeats, methods, amounts or previously seen tasks may be
+    /// asked for.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 impl ExperimentArgs {
     /// The plan these flags ask for.
     pub fn plan(&self) -> anyhow::Result<Plan> {
-        if self.direction == Direction::Inverse && self.preset != Preset::Small {
-            bail!("the inverse direction (p1 from c4) is defined on the small preset only");
-        }
         let mut plan = Plan::full(
             self.preset,
             self.direction,
@@ -135,7 +140,31 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         );
         bar
     };
-    let results = runner::run(&plan, &problem, &bar, &figures::keep_for(&plan));
+    let (journal, earlier) = Journal::open(&args.out, &plan, args.resume)?;
+    let journal_error = std::sync::Mutex::new(None);
+    let record = |outcome: &Outcome| {
+        if let Err(e) = journal.append(plan.direction, outcome) {
+            journal_error
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .get_or_insert(e);
+        }
+    };
+    let results = runner::run(
+        &plan,
+        &problem,
+        &bar,
+        &figures::keep_for(&plan),
+        earlier,
+        &record,
+    );
+    if let Some(e) = journal_error
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+    {
+        return Err(e);
+    }
+    journal.finish(plan.direction)?;
     report::write_all(&results, &problem, &args.out)?;
     figures::write_all(&results, &problem, &args.out)?;
     let failed = results

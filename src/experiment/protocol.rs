@@ -26,7 +26,7 @@ pub const VALIDATION_FRACTION: f64 = 0.25;
 pub enum Direction {
     /// Cable 4 from the pressures (p1 for `small`, p1..p3 for `big`).
     Forward,
-    /// Pressure p1 from cable 4 (`small` only).
+    /// Pressure p1 from cable 4 (`small`) or from the proximal cables c1..c3 (`big`).
     Inverse,
 }
 
@@ -89,6 +89,13 @@ impl Method {
             ],
             Direction::Inverse => vec![Method::InvInv, Method::FwdInv, Method::Independent],
         }
+    }
+
+    /// The method of `direction` called `name` in `results.csv`.
+    pub fn from_name(direction: Direction, name: &str) -> Option<Method> {
+        Method::all(direction)
+            .into_iter()
+            .find(|m| m.name() == name)
     }
 
     /// Whether its result depends on the previously seen tasks (`independent` does not: it is
@@ -223,13 +230,43 @@ impl Problem {
         self.preset.rows_per_task()
     }
 
-    /// `(inputs, output)` of a row: forward `([p1] or [p1, p2, p3], c4)`, inverse `([c4], p1)`.
+    /// `(inputs, output)` of a row: forward `([p1] or [p1, p2, p3], c4)`, inverse `([c4], p1)`
+    /// (`small`) or `([c1, c2, c3], p1)` (`big`: with three chambers swept, one cable cannot
+    /// tell which chamber moved it, while the three proximal cables determine the pose).
     pub fn encode(&self, row: &Row, direction: Direction) -> (Vec<f64>, f64) {
         match (direction, self.preset) {
             (Direction::Forward, Preset::Small) => (vec![row.pressures[0]], row.cables[3]),
             (Direction::Forward, Preset::Big) => (row.pressures[..3].to_vec(), row.cables[3]),
-            (Direction::Inverse, _) => (vec![row.cables[3]], row.pressures[0]),
+            (Direction::Inverse, Preset::Small) => (vec![row.cables[3]], row.pressures[0]),
+            (Direction::Inverse, Preset::Big) => (row.cables[..3].to_vec(), row.pressures[0]),
         }
+    }
+
+    /// Noise-free rows of load index `t` at chamber pressures `(p1, p2, p3, 0, 0, 0)` for each
+    /// `p1` in `p1s`: a 1-D slice through a 3-D input space, for figures.
+    pub fn slice_truth(
+        &self,
+        t: usize,
+        p1s: &[f64],
+        (p2, p3): (f64, f64),
+    ) -> Result<Vec<Row>, sim::SimError> {
+        let trunk = sim::Trunk::new(SimParams::default().noise_free())?;
+        let load_kg = f64::from(self.loads[t]) / 1000.0;
+        p1s.iter()
+            .map(|&p1| {
+                let pressures = [p1, p2, p3, 0.0, 0.0, 0.0];
+                Ok(Row {
+                    task: sim::task_name(self.loads[t]),
+                    pressures,
+                    cables: trunk.equilibrium(&pressures, load_kg)?.cables,
+                })
+            })
+            .collect()
+    }
+
+    /// Measured row `i` of the new task.
+    pub fn new_task_row(&self, i: usize) -> &Row {
+        &self.rows[self.new_index()][i]
     }
 
     /// Input dimension.

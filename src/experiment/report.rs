@@ -63,36 +63,8 @@ pub fn rmse_of(results: &Results, method: Method, amount_pct: u32, previous: usi
     MeanSd::of(outcomes_of(results, method, amount_pct, previous).map(|o| o.rmse))
 }
 
-/// Writes `results.csv` and `results.md` into `dir`.
+/// Writes `results.md` into `dir` (`results.csv` is the run's journal, see `journal`).
 pub fn write_all(results: &Results, problem: &Problem, dir: &Path) -> anyhow::Result<()> {
-    let csv_path = dir.join("results.csv");
-    let mut writer = csv::Writer::from_path(&csv_path)
-        .with_context(|| format!("creating {}", csv_path.display()))?;
-    writer.write_record([
-        "direction",
-        "method",
-        "amount_pct",
-        "prev_tasks",
-        "repeat",
-        "nll",
-        "rmse",
-        "fit_seconds",
-    ])?;
-    for o in &results.outcomes {
-        writer.write_record([
-            results.plan.direction.name().to_string(),
-            o.cell.method.name().to_string(),
-            o.cell.amount_pct.to_string(),
-            o.cell.previous.to_string(),
-            o.cell.repeat.to_string(),
-            o.nll.to_string(),
-            o.rmse.to_string(),
-            format!("{:.4}", o.fit_seconds),
-        ])?;
-    }
-    writer
-        .flush()
-        .with_context(|| format!("writing {}", csv_path.display()))?;
     let md_path = dir.join("results.md");
     std::fs::write(&md_path, markdown(results, problem))
         .with_context(|| format!("writing {}", md_path.display()))?;
@@ -120,13 +92,14 @@ pub fn markdown(results: &Results, problem: &Problem) -> String {
     );
     let _ = writeln!(
         md,
-        "R = {} draws per cell, seed {}, {} restarts × at most {} L-BFGS iterations per fit, {} threads; {} fits in {:.0} s wall time.\n",
+        "R = {} draws per cell, seed {}, {} restarts × at most {} L-BFGS iterations per fit, {} threads; {} fits, {} of them in this run's {:.0} s wall time (the others recorded by an earlier run).\n",
         plan.repeats,
         plan.seed,
         plan.restarts,
         plan.max_iterations,
         plan.threads,
         results.outcomes.len(),
+        results.outcomes.len() - results.resumed,
         results.wall_seconds
     );
     let amounts: Vec<String> = plan

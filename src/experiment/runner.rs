@@ -119,20 +119,42 @@ pub struct Results {
     pub plan: Plan,
     /// One per cell, in [`Plan::cells`] order.
     pub outcomes: Vec<Outcome>,
+    /// How many of them were recorded by an earlier run and not fitted again.
+    pub resumed: usize,
     /// Wall seconds of the whole run.
     pub wall_seconds: f64,
 }
 
-/// Runs every cell of `plan` on `problem` with `plan.threads` threads, ticking `bar` once per cell.
-/// `keep_model` says which cells keep their fitted model (for figures).
+/// Runs every cell of `plan` on `problem` with `plan.threads` threads, ticking `bar` once per cell
+/// and handing each scored fit to `record` as it completes. `keep_model` says which cells keep
+/// their fitted model (for figures). Cells in `earlier` (fits of a previous run) are not fitted
+/// again, unless their model is to be kept.
 pub fn run(
     plan: &Plan,
     problem: &Problem,
     bar: &ProgressBar,
     keep_model: &(dyn Fn(&Cell) -> bool + Sync),
+    earlier: Vec<Outcome>,
+    record: &(dyn Fn(&Outcome) + Sync),
 ) -> Results {
     let started = Instant::now();
-    let cells = plan.cells();
+    let all = plan.cells();
+    let mut reused: Vec<Option<Outcome>> = all
+        .iter()
+        .map(|cell| {
+            earlier
+                .iter()
+                .find(|o| o.cell == *cell && !keep_model(cell))
+                .cloned()
+        })
+        .collect();
+    let resumed = reused.iter().flatten().count();
+    let cells: Vec<Cell> = all
+        .iter()
+        .zip(&reused)
+        .filter(|(_, r)| r.is_none())
+        .map(|(c, _)| *c)
+        .collect();
     // Largest training sets first, so the last cells to finish are cheap ones.
     let mut order: Vec<usize> = (0..cells.len()).collect();
     order.sort_by_key(|&i| std::cmp::Reverse(cost(problem, &cells[i])));
@@ -147,6 +169,7 @@ pub fn run(
                     let Some(&index) = order.get(k) else { break };
                     let cell = cells[index];
                     let mut outcome = run_cell(plan, problem, cell);
+                    record(&outcome);
                     if !keep_model(&cell) {
                         outcome.model = None;
                     }
@@ -156,16 +179,20 @@ pub fn run(
             });
         }
     });
-    let outcomes = slots
+    let mut fresh = slots
         .into_inner()
         .unwrap_or_else(|e| e.into_inner())
         .into_iter()
-        .flatten()
+        .flatten();
+    let outcomes = reused
+        .iter_mut()
+        .filter_map(|r| r.take().or_else(|| fresh.next()))
         .collect();
     bar.finish_and_clear();
     Results {
         plan: plan.clone(),
         outcomes,
+        resumed,
         wall_seconds: started.elapsed().as_secs_f64(),
     }
 }

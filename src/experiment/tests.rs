@@ -99,7 +99,8 @@ fn flags_build_the_plan_and_bad_ones_are_errors() {
         [Method::InvInv, Method::FwdInv, Method::Independent]
     );
     let big_inverse = parse(&["--preset", "big", "--direction", "inverse"]).unwrap();
-    assert!(big_inverse.plan().is_err());
+    let problem = Problem::new(Preset::Big, 0).unwrap();
+    assert_eq!(problem.dim(big_inverse.plan().unwrap().direction), 3);
     assert!(parse(&["--preset", "small", "--repeats", "0"]).is_err());
     let subset = parse(&[
         "--preset",
@@ -145,15 +146,20 @@ fn a_small_run_writes_the_csv_the_tables_and_the_figures() {
         ..Plan::full(Preset::Small, Direction::Forward, 2, 1)
     };
     let problem = Problem::new(plan.preset, plan.seed).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let (journal, earlier) = journal::Journal::open(dir.path(), &plan, false).unwrap();
+    assert!(earlier.is_empty());
     let results = runner::run(
         &plan,
         &problem,
         &ProgressBar::hidden(),
         &figures::keep_for(&plan),
+        earlier,
+        &|o| journal.append(plan.direction, o).unwrap(),
     );
+    journal.finish(plan.direction).unwrap();
     assert_eq!(results.outcomes.len(), plan.cells().len());
     assert!(results.outcomes.iter().all(|o| o.error.is_none()));
-    let dir = tempfile::tempdir().unwrap();
     report::write_all(&results, &problem, dir.path()).unwrap();
     let written = figures::write_all(&results, &problem, dir.path()).unwrap();
     assert_eq!(
@@ -193,6 +199,125 @@ fn a_small_run_writes_the_csv_the_tables_and_the_figures() {
     assert!(md.contains(&format!("{mean:.3} ±")));
 }
 
+fn experiment(flags: &[&str]) -> anyhow::Result<()> {
+    let args =
+        Command::try_parse_from(std::iter::once("experiment").chain(flags.iter().copied()))?.args;
+    run(args)
+}
+
+fn csv_rows(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("results.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn resuming_keeps_every_recorded_fit_and_adds_only_the_missing_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let flags = |repeats: &'static str| {
+        vec![
+            "--preset",
+            "small",
+            "--methods",
+            "independent,mtgp-features-cv",
+            "--amounts",
+            "20",
+            "--prev",
+            "0,1",
+            "--restarts",
+            "1",
+            "--max-iterations",
+            "20",
+            "--quiet",
+            "--threads",
+            "1",
+            "--repeats",
+            repeats,
+            "--out",
+            out,
+        ]
+    };
+    experiment(&flags("1")).unwrap();
+    let first = csv_rows(dir.path());
+    // independent once, features under 0 and 1 previously seen tasks.
+    assert_eq!(first.len(), 3);
+    let mut more = flags("2");
+    more.push("--resume");
+    experiment(&more).unwrap();
+    let second = csv_rows(dir.path());
+    assert_eq!(second.len(), 6);
+    // The independent fit of repeat 0 is not one a figure needs, so it is reused as recorded,
+    // fit seconds and all (a refit could not reproduce the wall time).
+    let independent_0 = |rows: &[String]| {
+        rows.iter()
+            .find(|r| r.starts_with("forward,independent,20,0,0,"))
+            .cloned()
+            .unwrap()
+    };
+    assert_eq!(independent_0(&first), independent_0(&second));
+    assert!(
+        second
+            .iter()
+            .any(|r| r.starts_with("forward,independent,20,0,1,"))
+    );
+    // Another setting cannot be resumed into the same directory.
+    let mut other = flags("2");
+    other.extend(["--resume", "--seed", "5"]);
+    let refused = experiment(&other).unwrap_err().to_string();
+    assert!(refused.contains("seed=5"), "{refused}");
+    assert_eq!(csv_rows(dir.path()), second);
+}
+
+#[test]
+fn big_runs_draw_the_posterior_along_a_slice_in_both_directions() {
+    for direction in ["forward", "inverse"] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let featured = if direction == "forward" {
+            "mtgp-features-cv"
+        } else {
+            "inv-inv"
+        };
+        experiment(&[
+            "--preset",
+            "big",
+            "--direction",
+            direction,
+            "--methods",
+            featured,
+            "--amounts",
+            "5",
+            "--prev",
+            "1",
+            "--repeats",
+            "1",
+            "--restarts",
+            "1",
+            "--max-iterations",
+            "15",
+            "--quiet",
+            "--out",
+            out,
+        ])
+        .unwrap();
+        let rows = csv_rows(dir.path());
+        assert_eq!(rows.len(), 1, "{rows:?}");
+        let nll: f64 = rows[0].split(',').nth(5).unwrap().parse().unwrap();
+        assert!(nll.is_finite(), "{direction}: {rows:?}");
+        let svg =
+            std::fs::read_to_string(dir.path().join(format!("fig-3.9-{featured}.svg"))).unwrap();
+        // The title names the slice, and the band is drawn.
+        assert!(
+            svg.contains("p2 = ") && svg.contains("<polygon"),
+            "{direction}"
+        );
+    }
+}
+
 /// The thesis's central result (§3.1, Fig. 3.8), on the simulator: with 5 % and 10 % of the new
 /// task's rows and at least two previously seen tasks, the MTGP (features, CV) has a lower mean
 /// validation RMSE and nLL than a GP on the new task alone; with 90 % it is within 10 % of it.
@@ -215,7 +340,14 @@ fn mtgp_beats_independent_with_little_new_data_and_matches_it_with_much() {
         ..Plan::full(Preset::Small, Direction::Forward, 2, 0)
     };
     let problem = Problem::new(plan.preset, plan.seed).unwrap();
-    let results = runner::run(&plan, &problem, &ProgressBar::hidden(), &|_| false);
+    let results = runner::run(
+        &plan,
+        &problem,
+        &ProgressBar::hidden(),
+        &|_| false,
+        Vec::new(),
+        &|_| {},
+    );
     let failed: Vec<_> = results
         .outcomes
         .iter()

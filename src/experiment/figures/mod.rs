@@ -67,12 +67,12 @@ pub fn write_all(results: &Results, problem: &Problem, dir: &Path) -> anyhow::Re
         data_figure(problem, plan.direction, &dir.join(&name))
             .with_context(|| format!("drawing {name}"))?;
         written.push(name);
-        let name = format!("fig-3.9-{}.svg", featured(plan.direction).name());
-        if posterior_figure(results, problem, &dir.join(&name))
-            .with_context(|| format!("drawing {name}"))?
-        {
-            written.push(name);
-        }
+    }
+    let name = format!("fig-3.9-{}.svg", featured(plan.direction).name());
+    if posterior_figure(results, problem, &dir.join(&name))
+        .with_context(|| format!("drawing {name}"))?
+    {
+        written.push(name);
     }
     let name = format!("fig-3.4-{}.svg", featured(plan.direction).name());
     if features_figure(results, &dir.join(&name)).with_context(|| format!("drawing {name}"))? {
