@@ -158,6 +158,11 @@ async fn long_training_model(app: &TestApp) -> String {
 async fn wait_progress(app: &TestApp, id: &str, not: Option<(u64, u64)>) -> (u64, u64) {
     for _ in 0..600 {
         let m = app.get_json(&format!("/v1/models/{id}"), 200).await;
+        // A loaded machine may not have claimed the job yet.
+        if m["status"] == "queued" {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+            continue;
+        }
         assert_eq!(m["status"], "training", "{m}");
         let p = &m["progress"];
         if let (Some(r), Some(i)) = (p["restart"].as_u64(), p["iteration"].as_u64()) {
