@@ -3,6 +3,7 @@
 use std::time::Duration;
 
 use crate::http::HttpSettings;
+use crate::http::auth::{self, AuthMode, AuthSettings};
 use crate::jobs::WorkerSettings;
 use crate::telemetry::LogFormat;
 
@@ -36,6 +37,18 @@ pub struct ServeArgs {
     /// Longest a request may take, in seconds.
     #[arg(long, env = "MTGP_REQUEST_TIMEOUT_SECS", default_value_t = 60)]
     pub request_timeout_secs: u64,
+    /// Which requests need a bearer token: none, changes only, or all (see `mtgp token`).
+    #[arg(long, env = "MTGP_AUTH", value_enum, default_value_t = AuthMode::Off)]
+    pub auth: AuthMode,
+    /// Paths open without a token in every mode, comma-separated (a trailing `*` matches a prefix).
+    #[arg(long, env = "MTGP_AUTH_OPEN_PATHS", default_value = auth::DEFAULT_OPEN_PATHS)]
+    pub auth_open_paths: String,
+    /// Seconds a verified token is trusted before the database is asked again (revocations take effect within this; 0: every request).
+    #[arg(long, env = "MTGP_AUTH_CACHE_SECS", default_value_t = auth::DEFAULT_CACHE_TTL.as_secs())]
+    pub auth_cache_secs: u64,
+    /// Allow `--auth off` on a non-loopback address (anyone who can reach it may change models).
+    #[arg(long, env = "MTGP_INSECURE_NO_AUTH")]
+    pub insecure_no_auth: bool,
 }
 
 /// Everything `run` needs.
@@ -64,6 +77,7 @@ impl Config {
             http: HttpSettings {
                 body_limit: 16 << 20,
                 timeout: Duration::from_secs(60),
+                auth: AuthSettings::default(),
             },
         }
     }
@@ -87,6 +101,12 @@ impl From<&ServeArgs> for Config {
             http: HttpSettings {
                 body_limit: a.body_limit_mb << 20,
                 timeout: Duration::from_secs(a.request_timeout_secs.max(1)),
+                auth: AuthSettings {
+                    mode: a.auth,
+                    open_paths: auth::parse_open_paths(&a.auth_open_paths),
+                    cache_ttl: Duration::from_secs(a.auth_cache_secs),
+                    insecure_no_auth: a.insecure_no_auth,
+                },
             },
         }
     }

@@ -10,6 +10,7 @@ pub mod service;
 pub mod sim;
 pub mod store;
 pub mod telemetry;
+pub mod token_cli;
 
 use std::sync::Arc;
 
@@ -121,6 +122,7 @@ pub fn serve_from_args(args: config::ServeArgs) -> anyhow::Result<()> {
         let listener = TcpListener::bind(&args.addr)
             .await
             .with_context(|| format!("binding {}", args.addr))?;
+        http::auth::check_exposure(listener.local_addr()?, &config.http.auth)?;
         run(config, listener, shutdown_signal()).await
     })
 }

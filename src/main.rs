@@ -21,6 +21,8 @@ enum Command {
     Simulate(mtgp::sim::cli::SimulateArgs),
     /// Run the thesis's evaluation protocol offline on the simulator.
     Experiment(mtgp::experiment::ExperimentArgs),
+    /// Create, list and revoke the API's bearer tokens.
+    Token(mtgp::token_cli::TokenArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -28,5 +30,6 @@ fn main() -> anyhow::Result<()> {
         Command::Serve(args) => mtgp::serve_from_args(args),
         Command::Simulate(args) => mtgp::sim::cli::run(args),
         Command::Experiment(args) => mtgp::experiment::run(args),
+        Command::Token(args) => mtgp::token_cli::run(args),
     }
 }

@@ -1,6 +1,7 @@
 //! The HTTP API: routers, tower layers (request id, tracing, metrics, body limit, timeout), and the
 //! OpenAPI document. Handlers are thin: extract, one service call, respond.
 
+pub mod auth;
 pub mod dashboard;
 pub mod datasets;
 pub mod error;
@@ -32,13 +33,17 @@ pub struct HttpSettings {
     pub body_limit: usize,
     /// Longest a request may take.
     pub timeout: Duration,
+    /// Who may do what.
+    pub auth: auth::AuthSettings,
 }
 
 const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
 /// The whole application.
 pub fn app(service: Service, settings: &HttpSettings) -> Router {
-    let (router, doc) = openapi::routes().split_for_parts();
+    let (router, mut doc) = openapi::routes().split_for_parts();
+    auth::openapi::describe(&mut doc);
+    let guard = auth::Guard::shared(service.store.clone(), &settings.auth);
     let doc_json = doc.to_pretty_json().unwrap_or_default();
     router
         .route(
@@ -61,6 +66,7 @@ pub fn app(service: Service, settings: &HttpSettings) -> Router {
                 }))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
                 .layer(middleware::from_fn(record_metrics))
+                .layer(middleware::from_fn_with_state(guard, auth::authenticate))
                 .layer(middleware::from_fn_with_state(settings.timeout, timeout::request_timeout))
                 .layer(DefaultBodyLimit::max(settings.body_limit)),
         )

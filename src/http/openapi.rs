@@ -39,7 +39,8 @@ pub fn routes() -> OpenApiRouter<Service> {
 
 /// The document as pretty JSON with a trailing newline (the form of `openapi/openapi.json`).
 pub fn document() -> String {
-    let (_, doc) = routes().split_for_parts();
+    let (_, mut doc) = routes().split_for_parts();
+    super::auth::openapi::describe(&mut doc);
     let mut json = doc
         .to_pretty_json()
         .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));

@@ -1,4 +1,5 @@
-//! The database: datasets, tasks, observations, models and training jobs (sqlx + SQLite).
+//! The database: datasets, tasks, observations, models, training jobs and API tokens (sqlx +
+//! SQLite).
 //!
 //! Queries are checked at run time (`query_as` with `FromRow`), written in SQL that PostgreSQL also
 //! runs wherever a portable form exists (`$n` parameters, `RETURNING`, `ON CONFLICT`), and every one
@@ -11,6 +12,7 @@ pub mod observations;
 pub mod tasks;
 #[cfg(test)]
 mod tests;
+pub mod tokens;
 
 use std::str::FromStr;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};

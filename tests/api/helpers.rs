@@ -5,6 +5,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use mtgp::config::Config;
+use mtgp::http::auth::{AuthMode, AuthSettings};
 use mtgp::jobs::{Outcome, WorkerSettings};
 use mtgp::store::Store;
 use serde_json::{Value, json};
@@ -49,6 +50,21 @@ pub fn test_config(db_url: &str, workers: usize) -> Config {
 pub async fn spawn_app(workers: usize) -> TestApp {
     let (dir, url) = temp_db();
     let mut app = spawn_with(test_config(&url, workers)).await;
+    app._dir = Some(dir);
+    app
+}
+
+/// Starts the app without workers on a fresh database, authenticating in `mode` with the token
+/// cache off (so a revocation shows at once).
+pub async fn spawn_app_with_auth(mode: AuthMode) -> TestApp {
+    let (dir, url) = temp_db();
+    let mut config = test_config(&url, 0);
+    config.http.auth = AuthSettings {
+        mode,
+        cache_ttl: Duration::ZERO,
+        ..AuthSettings::default()
+    };
+    let mut app = spawn_with(config).await;
     app._dir = Some(dir);
     app
 }

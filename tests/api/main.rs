@@ -1,5 +1,6 @@
 //! The API driven over HTTP: the real app on 127.0.0.1:0 with a temporary SQLite file.
 
+mod auth;
 mod bad_input;
 mod browser;
 mod dashboard;

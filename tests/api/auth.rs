@@ -1,0 +1,462 @@
+//! Bearer-token authentication: each mode, the open paths, revocation, the refusal to serve an
+//! unauthenticated non-loopback address, and the `mtgp token` command against a live server.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use mtgp::http::auth::token::{self, Scope};
+use mtgp::http::auth::{AuthMode, AuthSettings};
+use reqwest::Method;
+use serde_json::{Value, json};
+
+use crate::helpers::*;
+
+/// A request with an optional bearer token: status, `WWW-Authenticate`, content type and body.
+async fn call(
+    app: &TestApp,
+    method: Method,
+    path: &str,
+    token: Option<&str>,
+    body: Option<Value>,
+) -> (u16, String, String, Value) {
+    let mut req = app.client.request(method, app.url(path));
+    if let Some(t) = token {
+        req = req.bearer_auth(t);
+    }
+    if let Some(b) = body {
+        req = req.json(&b);
+    }
+    let resp = req.send().await.expect("request");
+    let header = |name: &str| {
+        resp.headers()
+            .get(name)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or_default()
+            .to_owned()
+    };
+    let (challenge, content_type) = (header("www-authenticate"), header("content-type"));
+    let status = resp.status().as_u16();
+    let text = resp.text().await.expect("body");
+    let body = serde_json::from_str(&text).unwrap_or(Value::String(text));
+    (status, challenge, content_type, body)
+}
+
+async fn issue(app: &TestApp, scope: Scope) -> String {
+    token::issue(&app.service.store, scope, None)
+        .await
+        .expect("issue")
+        .1
+}
+
+fn new_dataset(name: &str) -> Option<Value> {
+    Some(json!({"name": name, "columns": ["p1", "c1"]}))
+}
+
+/// Asserts a 401/403 problem+json answer carrying a Bearer challenge.
+fn assert_problem(got: &(u16, String, String, Value), status: u16, challenge_part: &str) {
+    let (code, challenge, content_type, body) = got;
+    assert_eq!(*code, status, "{body}");
+    assert!(challenge.starts_with("Bearer"), "{challenge}");
+    assert!(challenge.contains(challenge_part), "{challenge}");
+    assert_eq!(content_type, "application/problem+json");
+    assert_eq!(body["status"], status);
+    let kind = if status == 401 {
+        "unauthorized"
+    } else {
+        "forbidden"
+    };
+    assert_eq!(body["type"], format!("https://mtgp.dev/problems/{kind}"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn off_needs_no_token() {
+    let app = spawn_app(0).await;
+    let created = call(&app, Method::POST, "/v1/datasets", None, new_dataset("a")).await;
+    assert_eq!(created.0, 201, "{}", created.3);
+    // A token is not even looked at.
+    let ignored = call(&app, Method::GET, "/v1/datasets", Some("garbage"), None).await;
+    assert_eq!(ignored.0, 200);
+    app.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn writes_mode_guards_changes_only() {
+    let app = spawn_app_with_auth(AuthMode::Writes).await;
+    let read = issue(&app, Scope::Read).await;
+    let write = issue(&app, Scope::Write).await;
+
+    assert_eq!(
+        call(&app, Method::GET, "/v1/datasets", None, None).await.0,
+        200
+    );
+    let missing = call(&app, Method::POST, "/v1/datasets", None, new_dataset("a")).await;
+    assert_problem(&missing, 401, "scope=\"write\"");
+    for bad in [token::generate(), "not-a-token".to_owned()] {
+        let got = call(
+            &app,
+            Method::POST,
+            "/v1/datasets",
+            Some(&bad),
+            new_dataset("a"),
+        )
+        .await;
+        assert_problem(&got, 401, "error=\"invalid_token\"");
+    }
+    // Another scheme is no bearer token.
+    let basic = app
+        .client
+        .post(app.url("/v1/datasets"))
+        .basic_auth("u", Some(&write))
+        .json(&new_dataset("a"))
+        .send()
+        .await
+        .expect("request");
+    assert_eq!(basic.status().as_u16(), 401);
+    let weak = call(
+        &app,
+        Method::POST,
+        "/v1/datasets",
+        Some(&read),
+        new_dataset("a"),
+    )
+    .await;
+    assert_problem(&weak, 403, "error=\"insufficient_scope\"");
+    let ok = call(
+        &app,
+        Method::POST,
+        "/v1/datasets",
+        Some(&write),
+        new_dataset("a"),
+    )
+    .await;
+    assert_eq!(ok.0, 201, "{}", ok.3);
+    // Nothing was created by the refused requests.
+    let listed = call(&app, Method::GET, "/v1/datasets", None, None).await;
+    assert_eq!(
+        listed.3["datasets"].as_array().map(Vec::len),
+        Some(1),
+        "{}",
+        listed.3
+    );
+    // A DELETE is a change too.
+    let delete = call(&app, Method::DELETE, "/v1/datasets/a", Some(&read), None).await;
+    assert_problem(&delete, 403, "scope=\"write\"");
+    app.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn required_mode_guards_reads_and_keeps_compute_posts_reads() {
+    let app = spawn_app_with_auth(AuthMode::Required).await;
+    let read = issue(&app, Scope::Read).await;
+    let write = issue(&app, Scope::Write).await;
+
+    let anonymous = call(&app, Method::GET, "/v1/datasets", None, None).await;
+    assert_problem(&anonymous, 401, "scope=\"read\"");
+    assert_eq!(
+        call(&app, Method::GET, "/v1/datasets", Some(&read), None)
+            .await
+            .0,
+        200
+    );
+    // `write` implies `read`.
+    assert_eq!(
+        call(&app, Method::GET, "/v1/datasets", Some(&write), None)
+            .await
+            .0,
+        200
+    );
+    // Predict and evaluate are POSTs but reads: a read token reaches the handler (no such model).
+    for path in ["/v1/models/nope/predict", "/v1/models/nope/evaluate"] {
+        let got = call(&app, Method::POST, path, Some(&read), Some(json!({}))).await;
+        assert!(![401, 403].contains(&got.0), "{path}: {got:?}");
+        assert_eq!(
+            call(&app, Method::POST, path, None, Some(json!({})))
+                .await
+                .0,
+            401
+        );
+    }
+    // Adapt creates a model: a change.
+    let adapt = call(
+        &app,
+        Method::POST,
+        "/v1/models/nope/adapt",
+        Some(&read),
+        Some(json!({})),
+    )
+    .await;
+    assert_problem(&adapt, 403, "scope=\"write\"");
+
+    // The OIP routes answer in their own error shape.
+    let infer = json!({"parameters": {"task": "t"}, "inputs": [{"name": "x", "datatype": "FP64", "shape": [1, 1], "data": [0.5]}]});
+    let (status, challenge, _, body) = call(
+        &app,
+        Method::POST,
+        "/v2/models/nope/infer",
+        None,
+        Some(infer.clone()),
+    )
+    .await;
+    assert_eq!(status, 401);
+    assert!(challenge.starts_with("Bearer"));
+    assert!(
+        body["error"].as_str().is_some_and(|e| e.contains("bearer")),
+        "{body}"
+    );
+    assert!(body.get("type").is_none(), "{body}");
+    let (status, _, _, body) = call(
+        &app,
+        Method::POST,
+        "/v2/models/nope/infer",
+        Some(&read),
+        Some(infer),
+    )
+    .await;
+    assert_eq!(status, 404, "{body}");
+    assert!(body["error"].is_string(), "{body}");
+    assert_eq!(call(&app, Method::GET, "/v2", None, None).await.0, 401);
+    assert_eq!(
+        call(&app, Method::GET, "/v2", Some(&read), None).await.0,
+        200
+    );
+    // An unknown path is not revealed to an anonymous client.
+    assert_eq!(
+        call(&app, Method::GET, "/v1/nothing", None, None).await.0,
+        401
+    );
+    assert_eq!(
+        call(&app, Method::GET, "/v1/nothing", Some(&read), None)
+            .await
+            .0,
+        404
+    );
+    app.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn open_paths_stay_open_and_are_configurable() {
+    let app = spawn_app_with_auth(AuthMode::Required).await;
+    for path in [
+        "/healthz",
+        "/readyz",
+        "/metrics",
+        "/v2/health/live",
+        "/v2/health/ready",
+        "/",
+        "/openapi.json",
+    ] {
+        let got = call(&app, Method::GET, path, None, None).await;
+        assert_eq!(got.0, 200, "{path}");
+    }
+    app.stop().await;
+
+    let (dir, url) = temp_db();
+    let mut config = test_config(&url, 0);
+    config.http.auth = AuthSettings {
+        mode: AuthMode::Required,
+        open_paths: vec!["/healthz".into()],
+        ..AuthSettings::default()
+    };
+    let app = spawn_with(config).await;
+    assert_eq!(call(&app, Method::GET, "/healthz", None, None).await.0, 200);
+    for closed in ["/metrics", "/", "/openapi.json", "/v2/health/live"] {
+        assert_eq!(
+            call(&app, Method::GET, closed, None, None).await.0,
+            401,
+            "{closed}"
+        );
+    }
+    app.stop().await;
+    drop(dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_revoked_token_is_refused() {
+    let app = spawn_app_with_auth(AuthMode::Required).await;
+    let (record, secret) = token::issue(&app.service.store, Scope::Write, Some("robot"))
+        .await
+        .expect("issue");
+    assert_eq!(
+        call(&app, Method::GET, "/v1/models", Some(&secret), None)
+            .await
+            .0,
+        200
+    );
+    app.service
+        .store
+        .revoke_token(&record.id)
+        .await
+        .expect("revoke");
+    let got = call(&app, Method::GET, "/v1/models", Some(&secret), None).await;
+    assert_problem(&got, 401, "error=\"invalid_token\"");
+    app.stop().await;
+}
+
+/// `mtgp serve` with `args` on a fresh database and a clean environment plus `env`.
+fn serve_command(args: &[&str], env: &[(&str, &str)]) -> (Command, tempfile::TempDir) {
+    let (dir, url) = temp_db();
+    let mut cmd = Command::new(binary());
+    cmd.env_clear()
+        .envs(env.iter().copied())
+        .args(["serve", "--workers", "0", "--database-url", &url])
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    (cmd, dir)
+}
+
+/// Whether the server logs `listening` (then it is stopped), or its exit status and output if it
+/// exits first.
+fn starts(args: &[&str], env: &[(&str, &str)]) -> Result<(), String> {
+    let (mut cmd, _dir) = serve_command(args, env);
+    let mut child = cmd.spawn().expect("spawn mtgp serve");
+    let stdout = child.stdout.take().expect("stdout");
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if line.contains("listening") {
+                let _ = tx.send(());
+                return;
+            }
+        }
+    });
+    // A generous bound so a broken start fails the test instead of hanging it.
+    let listening = rx.recv_timeout(Duration::from_secs(60)).is_ok();
+    let _ = child.kill();
+    let out = child.wait_with_output().expect("wait");
+    if listening {
+        Ok(())
+    } else {
+        Err(format!(
+            "{}: {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        ))
+    }
+}
+
+#[test]
+fn serve_refuses_a_non_loopback_address_without_auth() {
+    let (mut cmd, _dir) = serve_command(&["--addr", "0.0.0.0:0"], &[]);
+    let out = cmd.output().expect("run mtgp serve");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("refusing to serve on 0.0.0.0"), "{stderr}");
+    assert!(stderr.contains("--insecure-no-auth"), "{stderr}");
+
+    starts(&["--addr", "0.0.0.0:0", "--insecure-no-auth"], &[]).expect("insecure flag");
+    starts(&["--addr", "0.0.0.0:0"], &[("MTGP_AUTH", "writes")]).expect("MTGP_AUTH=writes");
+    starts(&["--addr", "127.0.0.1:0"], &[]).expect("loopback without auth");
+}
+
+/// `mtgp token <args> --database-url <url>`: success, stdout, stderr.
+fn token_cli(url: &str, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(binary())
+        .env_clear()
+        .arg("token")
+        .args(args)
+        .args(["--database-url", url])
+        .output()
+        .expect("run mtgp token");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_token_command_creates_lists_and_revokes() {
+    let (dir, url) = temp_db();
+    let (ok, write, err) = token_cli(&url, &["create", "--scope", "write", "--name", "ci"]);
+    assert!(ok, "{err}");
+    let write = write.trim().to_owned();
+    assert!(token::well_formed(&write), "{write}");
+    let (ok, read, err) = token_cli(&url, &["create", "--scope", "read"]);
+    assert!(ok, "{err}");
+    let read = read.trim().to_owned();
+    assert_ne!(read, write);
+    let (ok, _, err) = token_cli(&url, &["create", "--scope", "read", "--name", "ci"]);
+    assert!(!ok && err.contains("already exists"), "{err}");
+
+    let (ok, listed, _) = token_cli(&url, &["list"]);
+    assert!(ok);
+    let lines: Vec<&str> = listed.lines().collect();
+    assert_eq!(lines.len(), 3, "{listed}");
+    assert!(
+        lines[0].starts_with("ID") && lines[0].contains("REVOKED"),
+        "{listed}"
+    );
+    assert!(
+        lines[1].contains(" ci ") && lines[1].contains(" write "),
+        "{listed}"
+    );
+    assert!(lines[2].contains(" read "), "{listed}");
+    assert!(!listed.contains(&write[5..]) && !listed.contains(&read[5..]));
+    // The database holds the hash, never the token.
+    let store = open_store(&url).await;
+    let stored: Vec<(String,)> =
+        sqlx::query_as("SELECT token_hash FROM api_tokens ORDER BY created_at")
+            .fetch_all(store.pool())
+            .await
+            .expect("hashes");
+    let mut hashes: Vec<String> = stored.into_iter().map(|(h,)| h).collect();
+    hashes.sort();
+    let mut expected = vec![token::hash(&write), token::hash(&read)];
+    expected.sort();
+    assert_eq!(hashes, expected);
+    store.close().await;
+
+    let mut config = test_config(&url, 0);
+    config.http.auth = AuthSettings {
+        mode: AuthMode::Writes,
+        cache_ttl: Duration::ZERO,
+        ..AuthSettings::default()
+    };
+    let app = spawn_with(config).await;
+    let made = call(
+        &app,
+        Method::POST,
+        "/v1/datasets",
+        Some(&write),
+        new_dataset("a"),
+    )
+    .await;
+    assert_eq!(made.0, 201, "{}", made.3);
+    let weak = call(
+        &app,
+        Method::POST,
+        "/v1/datasets",
+        Some(&read),
+        new_dataset("b"),
+    )
+    .await;
+    assert_eq!(weak.0, 403);
+
+    let (ok, _, err) = token_cli(&url, &["revoke", "ci"]);
+    assert!(ok, "{err}");
+    let refused = call(
+        &app,
+        Method::POST,
+        "/v1/datasets",
+        Some(&write),
+        new_dataset("c"),
+    )
+    .await;
+    assert_problem(&refused, 401, "invalid_token");
+    let (ok, _, err) = token_cli(&url, &["revoke", "ci"]);
+    assert!(!ok && err.contains("already revoked"), "{err}");
+    let (ok, _, err) = token_cli(&url, &["revoke", "nobody"]);
+    assert!(!ok && err.contains("not found"), "{err}");
+    let (_, listed, _) = token_cli(&url, &["list"]);
+    let ci = listed
+        .lines()
+        .find(|l| l.contains(" ci "))
+        .expect("ci listed");
+    assert!(!ci.trim_end().ends_with('-'), "revoked time shown: {ci}");
+    app.stop().await;
+    drop(dir);
+}
