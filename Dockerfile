@@ -27,8 +27,13 @@ COPY --from=build /src/target/release/mtgp /usr/local/bin/mtgp
 USER mtgp
 WORKDIR /data
 VOLUME ["/data"]
+# Listening on every interface needs authentication (serve refuses `off` there): changes need a
+# `write` token, reads stay open. Create one in the running container (the CLI opens the same
+# database through MTGP_DATABASE_URL):  docker exec <container> mtgp token create --scope write
+# Set MTGP_AUTH=required to put reads behind a `read` token too.
 ENV MTGP_ADDR=0.0.0.0:8080 \
     MTGP_DATABASE_URL=sqlite:///data/mtgp.db \
+    MTGP_AUTH=writes \
     RUST_LOG=info
 EXPOSE 8080
 HEALTHCHECK --interval=15s --timeout=3s --start-period=10s --retries=3 \

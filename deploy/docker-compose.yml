@@ -1,5 +1,7 @@
 # One mtgp process with its embedded SQLite database on a named volume.
 #   docker compose -f deploy/docker-compose.yml up --build
+# Changes need a `write` token (reads, predictions and probes stay open); make one with
+#   docker compose -f deploy/docker-compose.yml exec mtgp mtgp token create --scope write --name admin
 services:
   mtgp:
     build:
@@ -12,6 +14,8 @@ services:
       MTGP_ADDR: 0.0.0.0:8080
       MTGP_DATABASE_URL: sqlite:///data/mtgp.db
       MTGP_WORKERS: "2"
+      # writes | required; `off` is refused on 0.0.0.0 (see README, "Authentication").
+      MTGP_AUTH: writes
       RUST_LOG: info
     volumes:
       - mtgp-data:/data

@@ -2,6 +2,8 @@
 # SQLite allows one writer process, so the Deployment uses the Recreate strategy and one replica;
 # several replicas need the PostgreSQL backend (DESIGN.md §5).
 #   kubectl apply -f deploy/k8s/mtgp.yaml
+# Changes need a `write` token (reads, predictions and the probes stay open); make one with
+#   kubectl exec deploy/mtgp -- mtgp token create --scope write --name admin
 apiVersion: v1
 kind: PersistentVolumeClaim
 metadata:
@@ -46,6 +48,8 @@ spec:
             - {name: MTGP_ADDR, value: "0.0.0.0:8080"}
             - {name: MTGP_DATABASE_URL, value: "sqlite:///data/mtgp.db"}
             - {name: MTGP_WORKERS, value: "2"}
+            # writes | required; `off` is refused on 0.0.0.0 (see README, "Authentication").
+            - {name: MTGP_AUTH, value: writes}
             - {name: RUST_LOG, value: info}
           volumeMounts:
             - {name: data, mountPath: /data}

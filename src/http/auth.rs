@@ -22,7 +22,7 @@ use axum::http::{HeaderValue, Method, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
-use super::error::{ApiError, OipErrorBody, Problem};
+use super::error::{ApiError, OipError, OipErrorBody, Problem};
 use crate::service::ServiceError;
 use crate::store::Store;
 pub use token::Scope;
@@ -168,6 +168,7 @@ pub async fn authenticate(State(guard): State<Arc<Guard>>, req: Request, next: N
         Ok(Some(scope)) if scope.allows(needed) => next.run(req).await,
         Ok(Some(_)) => refuse(Refusal::Scope, needed, oip),
         Ok(None) => refuse(Refusal::Invalid, needed, oip),
+        Err(e) if oip => OipError(ServiceError::Internal(e.into())).into_response(),
         Err(e) => ApiError(ServiceError::Internal(e.into())).into_response(),
     }
 }
