@@ -55,12 +55,12 @@ async fn dashboard() -> Html<&'static str> {
         ("task" = Option<Vec<String>>, Query, description = "Task to draw; may repeat (default: every task)", style = Form, explode, example = json!(["430g"])),
         ("input" = Option<String>, Query, description = "Input swept along x (default: the first)", example = "p1"),
         ("fixed" = Option<String>, Query, description = "Held values of the other inputs, `col:value` joined by `,` (default: their training means)", example = "p2:1.5,p3:1.5"),
-        ("grid" = Option<usize>, Query, description = "Grid points, 2–1000 (default 100)", example = 100),
+        ("grid" = Option<usize>, Query, description = "Grid points, 2–1000 (default 100)", example = 100, minimum = 2, maximum = 1000),
         ("from" = Option<f64>, Query, description = "Start of the x range (default: the training minimum)"),
         ("to" = Option<f64>, Query, description = "End of the x range (default: the training maximum)"),
         ("include_noise" = Option<bool>, Query, description = "Band from the noisy variance (default false)"),
-        ("width" = Option<u32>, Query, description = "Pixels, 200–4000 (default 640)"),
-        ("height" = Option<u32>, Query, description = "Pixels, 150–4000 (default 400)"),
+        ("width" = Option<u32>, Query, description = "Pixels, 200–4000 (default 640)", minimum = 200, maximum = 4000),
+        ("height" = Option<u32>, Query, description = "Pixels, 150–4000 (default 400)", minimum = 150, maximum = 4000),
     ),
     responses((status = 200, description = "The plot, a standalone SVG document", content_type = "image/svg+xml", body = String,
             example = json!(SVG_EXAMPLE)),
@@ -79,8 +79,8 @@ async fn band_plot(
     params(
         ("id" = String, Path, description = "Model id"),
         ("output" = Option<String>, Query, description = "Output column (default: the model's first)", example = "c4"),
-        ("width" = Option<u32>, Query, description = "Pixels, 200–4000 (default 640)"),
-        ("height" = Option<u32>, Query, description = "Pixels, 150–4000 (default 400)"),
+        ("width" = Option<u32>, Query, description = "Pixels, 200–4000 (default 640)", minimum = 200, maximum = 4000),
+        ("height" = Option<u32>, Query, description = "Pixels, 150–4000 (default 400)", minimum = 150, maximum = 4000),
     ),
     responses((status = 200, description = "The plot, a standalone SVG document", content_type = "image/svg+xml", body = String,
             example = json!(SVG_EXAMPLE.replace("band", "features"))),
@@ -99,8 +99,8 @@ async fn features_plot(
     params(
         ("id" = String, Path, description = "Model id"),
         ("output" = Option<String>, Query, description = "Output column (default: the model's first)", example = "c4"),
-        ("width" = Option<u32>, Query, description = "Pixels, 200–4000 (default 640)"),
-        ("height" = Option<u32>, Query, description = "Pixels, 150–4000 (default 400)"),
+        ("width" = Option<u32>, Query, description = "Pixels, 200–4000 (default 640)", minimum = 200, maximum = 4000),
+        ("height" = Option<u32>, Query, description = "Pixels, 150–4000 (default 400)", minimum = 150, maximum = 4000),
     ),
     responses((status = 200, description = "The plot, a standalone SVG document", content_type = "image/svg+xml", body = String,
             example = json!(SVG_EXAMPLE.replace("band", "similarity"))),
@@ -114,13 +114,29 @@ async fn similarity_plot(
     Ok(svg(s.similarity_plot(&id, &query_pairs(&uri)).await?))
 }
 
+/// One server-sent event as a client parses it (`retry`, `id`, `event`, `data` lines); a keep-alive
+/// holds only `retry`.
+#[derive(utoipa::ToSchema)]
+#[schema(example = json!({"retry": 100, "id": "5d0c7e7f3a9b2e41", "event": "progress", "data": "{\"id\":\"5a1c…\",\"status\":\"training\",\"progress\":{\"restart\":2},\"error\":null}"}))]
+#[allow(dead_code)] // documents the stream; the events are written by `dashboard::events`
+pub struct ServerSentEvent {
+    /// Milliseconds before reconnecting.
+    retry: Option<u64>,
+    /// Pass back as `Last-Event-ID`.
+    id: Option<String>,
+    /// `progress` (queued or training) or `status` (final).
+    event: Option<String>,
+    /// The model's `{id, status, progress, error}` as JSON text.
+    data: Option<String>,
+}
+
 /// Server-sent events of a model's status and progress: each response holds the next change as
 /// one event (`progress` while queued or training, `status` for the final state) and a `retry`
 /// to reconnect at once with `Last-Event-ID`; `204` once the client holds the final state.
 #[utoipa::path(get, path = "/v1/models/{id}/events", tag = "dashboard",
     params(("id" = String, Path, description = "Model id"),
         ("Last-Event-ID" = Option<String>, Header, description = "The id of the last event received")),
-    responses((status = 200, description = "One event", content_type = "text/event-stream", body = String,
+    responses((status = 200, description = "One event", content_type = "text/event-stream", body = ServerSentEvent,
             example = json!("retry: 100\nid: 5d0c7e7f3a9b2e41\nevent: progress\ndata: {\"id\":\"5a1c…\",\"status\":\"training\",\"progress\":{\"restart\":2,\"restarts\":3,\"iteration\":41,\"best_objective\":-512.3,\"outputs_done\":0,\"outputs_total\":1},\"error\":null}\n\n")),
         (status = 204, description = "The client holds the final state: stop"),
         (status = 404, body = Problem, description = "unknown model")))]

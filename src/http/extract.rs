@@ -41,7 +41,21 @@ pub fn is_json(media: &str) -> bool {
 }
 
 /// Parses JSON into `T`: syntax errors are 400, type errors 422 naming the field's path.
+///
+/// Every body of this API is an object; serde would also read a struct from an array of its
+/// fields in order (`[[...]]` as `{"observations": [...]}`), which the contract does not allow.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ServiceError> {
+    if bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'[') {
+        return Err(
+            match serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+                Ok(_) => ServiceError::invalid("body", "must be a JSON object"),
+                Err(e) => ServiceError::Malformed {
+                    detail: format!("malformed JSON: {e}"),
+                    field: None,
+                },
+            },
+        );
+    }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();
@@ -168,6 +182,18 @@ mod tests {
             }
             other => panic!("expected a 422, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_body_that_is_an_array_is_a_422_not_a_struct_read_by_position() {
+        match parse_json::<Upload>(br#" [[{"values":{"p1":0.5}}]]"#) {
+            Err(ServiceError::Invalid(errors)) => assert_eq!(errors[0].field, "body"),
+            other => panic!("expected a 422, got {other:?}"),
+        }
+        assert!(matches!(
+            parse_json::<Upload>(b"[[0"),
+            Err(ServiceError::Malformed { .. })
+        ));
     }
 
     #[test]

@@ -67,7 +67,7 @@ pub struct InferInput {
     pub datatype: String,
     /// Per-tensor parameters (`task` is also read here).
     #[serde(default)]
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub parameters: Option<Map<String, Value>>,
     /// Row-major values, flat or nested.
     #[schema(value_type = Vec<f64>)]
@@ -83,14 +83,25 @@ pub struct InferRequest {
     pub id: Option<String>,
     /// `{"task": "<name>"}`.
     #[serde(default)]
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub parameters: Option<Map<String, Value>>,
     /// One tensor, `x`.
     pub inputs: Vec<InferInput>,
     /// Requested outputs (all are returned).
     #[serde(default)]
-    #[schema(value_type = Object)]
-    pub outputs: Option<Value>,
+    pub outputs: Option<Vec<RequestedOutput>>,
+}
+
+/// A requested output tensor (every output is returned whatever is requested).
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[schema(example = json!({"name": "mean"}))]
+pub struct RequestedOutput {
+    /// `mean`, `variance` or `predictive_variance`.
+    pub name: String,
+    /// Per-tensor parameters.
+    #[serde(default)]
+    #[schema(value_type = Option<Object>)]
+    pub parameters: Option<Map<String, Value>>,
 }
 
 /// An output tensor.

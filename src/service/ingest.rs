@@ -59,11 +59,12 @@ pub fn parse_csv(body: &[u8], columns: &[String]) -> ServiceResult<Vec<NewObserv
         .iter()
         .map(str::to_owned)
         .collect();
+    // An empty body is well-formed CSV without rows: an empty set (422), not bad syntax.
     if header.iter().all(String::is_empty) {
-        return Err(ServiceError::Malformed {
-            detail: "the CSV has no header row".into(),
-            field: None,
-        });
+        return Err(ServiceError::invalid(
+            "header",
+            "the CSV has no header row (task,<columns>)",
+        ));
     }
     let mut errors = Vec::new();
     let task_col = header.iter().position(|h| h == "task");
@@ -86,6 +87,7 @@ pub fn parse_csv(body: &[u8], columns: &[String]) -> ServiceResult<Vec<NewObserv
         }
     }
     if !errors.is_empty() {
+        errors.truncate(MAX_ERRORS);
         return Err(ServiceError::Invalid(errors));
     }
     let task_col = task_col.unwrap_or(0);
@@ -109,6 +111,12 @@ pub fn parse_csv(body: &[u8], columns: &[String]) -> ServiceResult<Vec<NewObserv
                     )),
                 }
             }
+            if record[task_col].is_empty() {
+                errors.push(FieldError::new(
+                    format!("line {line}.task"),
+                    "must not be empty",
+                ));
+            }
             rows.push(NewObservation {
                 task: record[task_col].to_owned(),
                 values,
@@ -119,6 +127,7 @@ pub fn parse_csv(body: &[u8], columns: &[String]) -> ServiceResult<Vec<NewObserv
         }
     }
     if !errors.is_empty() {
+        errors.truncate(MAX_ERRORS);
         return Err(ServiceError::Invalid(errors));
     }
     Ok(rows)
@@ -132,6 +141,12 @@ pub fn parse_json_rows(
     let mut errors = Vec::new();
     let mut rows = Vec::with_capacity(observations.len());
     for (i, o) in observations.iter().enumerate() {
+        if o.task.is_empty() {
+            errors.push(FieldError::new(
+                format!("observations[{i}].task"),
+                "must not be empty",
+            ));
+        }
         let values = read_values(
             &format!("observations[{i}].values"),
             &o.values,
@@ -265,3 +280,10 @@ impl Service {
         })
     }
 }
+
+#[cfg(test)]
+#[path = "ingest_gen.rs"]
+mod generate;
+#[cfg(test)]
+#[path = "ingest_props.rs"]
+mod props;

@@ -135,6 +135,7 @@ pub struct ModelConfig {
     pub restarts: usize,
     /// Seed (default 0).
     #[serde(default)]
+    #[schema(value_type = usize)]
     pub seed: u64,
     /// L-BFGS iterations per restart, ≥ 1 (default 200).
     #[serde(default = "two_hundred")]

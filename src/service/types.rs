@@ -175,12 +175,12 @@ pub struct ModelView {
     #[schema(value_type = Object)]
     pub config: Value,
     /// While queued or training: restart i of n, iteration, best objective, outputs done.
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub progress: Option<Value>,
     /// Why it failed.
     pub error: Option<String>,
     /// When ready: `{"outputs": {name: {hyperparameters, objective, log_marginal_likelihood, n, seconds, restarts}}}`.
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub training: Option<Value>,
     /// RFC 3339.
     pub created_at: String,
