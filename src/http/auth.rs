@@ -133,10 +133,25 @@ pub struct Guard {
 impl Guard {
     /// A guard over the tokens of `store`.
     pub fn shared(store: Store, settings: &AuthSettings) -> Arc<Self> {
+        if settings.mode != AuthMode::Off
+            && let Ok(runtime) = tokio::runtime::Handle::try_current()
+        {
+            runtime.spawn(warn_without_tokens(store.clone(), settings.mode));
+        }
         Arc::new(Self {
             verifier: Verifier::new(store, settings.cache_ttl),
             settings: settings.clone(),
         })
+    }
+}
+
+/// Logs a warning when no token could pass the guard (an operator who forgot `mtgp token create`).
+async fn warn_without_tokens(store: Store, mode: AuthMode) {
+    if let Ok(0) = store.active_token_count().await {
+        tracing::warn!(
+            ?mode,
+            "authentication is on but no token exists: create one with `mtgp token create --scope write`"
+        );
     }
 }
 

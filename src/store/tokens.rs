@@ -87,6 +87,15 @@ impl Store {
         .await?)
     }
 
+    /// How many tokens are not revoked.
+    pub async fn active_token_count(&self) -> Result<i64, StoreError> {
+        let (n,): (i64,) =
+            sqlx::query_as("SELECT COUNT(*) FROM api_tokens WHERE revoked_at IS NULL")
+                .fetch_one(self.pool())
+                .await?;
+        Ok(n)
+    }
+
     /// Revokes the token with this id or name; revoking a revoked token is a conflict.
     pub async fn revoke_token(&self, id_or_name: &str) -> Result<TokenRecord, StoreError> {
         let revoked = sqlx::query_as::<_, TokenRecord>(concat!(
@@ -159,6 +168,7 @@ mod tests {
         // By id works too.
         store.revoke_token(&b.id).await.unwrap();
 
+        assert_eq!(store.active_token_count().await.unwrap(), 1);
         let listed = store.list_tokens().await.unwrap();
         assert_eq!(listed.len(), 3);
         let revoked_count = listed.iter().filter(|t| t.revoked_at.is_some()).count();
