@@ -4,6 +4,7 @@ use std::time::Duration;
 
 use crate::http::HttpSettings;
 use crate::jobs::WorkerSettings;
+use crate::service::validate::Limits;
 use crate::telemetry::LogFormat;
 
 /// `mtgp serve` flags.
@@ -36,6 +37,39 @@ pub struct ServeArgs {
     /// Longest a request may take, in seconds.
     #[arg(long, env = "MTGP_REQUEST_TIMEOUT_SECS", default_value_t = 60)]
     pub request_timeout_secs: u64,
+    /// Predictions (predict, evaluate, OIP infer) admitted at once; more get a 503 with Retry-After.
+    #[arg(long, env = "MTGP_MAX_CONCURRENT_PREDICTIONS", default_value_t = 256)]
+    pub max_concurrent_predictions: usize,
+    /// The Retry-After of a shed prediction, in seconds.
+    #[arg(long, env = "MTGP_RETRY_AFTER_SECS", default_value_t = 1)]
+    pub retry_after_secs: u64,
+    /// Most rows in one upload (JSON or CSV observations, adaptation rows).
+    #[arg(long, env = "MTGP_MAX_UPLOAD_ROWS", default_value_t = Limits::default().max_upload_rows)]
+    pub max_upload_rows: usize,
+    /// Most points in one prediction (predict, OIP infer) or rows in one evaluate.
+    #[arg(long, env = "MTGP_MAX_PREDICT_POINTS", default_value_t = Limits::default().max_predict_points)]
+    pub max_predict_points: usize,
+    /// Most restarts a model may ask for.
+    #[arg(long, env = "MTGP_MAX_RESTARTS", default_value_t = Limits::default().max_restarts)]
+    pub max_restarts: usize,
+    /// Most L-BFGS iterations per restart a model may ask for.
+    #[arg(long, env = "MTGP_MAX_ITERATIONS", default_value_t = Limits::default().max_iterations)]
+    pub max_iterations: usize,
+    /// Most models of one dataset queued or training at once; one more is a 409.
+    #[arg(long, env = "MTGP_MAX_TRAINING_PER_DATASET", default_value_t = Limits::default().max_training_per_dataset)]
+    pub max_training_per_dataset: usize,
+}
+
+impl ServeArgs {
+    fn limits(&self) -> Limits {
+        let mut limits = Limits::default();
+        limits.max_upload_rows = self.max_upload_rows;
+        limits.max_predict_points = self.max_predict_points;
+        limits.max_restarts = self.max_restarts;
+        limits.max_iterations = self.max_iterations;
+        limits.max_training_per_dataset = self.max_training_per_dataset;
+        limits
+    }
 }
 
 /// Everything `run` needs.
@@ -64,6 +98,9 @@ impl Config {
             http: HttpSettings {
                 body_limit: 16 << 20,
                 timeout: Duration::from_secs(60),
+                max_concurrent_predictions: 256,
+                retry_after_secs: 1,
+                limits: Limits::default(),
             },
         }
     }
@@ -87,6 +124,9 @@ impl From<&ServeArgs> for Config {
             http: HttpSettings {
                 body_limit: a.body_limit_mb << 20,
                 timeout: Duration::from_secs(a.request_timeout_secs.max(1)),
+                max_concurrent_predictions: a.max_concurrent_predictions.max(1),
+                retry_after_secs: a.retry_after_secs,
+                limits: a.limits(),
             },
         }
     }

@@ -25,20 +25,28 @@ pub struct Normalization {
     pub input_scale: Vec<f64>,
 }
 
-/// A spread below this (relative to the magnitude of the values) counts as zero: the column or the
-/// outputs are constant, and dividing by it would only amplify rounding.
+/// A spread below this, relative to the largest magnitude of the values, counts as zero: the
+/// column or the outputs are constant, and dividing by it would only amplify rounding. Relative
+/// to the values alone (not to `1 + |mean|`), so data in units of 1e-12 is standardized like data
+/// in units of 1.
 const MIN_RELATIVE_SPREAD: f64 = 1e-12;
 
-/// Mean and population standard deviation; the SD is replaced by 1 when (numerically) zero.
-fn mean_and_scale(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+/// Mean and population standard deviation. When the SD is (numerically) zero the scale is the
+/// magnitude of the constant (1 for zeros): the normalized values are then 0, and a unit change
+/// means the same thing at every magnitude.
+/// Returns `(mean, scale, constant)`.
+fn mean_and_scale(values: impl Iterator<Item = f64> + Clone) -> (f64, f64, bool) {
     let count = values.clone().count().max(1) as f64;
     let mean = values.clone().sum::<f64>() / count;
+    let magnitude = values.clone().fold(0.0_f64, |m, v| m.max(v.abs()));
     let var = values.map(|v| (v - mean) * (v - mean)).sum::<f64>() / count;
     let sd = var.sqrt();
-    if sd > MIN_RELATIVE_SPREAD * (1.0 + mean.abs()) && sd.is_finite() {
-        (mean, sd)
+    if sd.is_finite() && sd > MIN_RELATIVE_SPREAD * magnitude && sd >= f64::MIN_POSITIVE {
+        (mean, sd, false)
+    } else if mean.is_finite() && mean.abs() >= f64::MIN_POSITIVE {
+        (mean, mean.abs(), true)
     } else {
-        (mean, 1.0)
+        (mean, 1.0, true)
     }
 }
 
@@ -58,17 +66,27 @@ impl Normalization {
     /// normalized length scale is still one length scale in original units.
     pub fn from_data(data: &TrainingData, kernel: DataKernel) -> Self {
         let dim = data.dim();
-        let (output_mean, output_scale) = mean_and_scale(data.outputs().iter().copied());
+        let (output_mean, output_scale, _) = mean_and_scale(data.outputs().iter().copied());
         let mut input_offset = Vec::with_capacity(dim);
         let mut input_scale = Vec::with_capacity(dim);
+        let mut varying = Vec::with_capacity(dim);
         for d in 0..dim {
             let column = data.inputs().iter().skip(d).step_by(dim).copied();
-            let (offset, scale) = mean_and_scale(column);
+            let (offset, scale, constant) = mean_and_scale(column);
             input_offset.push(offset);
             input_scale.push(scale);
+            if !constant {
+                varying.push(scale);
+            }
         }
         if kernel == DataKernel::Se {
-            let shared = input_scale.iter().sum::<f64>() / dim as f64;
+            // A constant column says nothing about the spread the shared length scale measures.
+            let spread = if varying.is_empty() {
+                &input_scale
+            } else {
+                &varying
+            };
+            let shared = spread.iter().sum::<f64>() / spread.len().max(1) as f64;
             input_scale.iter_mut().for_each(|s| *s = shared);
         }
         Self {

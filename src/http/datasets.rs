@@ -1,5 +1,6 @@
 //! `/v1/datasets`: datasets, tasks, observations.
 
+use axum::Extension;
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request, State};
 use axum::http::StatusCode;
@@ -14,6 +15,7 @@ use crate::service::types::{
     CreateDataset, CreateTask, DatasetList, DatasetView, Inserted, ObservationPage,
     ObservationQuery, ObservationsUpload, TaskList, TaskView, UploadQuery,
 };
+use crate::service::validate::Limits;
 use crate::service::{Service, ServiceError};
 
 /// The routes of this file.
@@ -108,6 +110,7 @@ async fn list_tasks(
         (status = 413, body = Problem), (status = 415, body = Problem), (status = 422, body = Problem)))]
 async fn upload_observations(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(key): Path<String>,
     Query(q): Query<UploadQuery>,
     req: Request,
@@ -125,6 +128,7 @@ async fn upload_observations(
     } else {
         return Err(ServiceError::UnsupportedMediaType(media).into());
     };
+    limits.check_rows("observations", rows.len())?;
     let inserted = s.insert_observations(&key, rows, q.create_tasks).await?;
     Ok((StatusCode::CREATED, axum::Json(Inserted { inserted })))
 }

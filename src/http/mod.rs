@@ -6,6 +6,7 @@ pub mod datasets;
 pub mod error;
 pub mod extract;
 pub mod health;
+pub mod limits;
 pub mod models;
 pub mod oip;
 pub mod openapi;
@@ -13,12 +14,12 @@ pub mod timeout;
 
 use std::time::{Duration, Instant};
 
-use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request};
 use axum::http::{HeaderName, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use axum::{Extension, Router};
 use tower::ServiceBuilder;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::TraceLayer;
@@ -32,6 +33,12 @@ pub struct HttpSettings {
     pub body_limit: usize,
     /// Longest a request may take.
     pub timeout: Duration,
+    /// Predictions (predict, evaluate, OIP infer) admitted at once; more are shed with a 503.
+    pub max_concurrent_predictions: usize,
+    /// The `Retry-After` of a shed prediction, in seconds.
+    pub retry_after_secs: u64,
+    /// Rows, points, restarts, iterations and training models per dataset.
+    pub limits: crate::service::validate::Limits,
 }
 
 const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
@@ -62,6 +69,15 @@ pub fn app(service: Service, settings: &HttpSettings) -> Router {
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
                 .layer(middleware::from_fn(record_metrics))
                 .layer(middleware::from_fn_with_state(settings.timeout, timeout::request_timeout))
+                .layer(middleware::from_fn_with_state(settings.body_limit, limits::body_limit))
+                .layer(middleware::from_fn_with_state(
+                    limits::PredictionGate::new(
+                        settings.max_concurrent_predictions,
+                        settings.retry_after_secs,
+                    ),
+                    limits::shed_predictions,
+                ))
+                .layer(Extension(settings.limits.clone()))
                 .layer(DefaultBodyLimit::max(settings.body_limit)),
         )
 }

@@ -1,5 +1,6 @@
 //! `/v1/models`: training, status, prediction, adaptation, evaluation.
 
+use axum::Extension;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
@@ -15,6 +16,7 @@ use crate::service::types::{
     AdaptRequest, EvaluateRequest, EvaluateResponse, ModelList, ModelTasks, ModelView,
     PredictRequest, PredictResponse,
 };
+use crate::service::validate::Limits;
 
 /// The routes of this file.
 pub fn router() -> OpenApiRouter<Service> {
@@ -34,9 +36,13 @@ pub fn router() -> OpenApiRouter<Service> {
         (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
 async fn create_model(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Json(cfg): Json<ModelConfig>,
 ) -> ApiResult<impl IntoResponse> {
-    Ok((StatusCode::ACCEPTED, axum::Json(s.create_model(cfg).await?)))
+    Ok((
+        StatusCode::ACCEPTED,
+        axum::Json(s.create_model_within(cfg, &limits).await?),
+    ))
 }
 
 /// Every model.
@@ -92,9 +98,11 @@ async fn model_tasks(
         (status = 409, body = Problem), (status = 422, body = Problem)))]
 async fn predict(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     Json(req): Json<PredictRequest>,
 ) -> ApiResult<axum::Json<PredictResponse>> {
+    limits.check_points("inputs", req.inputs.len())?;
     Ok(axum::Json(s.predict(&id, req).await?))
 }
 
@@ -106,9 +114,11 @@ async fn predict(
         (status = 400, body = Problem), (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
 async fn adapt(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     Json(req): Json<AdaptRequest>,
 ) -> ApiResult<Response> {
+    limits.check_rows("observations", req.observations.len())?;
     Ok(match s.adapt(&id, req).await? {
         AdaptOutcome::Ready(m) => (StatusCode::CREATED, axum::Json(m)).into_response(),
         AdaptOutcome::Queued(m) => (StatusCode::ACCEPTED, axum::Json(m)).into_response(),
@@ -122,8 +132,10 @@ async fn adapt(
         (status = 409, body = Problem), (status = 422, body = Problem)))]
 async fn evaluate(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     Json(req): Json<EvaluateRequest>,
 ) -> ApiResult<axum::Json<EvaluateResponse>> {
+    limits.check_points("observations", req.observations.len())?;
     Ok(axum::Json(s.evaluate(&id, req).await?))
 }

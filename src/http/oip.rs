@@ -2,6 +2,7 @@
 //! the task in `parameters.task`; outputs `mean`, `variance` (latent) and `predictive_variance`
 //! FP64 `[n]` (or `[n, K]` for K outputs, columns in `parameters.outputs` order).
 
+use axum::Extension;
 use axum::extract::State;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
@@ -14,6 +15,7 @@ use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
 
 use super::extract::{Path, bytes_rejection, parse_json};
+use crate::service::validate::Limits;
 use crate::service::{Service, ServiceError};
 
 /// The routes of this file.
@@ -206,6 +208,7 @@ fn flatten(v: &Value, out: &mut Vec<f64>) -> Result<(), ServiceError> {
         (status = 409, body = OipErrorBody), (status = 422, body = OipErrorBody)))]
 async fn infer(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     body: Request,
 ) -> Result<axum::Json<InferResponse>, OipError> {
@@ -241,6 +244,7 @@ async fn infer(
         );
     }
     let width = x.shape.get(1).copied().unwrap_or(1);
+    limits.check_points("inputs[0].shape", x.shape[0] as usize)?;
     let predictions = s.predict_flat(&id, &task, data, width).await?;
     let k = predictions.len();
     let n = predictions.first().map_or(0, |(_, p)| p.mean.len());

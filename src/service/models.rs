@@ -10,6 +10,7 @@ use serde_json::{Value, json};
 use super::cache::LoadedModel;
 use super::model_config::{ModelConfig, TaskSimilarityConfig};
 use super::types::{ModelTask, ModelTasks, ModelView, OutputTasks};
+use super::validate::Limits;
 use super::{Service, ServiceError, ServiceResult, blocking};
 use crate::jobs::TrainingSnapshot;
 use crate::store::jobs::JobRecord;
@@ -65,7 +66,21 @@ impl Service {
     /// Validates the config, stores the model with its rows and queues one job per output.
     #[tracing::instrument(skip_all)]
     pub async fn create_model(&self, cfg: ModelConfig) -> ServiceResult<ModelView> {
-        let (dataset_id, snapshot) = self.validate_config(&cfg).await?;
+        self.create_model_within(cfg, &Limits::default()).await
+    }
+
+    /// [`Service::create_model`] within `limits`: restarts and iterations, and a 409 when the
+    /// dataset already has its most models queued or training.
+    #[tracing::instrument(skip_all)]
+    pub async fn create_model_within(
+        &self,
+        cfg: ModelConfig,
+        limits: &Limits,
+    ) -> ServiceResult<ModelView> {
+        let (dataset_id, snapshot) = self.validate_config_within(&cfg, limits).await?;
+        // Checked and stored under one guard: concurrent requests cannot both take the last slot.
+        let _admitted = limits.admit_model().await;
+        self.check_training_capacity(&dataset_id, limits).await?;
         let id = self
             .queue_model(
                 cfg.name.clone(),

@@ -17,8 +17,6 @@ use super::types::{
 };
 use super::{FieldError, Service, ServiceError, ServiceResult, blocking};
 
-/// Most points in one request.
-pub const MAX_POINTS: usize = 100_000;
 /// Most points with `full_covariance` (the answer holds `p²` numbers).
 pub const MAX_COVARIANCE_POINTS: usize = 2_000;
 
@@ -57,18 +55,13 @@ fn predict_each(
         .collect()
 }
 
-/// Checks the points' shape and finiteness, into a row-major vector.
+/// Checks the points' shape and finiteness, into a row-major vector (their count is checked
+/// against the configured limit by the caller).
 pub fn flatten_points(inputs: &[Vec<f64>], dim: usize) -> ServiceResult<Vec<f64>> {
     if inputs.is_empty() {
         return Err(ServiceError::invalid(
             "inputs",
             "must contain at least one point",
-        ));
-    }
-    if inputs.len() > MAX_POINTS {
-        return Err(ServiceError::invalid(
-            "inputs",
-            format!("at most {MAX_POINTS} points per request"),
         ));
     }
     let mut errors = Vec::new();

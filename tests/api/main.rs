@@ -7,5 +7,7 @@ mod datasets;
 mod flow;
 mod helpers;
 mod jobs;
+mod limits;
+mod numerics;
 mod openapi;
 mod recovery;

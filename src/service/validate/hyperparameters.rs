@@ -1,0 +1,93 @@
+//! Starting (or final) hyperparameters given in a model config, checked against the model's data.
+
+use mtgp_gp::{DataKernel, Hyperparameters, ModelHyperparameters, ModelKind, TrainingData};
+
+use crate::service::model_config::ModelConfig;
+use crate::service::{ServiceError, ServiceResult};
+
+/// The config's hyperparameters for `output`, with task-keyed values put in task-index order.
+pub(super) fn initial_hyperparameters(
+    cfg: &ModelConfig,
+    output: &str,
+    data: &TrainingData,
+) -> ServiceResult<Option<ModelHyperparameters>> {
+    let Some(h) = cfg.hyperparameters.as_ref().and_then(|h| h.get(output)) else {
+        return Ok(None);
+    };
+    let field = format!("hyperparameters.{output}");
+    let by_task = |what: &str, keys: Vec<&String>| -> ServiceResult<()> {
+        for k in &keys {
+            if data.task_index(k).is_none() {
+                return Err(ServiceError::invalid(
+                    format!("{field}.{what}.{k}"),
+                    "not a task of this model",
+                ));
+            }
+        }
+        if let Some(missing) = data.task_names().iter().find(|t| !keys.contains(t)) {
+            return Err(ServiceError::invalid(
+                format!("{field}.{what}"),
+                format!("missing task {missing:?}"),
+            ));
+        }
+        Ok(())
+    };
+    if let Some(f) = &h.task_features {
+        by_task("task_features", f.keys().collect())?;
+    }
+    if let Some(n) = &h.task_noise_variances {
+        by_task("task_noise_variances", n.keys().collect())?;
+    }
+    let hyper = Hyperparameters {
+        signal_variance: h.signal_variance,
+        lengthscales: h.lengthscales.clone(),
+        noise_variance: h.noise_variance,
+        task_noise_variances: h
+            .task_noise_variances
+            .as_ref()
+            .map(|m| data.task_names().iter().map(|t| m[t]).collect()),
+        task_features: h
+            .task_features
+            .as_ref()
+            .map(|m| data.task_names().iter().map(|t| m[t].clone()).collect()),
+        task_covariance: None,
+        descriptor_lengthscales: None,
+    };
+    let positive = [
+        ("signal_variance", h.signal_variance),
+        ("noise_variance", h.noise_variance),
+    ];
+    for (name, v) in positive {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(ServiceError::invalid(
+                format!("{field}.{name}"),
+                "must be a positive number",
+            ));
+        }
+    }
+    let want = if cfg.kernel == DataKernel::Se {
+        1
+    } else {
+        data.dim()
+    };
+    if h.lengthscales.len() != want {
+        return Err(ServiceError::invalid(
+            format!("{field}.lengthscales"),
+            format!(
+                "expected {want} length scale(s) for kernel {:?} on {} input(s)",
+                cfg.kernel,
+                data.dim()
+            ),
+        ));
+    }
+    if h.lengthscales.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
+        return Err(ServiceError::invalid(
+            format!("{field}.lengthscales"),
+            "must be positive numbers",
+        ));
+    }
+    Ok(Some(match cfg.kind {
+        ModelKind::Independent => ModelHyperparameters::PerTask(vec![hyper; data.task_count()]),
+        _ => ModelHyperparameters::Shared(hyper),
+    }))
+}
