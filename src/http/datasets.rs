@@ -29,7 +29,7 @@ pub fn router() -> OpenApiRouter<Service> {
 
 /// Create a dataset.
 #[utoipa::path(post, path = "/v1/datasets", tag = "datasets", request_body = CreateDataset,
-    responses((status = 201, body = DatasetView), (status = 409, body = Problem), (status = 422, body = Problem)))]
+    responses((status = 201, body = DatasetView), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem)))]
 async fn create_dataset(
     State(s): State<Service>,
     Json(req): Json<CreateDataset>,
@@ -74,7 +74,8 @@ async fn delete_dataset(
 /// Create a task.
 #[utoipa::path(post, path = "/v1/datasets/{dataset}/tasks", tag = "datasets", request_body = CreateTask,
     params(("dataset" = String, Path, description = "Dataset id or name")),
-    responses((status = 201, body = TaskView), (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
+    responses((status = 201, body = TaskView), (status = 404, body = Problem), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem)))]
 async fn create_task(
     State(s): State<Service>,
     Path(key): Path<String>,
@@ -107,7 +108,8 @@ async fn list_tasks(
         (String = "text/csv", example = json!("task,p1,c4\n0g,0.0,0.1213\n0g,0.03,0.1219\n"))
     )),
     responses((status = 201, body = Inserted), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 413, body = Problem), (status = 415, body = Problem), (status = 422, body = Problem)))]
+        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 415, body = Problem),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
 async fn upload_observations(
     State(s): State<Service>,
     Extension(limits): Extension<Limits>,

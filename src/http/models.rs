@@ -33,7 +33,9 @@ pub fn router() -> OpenApiRouter<Service> {
 /// Queue a model for training: one MTGP per output.
 #[utoipa::path(post, path = "/v1/models", tag = "models", request_body = ModelConfig,
     responses((status = 202, body = ModelView, description = "queued"), (status = 400, body = Problem),
-        (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 404, body = Problem),
+        (status = 409, body = Problem, description = "the dataset has --max-training-per-dataset models queued or training"),
+        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem, description = "invalid, or restarts/max_iterations over --max-restarts/--max-iterations")))]
 async fn create_model(
     State(s): State<Service>,
     Extension(limits): Extension<Limits>,
@@ -95,7 +97,8 @@ async fn model_tasks(
 #[utoipa::path(post, path = "/v1/models/{id}/predict", tag = "models", request_body = PredictRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 200, body = PredictResponse), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more points than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn predict(
     State(s): State<Service>,
     Extension(limits): Extension<Limits>,
@@ -111,7 +114,8 @@ async fn predict(
 #[utoipa::path(post, path = "/v1/models/{id}/adapt", tag = "models", request_body = AdaptRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 201, body = ModelView, description = "ready child"), (status = 202, body = ModelView, description = "queued retrain"),
-        (status = 400, body = Problem), (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 400, body = Problem), (status = 404, body = Problem), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
 async fn adapt(
     State(s): State<Service>,
     Extension(limits): Extension<Limits>,
@@ -129,7 +133,8 @@ async fn adapt(
 #[utoipa::path(post, path = "/v1/models/{id}/evaluate", tag = "models", request_body = EvaluateRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 200, body = EvaluateResponse), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn evaluate(
     State(s): State<Service>,
     Extension(limits): Extension<Limits>,

@@ -205,7 +205,10 @@ fn flatten(v: &Value, out: &mut Vec<f64>) -> Result<(), ServiceError> {
 #[utoipa::path(post, path = "/v2/models/{id}/infer", tag = "oip", request_body = InferRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 200, body = InferResponse), (status = 400, body = OipErrorBody), (status = 404, body = OipErrorBody),
-        (status = 409, body = OipErrorBody), (status = 422, body = OipErrorBody)))]
+        (status = 409, body = OipErrorBody), (status = 413, body = OipErrorBody, description = "body over --body-limit-mb"),
+        (status = 422, body = OipErrorBody, description = "invalid, or more points than --max-predict-points"),
+        (status = 503, body = OipErrorBody, description = "over --max-concurrent-predictions; retry after Retry-After seconds",
+            headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn infer(
     State(s): State<Service>,
     Extension(limits): Extension<Limits>,
