@@ -1,5 +1,6 @@
 //! `/v1/datasets`: datasets, tasks, observations.
 
+use axum::Extension;
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request, State};
 use axum::http::StatusCode;
@@ -14,6 +15,7 @@ use crate::service::types::{
     CreateDataset, CreateTask, DatasetList, DatasetView, Inserted, ObservationPage,
     ObservationQuery, ObservationsUpload, TaskList, TaskView, UploadQuery,
 };
+use crate::service::validate::Limits;
 use crate::service::{Service, ServiceError};
 
 /// The routes of this file.
@@ -27,7 +29,7 @@ pub fn router() -> OpenApiRouter<Service> {
 
 /// Create a dataset.
 #[utoipa::path(post, path = "/v1/datasets", tag = "datasets", request_body = CreateDataset,
-    responses((status = 201, body = DatasetView), (status = 409, body = Problem), (status = 422, body = Problem)))]
+    responses((status = 201, body = DatasetView), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem)))]
 async fn create_dataset(
     State(s): State<Service>,
     Json(req): Json<CreateDataset>,
@@ -72,7 +74,8 @@ async fn delete_dataset(
 /// Create a task.
 #[utoipa::path(post, path = "/v1/datasets/{dataset}/tasks", tag = "datasets", request_body = CreateTask,
     params(("dataset" = String, Path, description = "Dataset id or name")),
-    responses((status = 201, body = TaskView), (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
+    responses((status = 201, body = TaskView), (status = 404, body = Problem), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem)))]
 async fn create_task(
     State(s): State<Service>,
     Path(key): Path<String>,
@@ -105,9 +108,11 @@ async fn list_tasks(
         (String = "text/csv", example = json!("task,p1,c4\n0g,0.0,0.1213\n0g,0.03,0.1219\n"))
     )),
     responses((status = 201, body = Inserted), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 413, body = Problem), (status = 415, body = Problem), (status = 422, body = Problem)))]
+        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 415, body = Problem),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
 async fn upload_observations(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(key): Path<String>,
     Query(q): Query<UploadQuery>,
     req: Request,
@@ -125,6 +130,7 @@ async fn upload_observations(
     } else {
         return Err(ServiceError::UnsupportedMediaType(media).into());
     };
+    limits.check_rows("observations", rows.len())?;
     let inserted = s.insert_observations(&key, rows, q.create_tasks).await?;
     Ok((StatusCode::CREATED, axum::Json(Inserted { inserted })))
 }

@@ -2,6 +2,7 @@
 //! the task in `parameters.task`; outputs `mean`, `variance` (latent) and `predictive_variance`
 //! FP64 `[n]` (or `[n, K]` for K outputs, columns in `parameters.outputs` order).
 
+use axum::Extension;
 use axum::extract::State;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
@@ -14,6 +15,7 @@ use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
 
 use super::extract::{Path, bytes_rejection, parse_json};
+use crate::service::validate::Limits;
 use crate::service::{Service, ServiceError};
 
 /// The routes of this file.
@@ -214,9 +216,13 @@ fn flatten(v: &Value, out: &mut Vec<f64>) -> Result<(), ServiceError> {
 #[utoipa::path(post, path = "/v2/models/{id}/infer", tag = "oip", request_body = InferRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 200, body = InferResponse), (status = 400, body = OipErrorBody), (status = 404, body = OipErrorBody),
-        (status = 409, body = OipErrorBody), (status = 422, body = OipErrorBody)))]
+        (status = 409, body = OipErrorBody), (status = 413, body = OipErrorBody, description = "body over --body-limit-mb"),
+        (status = 422, body = OipErrorBody, description = "invalid, or more points than --max-predict-points"),
+        (status = 503, body = OipErrorBody, description = "over --max-concurrent-predictions; retry after Retry-After seconds",
+            headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn infer(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     body: Request,
 ) -> Result<axum::Json<InferResponse>, OipError> {
@@ -252,6 +258,7 @@ async fn infer(
         );
     }
     let width = x.shape.get(1).copied().unwrap_or(1);
+    limits.check_points("inputs[0].shape", x.shape[0] as usize)?;
     let predictions = s.predict_flat(&id, &task, data, width).await?;
     let k = predictions.len();
     let n = predictions.first().map_or(0, |(_, p)| p.mean.len());

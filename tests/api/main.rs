@@ -8,5 +8,7 @@ mod datasets;
 mod flow;
 mod helpers;
 mod jobs;
+mod limits;
+mod numerics;
 mod openapi;
 mod recovery;
