@@ -38,6 +38,45 @@ pub struct ServeArgs {
     pub request_timeout_secs: u64,
 }
 
+/// `mtgp worker` flags: the training workers alone, against the database a `serve` also uses.
+#[derive(Debug, Clone, clap::Args)]
+pub struct WorkerArgs {
+    /// Database URL (the file is created if missing).
+    #[arg(long, env = "MTGP_DATABASE_URL", default_value = "sqlite://mtgp.db")]
+    pub database_url: String,
+    /// Training worker threads (default: the number of CPUs).
+    #[arg(long, env = "MTGP_WORKERS")]
+    pub workers: Option<usize>,
+    /// Log format.
+    #[arg(long, env = "MTGP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+    /// Seconds a training job's lease lasts without a heartbeat (a crashed worker's job is re-queued after this).
+    #[arg(long, env = "MTGP_LEASE_SECS", default_value_t = 30)]
+    pub lease_secs: u64,
+    /// Milliseconds between heartbeats of a running job (progress writes, cancel checks).
+    #[arg(long, env = "MTGP_HEARTBEAT_MS", default_value_t = 500)]
+    pub heartbeat_ms: u64,
+    /// Milliseconds an idle worker waits before looking for queued jobs again.
+    #[arg(long, env = "MTGP_POLL_MS", default_value_t = 1000)]
+    pub poll_ms: u64,
+}
+
+impl WorkerArgs {
+    /// Worker threads to start (at least one).
+    pub fn threads(&self) -> usize {
+        self.workers.unwrap_or_else(default_workers).max(1)
+    }
+
+    /// Lease, heartbeat and polling.
+    pub fn settings(&self) -> WorkerSettings {
+        WorkerSettings {
+            lease: Duration::from_secs(self.lease_secs.max(1)),
+            heartbeat: Duration::from_millis(self.heartbeat_ms.max(10)),
+            poll: Duration::from_millis(self.poll_ms.max(10)),
+        }
+    }
+}
+
 /// Everything `run` needs.
 #[derive(Debug, Clone)]
 pub struct Config {

@@ -10,6 +10,7 @@ pub mod service;
 pub mod sim;
 pub mod store;
 pub mod telemetry;
+pub mod worker_cli;
 
 use std::sync::Arc;
 
@@ -17,7 +18,6 @@ use anyhow::Context;
 use tokio::net::TcpListener;
 
 use config::Config;
-use jobs::{Worker, WorkerPool};
 use service::Service;
 use store::Store;
 
@@ -29,31 +29,16 @@ pub struct App {
 }
 
 impl App {
-    /// Opens the database (creating the file, running migrations), re-queues the jobs a previous
-    /// process left running, and starts the worker threads.
+    /// Opens the database (creating the file, running migrations), re-queues the jobs of exited
+    /// processes, and starts the worker threads.
     pub async fn start(config: Config) -> anyhow::Result<Self> {
         telemetry::metrics_handle();
         let store = Store::connect(&config.database_url)
             .await
             .with_context(|| format!("opening {}", config.database_url))?;
-        // This process's instance id (random per start), recorded as the holder of every lease
-        // its workers take.
-        let owner = format!("{}-{}", std::process::id(), store::new_id());
-        // The embedded SQLite deployment is one process per database file, so a job still
-        // `running` under another instance was held by a process that is gone (`kill -9`, power
-        // loss): hand it back now instead of waiting for its lease. A deployment with several
-        // processes on one database would rely on the workers' expired-lease sweep alone.
-        let requeued = store.requeue_other_instances(&owner).await?;
-        if requeued > 0 {
-            tracing::info!(jobs = requeued, "re-queued jobs of a previous instance");
-        }
-        let worker = Worker::new(
-            store.clone(),
-            tokio::runtime::Handle::current(),
-            config.worker.clone(),
-            owner,
+        let pool = Arc::new(
+            jobs::recovery::start_pool(&store, config.worker.clone(), config.workers).await?,
         );
-        let pool = Arc::new(WorkerPool::start(worker, config.workers));
         let service = Service::new(store, config.model_cache_bytes, pool);
         Ok(Self { service, config })
     }
@@ -123,4 +108,9 @@ pub fn serve_from_args(args: config::ServeArgs) -> anyhow::Result<()> {
             .with_context(|| format!("binding {}", args.addr))?;
         run(config, listener, shutdown_signal()).await
     })
+}
+
+/// Runs `mtgp worker` (training workers only, no HTTP) until SIGINT/SIGTERM.
+pub fn worker_from_args(args: config::WorkerArgs) -> anyhow::Result<()> {
+    worker_cli::run(args)
 }

@@ -17,6 +17,8 @@ struct Cli {
 enum Command {
     /// Run the HTTP service (embedded SQLite, training workers in the same process).
     Serve(mtgp::config::ServeArgs),
+    /// Run training workers only (no HTTP) against the database a `serve` uses.
+    Worker(mtgp::config::WorkerArgs),
     /// Write a simulated data set of the compliant trunk as CSV.
     Simulate(mtgp::sim::cli::SimulateArgs),
     /// Run the thesis's evaluation protocol offline on the simulator.
@@ -26,6 +28,7 @@ enum Command {
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Serve(args) => mtgp::serve_from_args(args),
+        Command::Worker(args) => mtgp::worker_from_args(args),
         Command::Simulate(args) => mtgp::sim::cli::run(args),
         Command::Experiment(args) => mtgp::experiment::run(args),
     }

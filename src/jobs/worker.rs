@@ -10,6 +10,7 @@ use anyhow::Context;
 use mtgp_gp::{GpError, Progress};
 use tokio::runtime::Handle;
 
+use super::recovery::requeue_abandoned;
 use super::report::output_report;
 use super::snapshot::TrainingSnapshot;
 use crate::store::jobs::{ClaimedJob, Completion};
@@ -355,11 +356,11 @@ fn loop_steps(worker: &Worker, wakeup: &Wakeup) {
             last_requeue = Some(Instant::now());
             match worker
                 .runtime
-                .block_on(worker.store.requeue_expired(now_millis()))
+                .block_on(requeue_abandoned(&worker.store, &worker.owner))
             {
-                Ok(n) if n > 0 => tracing::info!(jobs = n, "re-queued jobs with expired leases"),
+                Ok(n) if n > 0 => tracing::info!(jobs = n, "re-queued abandoned jobs"),
                 Ok(_) => {}
-                Err(e) => tracing::warn!(error = %e, "re-queueing expired leases failed"),
+                Err(e) => tracing::warn!(error = %e, "re-queueing abandoned jobs failed"),
             }
         }
         match worker.run_one() {

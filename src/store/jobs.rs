@@ -2,8 +2,8 @@
 //!
 //! A worker claims the oldest queued job with a single `UPDATE … RETURNING` (atomic in SQLite; on
 //! PostgreSQL the inner `SELECT` takes `FOR UPDATE SKIP LOCKED`), extends its lease with every
-//! heartbeat, and finishes it. A lease that runs out (the worker died) puts the job back in the queue;
-//! at start-up of the single-process SQLite deployment, so does a lease held by an earlier instance.
+//! heartbeat, and finishes it. A lease that runs out (the worker died) puts the job back in the queue,
+//! and so, at once, does a lease whose holder is known to be dead (`jobs::owner` decides which).
 
 use std::collections::BTreeMap;
 
@@ -52,10 +52,10 @@ pub enum Completion {
     Dropped,
 }
 
-/// The running jobs `requeue_stale` sweeps ($1: lease ended before, $2: held by another than).
+/// The running jobs `requeue_stale` sweeps ($1: lease ended before, $2: held by).
 macro_rules! stale {
     () => {
-        "state = 'running' AND (lease_expires_at < $1 OR lease_owner <> $2)"
+        "state = 'running' AND (lease_expires_at < $1 OR lease_owner = $2)"
     };
 }
 
@@ -259,22 +259,32 @@ impl Store {
         self.requeue_stale(Some(now_ms), None).await
     }
 
-    /// Puts every running job held by an instance other than `instance` back in the queue (or
-    /// fails it once its attempts are used up), whatever its lease. Only sound when no other
-    /// instance can be alive: the embedded SQLite deployment is one process per database file,
-    /// so at start-up every running job belongs to a process that is gone (e.g. after `kill -9`).
-    pub async fn requeue_other_instances(&self, instance: &str) -> Result<u64, StoreError> {
-        self.requeue_stale(None, Some(instance)).await
+    /// Puts every running job `owner` holds back in the queue (or fails it once its attempts are
+    /// used up), whatever its lease: for an owner known to be dead (e.g. after `kill -9`).
+    pub async fn requeue_owner(&self, owner: &str) -> Result<u64, StoreError> {
+        self.requeue_stale(None, Some(owner)).await
+    }
+
+    /// The distinct holders of running jobs.
+    #[tracing::instrument(skip_all)]
+    pub async fn running_owners(&self) -> Result<Vec<String>, StoreError> {
+        let owners: Vec<(String,)> = sqlx::query_as(
+            "SELECT DISTINCT lease_owner FROM jobs \
+             WHERE state = 'running' AND lease_owner IS NOT NULL ORDER BY lease_owner",
+        )
+        .fetch_all(self.pool())
+        .await?;
+        Ok(owners.into_iter().map(|(o,)| o).collect())
     }
 
     /// Requeues (or fails, or ends if cancelled) the running jobs that are stale: whose lease
-    /// ended before `expired_before`, or whose holder is not `held_not_by`. An unset condition
-    /// binds NULL, which selects nothing (`x < NULL` is not true).
+    /// ended before `expired_before`, or whose holder is `held_by`. An unset condition binds
+    /// NULL, which selects nothing (`x < NULL` and `x = NULL` are not true).
     #[tracing::instrument(skip_all)]
     async fn requeue_stale(
         &self,
         expired_before: Option<i64>,
-        held_not_by: Option<&str>,
+        held_by: Option<&str>,
     ) -> Result<u64, StoreError> {
         let mut tx = self.write_tx().await?;
         let now = now_text();
@@ -286,7 +296,7 @@ impl Store {
             " AND model_id IN (SELECT id FROM models WHERE status NOT IN ('queued', 'training'))"
         ))
         .bind(expired_before)
-        .bind(held_not_by)
+        .bind(held_by)
         .bind(&now)
         .execute(&mut *tx)
         .await?;
@@ -299,7 +309,7 @@ impl Store {
              RETURNING id, model_id, output"
         ))
         .bind(expired_before)
-        .bind(held_not_by)
+        .bind(held_by)
         .bind(&now)
         .bind(MAX_ATTEMPTS)
         .fetch_all(&mut *tx)
@@ -315,7 +325,7 @@ impl Store {
             ""
         ))
         .bind(expired_before)
-        .bind(held_not_by)
+        .bind(held_by)
         .bind(&now)
         .execute(&mut *tx)
         .await?

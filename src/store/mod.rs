@@ -72,10 +72,16 @@ impl Store {
             .max_connections(8)
             .connect_with(options)
             .await?;
+        // Several processes may open a fresh file at once (`serve` and `worker`): migrate under
+        // the write lock, so one applies the migrations and the others then find them applied.
+        let mut lock = pool.begin_with("BEGIN IMMEDIATE").await?;
+        // (`run_direct` is `run` on a connection; `run(&mut *lock)` makes this future fail the
+        // `Send` check of `tokio::spawn`, see sqlx's comment on it.)
         sqlx::migrate!("./migrations")
-            .run(&pool)
+            .run_direct(None, &mut *lock, false)
             .await
             .map_err(|e| StoreError::Other(e.into()))?;
+        lock.commit().await?;
         Ok(Self { pool })
     }
 

@@ -268,7 +268,7 @@ async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
 }
 
 #[tokio::test]
-async fn start_up_requeues_jobs_of_other_instances_whatever_their_lease() {
+async fn a_dead_owners_jobs_are_requeued_whatever_their_lease() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
@@ -280,7 +280,9 @@ async fn start_up_requeues_jobs_of_other_instances_whatever_their_lease() {
     let mine = store.claim_job("me", far).await.unwrap().unwrap();
     // Neither lease has run out: the expiry sweep leaves both alone.
     assert_eq!(store.requeue_expired(now_millis()).await.unwrap(), 0);
-    assert_eq!(store.requeue_other_instances("me").await.unwrap(), 1);
+    assert_eq!(store.running_owners().await.unwrap(), ["me", "old"]);
+    assert_eq!(store.requeue_owner("old").await.unwrap(), 1);
+    assert_eq!(store.running_owners().await.unwrap(), ["me"]);
     let jobs = store.jobs_of("m").await.unwrap();
     let state = |output: &str| {
         let j = jobs.iter().find(|j| j.output == output).unwrap();
@@ -295,7 +297,7 @@ async fn start_up_requeues_jobs_of_other_instances_whatever_their_lease() {
 }
 
 #[tokio::test]
-async fn other_instances_jobs_fail_once_their_attempts_run_out() {
+async fn dead_owners_jobs_fail_once_their_attempts_run_out() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
@@ -310,10 +312,30 @@ async fn other_instances_jobs_fail_once_their_attempts_run_out() {
             .unwrap()
             .unwrap();
         assert_eq!(job.attempts, attempt);
-        let requeued = store.requeue_other_instances("next").await.unwrap();
+        let requeued = store.requeue_owner(&format!("run{attempt}")).await.unwrap();
         assert_eq!(requeued, u64::from(attempt < MAX_ATTEMPTS));
     }
     let m = store.model("m").await.unwrap();
     assert_eq!(m.status, "failed");
     assert!(m.error.unwrap().contains("interrupted"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn processes_opening_a_fresh_file_at_once_all_find_it_migrated() {
+    let dir = tempfile::tempdir().unwrap();
+    let url = format!("sqlite://{}", dir.path().join("fresh.db").display());
+    let opening: Vec<_> = (0..4)
+        .map(|_| {
+            let url = url.clone();
+            tokio::spawn(async move { Store::connect(&url).await })
+        })
+        .collect();
+    for o in opening {
+        let store = o
+            .await
+            .unwrap()
+            .expect("every opener migrates or finds it migrated");
+        assert!(store.datasets().await.unwrap().is_empty());
+        store.close().await;
+    }
 }
