@@ -4,6 +4,7 @@ mod bad_input;
 mod browser;
 mod dashboard;
 mod datasets;
+mod durability;
 mod flow;
 mod helpers;
 mod jobs;
