@@ -15,7 +15,7 @@ use crate::spawned::{Proc, free_port, wait_up};
 const KILLS: usize = 24;
 /// Rows per upload: task `u{n}` gets `x = i`, `y = 1000 n + i` for `i < ROWS`.
 const ROWS: usize = 25;
-const SEED: u64 = 0x5eed_d0_7ab1e;
+const SEED: u64 = 0x5eed_d07a_b1e5;
 const ENV: [(&str, &str); 3] = [
     ("MTGP_HEARTBEAT_MS", "50"),
     ("MTGP_LEASE_SECS", "2"),
