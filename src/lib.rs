@@ -26,6 +26,18 @@ pub struct App {
     /// The use cases (tests reach the worker through `service.workers`).
     pub service: Service,
     config: Config,
+    upkeep: tokio::task::JoinHandle<()>,
+}
+
+/// The Prometheus recorder keeps every histogram sample until it is drained, which only a scrape
+/// of `/metrics` or an upkeep does: without this, an unscraped server's memory grows with every
+/// request.
+async fn metrics_upkeep() {
+    let mut tick = tokio::time::interval(std::time::Duration::from_secs(5));
+    loop {
+        tick.tick().await;
+        telemetry::metrics_handle().run_upkeep();
+    }
 }
 
 impl App {
@@ -40,7 +52,12 @@ impl App {
             jobs::recovery::start_pool(&store, config.worker.clone(), config.workers).await?,
         );
         let service = Service::new(store, config.model_cache_bytes, pool);
-        Ok(Self { service, config })
+        let upkeep = tokio::spawn(metrics_upkeep());
+        Ok(Self {
+            service,
+            config,
+            upkeep,
+        })
     }
 
     /// Serves on `listener` until `shutdown` resolves; then stops accepting, finishes in-flight
@@ -55,6 +72,7 @@ impl App {
         axum::serve(listener, router)
             .with_graceful_shutdown(shutdown)
             .await?;
+        self.upkeep.abort();
         let pool = self.service.workers.clone();
         tokio::task::spawn_blocking(move || pool.shutdown()).await?;
         self.service.store.close().await;
