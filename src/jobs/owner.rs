@@ -8,6 +8,7 @@
 //! waits for its lease to run out.
 
 use std::path::Path;
+use std::sync::OnceLock;
 
 /// A fresh owner id for this process.
 pub fn new_owner() -> String {
@@ -39,7 +40,12 @@ fn parse(owner: &str) -> Option<(&str, u32)> {
 }
 
 /// The host name plus the pid namespace: the same pid means the same process only within one.
-fn this_host() -> String {
+fn this_host() -> &'static str {
+    static HOST: OnceLock<String> = OnceLock::new();
+    HOST.get_or_init(read_host)
+}
+
+fn read_host() -> String {
     let name = std::fs::read_to_string("/proc/sys/kernel/hostname")
         .ok()
         .or_else(|| std::env::var("HOSTNAME").ok())
@@ -86,7 +92,7 @@ mod tests {
     #[test]
     fn owners_parse_back_to_their_host_and_pid() {
         let me = new_owner();
-        assert_eq!(parse(&me), Some((this_host().as_str(), std::process::id())));
+        assert_eq!(parse(&me), Some((this_host(), std::process::id())));
         assert_eq!(parse("a:b:c:17:n"), Some(("a:b:c", 17)));
         assert_eq!(parse("1234-uuid"), None);
         assert_eq!(parse("host:notapid:n"), None);
