@@ -10,6 +10,8 @@ pub mod service;
 pub mod sim;
 pub mod store;
 pub mod telemetry;
+pub mod token_cli;
+pub mod worker_cli;
 
 use std::sync::Arc;
 
@@ -17,7 +19,6 @@ use anyhow::Context;
 use tokio::net::TcpListener;
 
 use config::Config;
-use jobs::{Worker, WorkerPool};
 use service::Service;
 use store::Store;
 
@@ -26,36 +27,38 @@ pub struct App {
     /// The use cases (tests reach the worker through `service.workers`).
     pub service: Service,
     config: Config,
+    upkeep: tokio::task::JoinHandle<()>,
+}
+
+/// The Prometheus recorder keeps every histogram sample until it is drained, which only a scrape
+/// of `/metrics` or an upkeep does: without this, an unscraped server's memory grows with every
+/// request.
+async fn metrics_upkeep() {
+    let mut tick = tokio::time::interval(std::time::Duration::from_secs(5));
+    loop {
+        tick.tick().await;
+        telemetry::metrics_handle().run_upkeep();
+    }
 }
 
 impl App {
-    /// Opens the database (creating the file, running migrations), re-queues the jobs a previous
-    /// process left running, and starts the worker threads.
+    /// Opens the database (creating the file, running migrations), re-queues the jobs of exited
+    /// processes, and starts the worker threads.
     pub async fn start(config: Config) -> anyhow::Result<Self> {
         telemetry::metrics_handle();
         let store = Store::connect(&config.database_url)
             .await
             .with_context(|| format!("opening {}", config.database_url))?;
-        // This process's instance id (random per start), recorded as the holder of every lease
-        // its workers take.
-        let owner = format!("{}-{}", std::process::id(), store::new_id());
-        // The embedded SQLite deployment is one process per database file, so a job still
-        // `running` under another instance was held by a process that is gone (`kill -9`, power
-        // loss): hand it back now instead of waiting for its lease. A deployment with several
-        // processes on one database would rely on the workers' expired-lease sweep alone.
-        let requeued = store.requeue_other_instances(&owner).await?;
-        if requeued > 0 {
-            tracing::info!(jobs = requeued, "re-queued jobs of a previous instance");
-        }
-        let worker = Worker::new(
-            store.clone(),
-            tokio::runtime::Handle::current(),
-            config.worker.clone(),
-            owner,
+        let pool = Arc::new(
+            jobs::recovery::start_pool(&store, config.worker.clone(), config.workers).await?,
         );
-        let pool = Arc::new(WorkerPool::start(worker, config.workers));
         let service = Service::new(store, config.model_cache_bytes, pool);
-        Ok(Self { service, config })
+        let upkeep = tokio::spawn(metrics_upkeep());
+        Ok(Self {
+            service,
+            config,
+            upkeep,
+        })
     }
 
     /// Serves on `listener` until `shutdown` resolves; then stops accepting, finishes in-flight
@@ -70,6 +73,7 @@ impl App {
         axum::serve(listener, router)
             .with_graceful_shutdown(shutdown)
             .await?;
+        self.upkeep.abort();
         let pool = self.service.workers.clone();
         tokio::task::spawn_blocking(move || pool.shutdown()).await?;
         self.service.store.close().await;
@@ -121,6 +125,12 @@ pub fn serve_from_args(args: config::ServeArgs) -> anyhow::Result<()> {
         let listener = TcpListener::bind(&args.addr)
             .await
             .with_context(|| format!("binding {}", args.addr))?;
+        http::auth::check_exposure(listener.local_addr()?, &config.http.auth)?;
         run(config, listener, shutdown_signal()).await
     })
+}
+
+/// Runs `mtgp worker` (training workers only, no HTTP) until SIGINT/SIGTERM.
+pub fn worker_from_args(args: config::WorkerArgs) -> anyhow::Result<()> {
+    worker_cli::run(args)
 }

@@ -1,5 +1,6 @@
 //! `/v1/models`: training, status, prediction, adaptation, evaluation.
 
+use axum::Extension;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
@@ -15,6 +16,7 @@ use crate::service::types::{
     AdaptRequest, EvaluateRequest, EvaluateResponse, ModelList, ModelTasks, ModelView,
     PredictRequest, PredictResponse,
 };
+use crate::service::validate::Limits;
 
 /// The routes of this file.
 pub fn router() -> OpenApiRouter<Service> {
@@ -31,12 +33,18 @@ pub fn router() -> OpenApiRouter<Service> {
 /// Queue a model for training: one MTGP per output.
 #[utoipa::path(post, path = "/v1/models", tag = "models", request_body = ModelConfig,
     responses((status = 202, body = ModelView, description = "queued"), (status = 400, body = Problem),
-        (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 404, body = Problem),
+        (status = 409, body = Problem, description = "the dataset has --max-training-per-dataset models queued or training"),
+        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem, description = "invalid, or restarts/max_iterations over --max-restarts/--max-iterations")))]
 async fn create_model(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Json(cfg): Json<ModelConfig>,
 ) -> ApiResult<impl IntoResponse> {
-    Ok((StatusCode::ACCEPTED, axum::Json(s.create_model(cfg).await?)))
+    Ok((
+        StatusCode::ACCEPTED,
+        axum::Json(s.create_model_within(cfg, &limits).await?),
+    ))
 }
 
 /// Every model.
@@ -89,12 +97,15 @@ async fn model_tasks(
 #[utoipa::path(post, path = "/v1/models/{id}/predict", tag = "models", request_body = PredictRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 200, body = PredictResponse), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more points than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn predict(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     Json(req): Json<PredictRequest>,
 ) -> ApiResult<axum::Json<PredictResponse>> {
+    limits.check_points("inputs", req.inputs.len())?;
     Ok(axum::Json(s.predict(&id, req).await?))
 }
 
@@ -103,12 +114,15 @@ async fn predict(
 #[utoipa::path(post, path = "/v1/models/{id}/adapt", tag = "models", request_body = AdaptRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 201, body = ModelView, description = "ready child"), (status = 202, body = ModelView, description = "queued retrain"),
-        (status = 400, body = Problem), (status = 404, body = Problem), (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 400, body = Problem), (status = 404, body = Problem), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
 async fn adapt(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     Json(req): Json<AdaptRequest>,
 ) -> ApiResult<Response> {
+    limits.check_rows("observations", req.observations.len())?;
     Ok(match s.adapt(&id, req).await? {
         AdaptOutcome::Ready(m) => (StatusCode::CREATED, axum::Json(m)).into_response(),
         AdaptOutcome::Queued(m) => (StatusCode::ACCEPTED, axum::Json(m)).into_response(),
@@ -119,11 +133,14 @@ async fn adapt(
 #[utoipa::path(post, path = "/v1/models/{id}/evaluate", tag = "models", request_body = EvaluateRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 200, body = EvaluateResponse), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 409, body = Problem), (status = 422, body = Problem)))]
+        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn evaluate(
     State(s): State<Service>,
+    Extension(limits): Extension<Limits>,
     Path(id): Path<String>,
     Json(req): Json<EvaluateRequest>,
 ) -> ApiResult<axum::Json<EvaluateResponse>> {
+    limits.check_points("observations", req.observations.len())?;
     Ok(axum::Json(s.evaluate(&id, req).await?))
 }

@@ -1,4 +1,5 @@
-//! The database: datasets, tasks, observations, models and training jobs (sqlx + SQLite).
+//! The database: datasets, tasks, observations, models, training jobs and API tokens (sqlx +
+//! SQLite).
 //!
 //! Queries are checked at run time (`query_as` with `FromRow`), written in SQL that PostgreSQL also
 //! runs wherever a portable form exists (`$n` parameters, `RETURNING`, `ON CONFLICT`), and every one
@@ -11,6 +12,7 @@ pub mod observations;
 pub mod tasks;
 #[cfg(test)]
 mod tests;
+pub mod tokens;
 
 use std::str::FromStr;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -72,10 +74,16 @@ impl Store {
             .max_connections(8)
             .connect_with(options)
             .await?;
+        // Several processes may open a fresh file at once (`serve` and `worker`): migrate under
+        // the write lock, so one applies the migrations and the others then find them applied.
+        let mut lock = pool.begin_with("BEGIN IMMEDIATE").await?;
+        // (`run_direct` is `run` on a connection; `run(&mut *lock)` makes this future fail the
+        // `Send` check of `tokio::spawn`, see sqlx's comment on it.)
         sqlx::migrate!("./migrations")
-            .run(&pool)
+            .run_direct(None, &mut *lock, false)
             .await
             .map_err(|e| StoreError::Other(e.into()))?;
+        lock.commit().await?;
         Ok(Self { pool })
     }
 

@@ -1,11 +1,16 @@
 //! The API driven over HTTP: the real app on 127.0.0.1:0 with a temporary SQLite file.
 
+mod auth;
 mod bad_input;
 mod browser;
 mod dashboard;
 mod datasets;
+mod durability;
 mod flow;
 mod helpers;
 mod jobs;
+mod limits;
+mod numerics;
 mod openapi;
 mod recovery;
+mod spawned;
