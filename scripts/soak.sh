@@ -74,17 +74,19 @@ post "/v1/models/$MODEL/predict" '{"task":"430g","inputs":[[0.5]]}' >/dev/null
 post /v1/datasets '{"name":"soak-up","columns":["x","y"]}' >/dev/null
 for t in t1 t2; do post /v1/datasets/soak-up/tasks "{\"name\":\"$t\"}" >/dev/null; done
 
-# One sample: "seconds rss_kib fds threads db_kib wal_kib metrics_lines".
+# One sample: "seconds rss_kib anon_kib fds threads db_kib wal_kib metrics_lines". VmRSS includes
+# the pages of the binary as they are first run (RssFile); RssAnon is the heap and stacks alone.
 sample() {
-  local rss fds threads db wal lines
+  local rss anon fds threads db wal lines
   rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$SERVER_PID/status")
+  anon=$(awk '/^RssAnon:/ {print $2}' "/proc/$SERVER_PID/status")
   threads=$(awk '/^Threads:/ {print $2}' "/proc/$SERVER_PID/status")
   fds=$(ls "/proc/$SERVER_PID/fd" | wc -l)
   db=$(( $(stat -c %s "$TMP/soak.db") / 1024 ))
   wal=$(( $( (stat -c %s "$TMP/soak.db-wal" 2>/dev/null || echo 0) ) / 1024 ))
   lines=-
   [[ $SCRAPE == 0 ]] || lines=$(curl -sf "$BASE/metrics" | wc -l)
-  echo "$1 $rss $fds $threads $db $wal $lines"
+  echo "$1 $rss $anon $fds $threads $db $wal $lines"
 }
 
 # Train, predict, delete, until the deadline; counts to $TMP/trainer.txt.
@@ -113,7 +115,7 @@ trainer() {
 }
 
 echo "# build: $("$MTGP_BIN" --version) at $MTGP_BIN; ${DURATION}s of load, wrk -t$THREADS -c$CONNECTIONS" >&2
-echo "# seconds rss_kib fds threads db_kib wal_kib metrics_lines"
+echo "# seconds rss_kib anon_kib fds threads db_kib wal_kib metrics_lines"
 BEFORE=$(sample 0)
 echo "$BEFORE"
 START=$(date +%s)
@@ -154,7 +156,7 @@ echo "| single-point predicts sent / answered 200 | $T_PREDICTS / $OK_P |"
 echo "| uploads (2 rows) sent / answered 201 | $T_UPLOADS / $OK_U |"
 echo "| wrk: other statuses / socket errors; requests/s; p99 ms | $BAD / $SOCK; $RPS; $P99 |"
 echo "| models trained, predicted, deleted / failed / client errors | $TRAINED / $TFAILED / $TERRORS |"
-for i in 2:"VmRSS, KiB" 3:"open files" 4:"threads" 5:"database, KiB" 6:"WAL, KiB" 7:"/metrics lines"; do
+for i in 2:"VmRSS, KiB" 3:"RssAnon, KiB" 4:"open files" 5:"threads" 6:"database, KiB" 7:"WAL, KiB" 8:"/metrics lines"; do
   n=${i%%:*}
   echo "| ${i#*:}: before / warm-up / end / after | $(field "$BEFORE" "$n") / $(field "$WARM" "$n") / $(field "$END" "$n") / $(field "$AFTER" "$n") |"
 done
