@@ -67,8 +67,13 @@ impl Store {
         let options = SqliteConnectOptions::from_str(url)?
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Normal)
+            // `Full` syncs the WAL at every commit, so an acknowledged write survives a power
+            // loss too, not only a crash of the process (`Normal` may roll the last ones back).
+            .synchronous(SqliteSynchronous::Full)
             .foreign_keys(true)
+            // A burst of writes leaves the WAL at its high-water mark; truncate it back to this
+            // after each checkpoint.
+            .pragma("journal_size_limit", (8 << 20).to_string())
             .busy_timeout(Duration::from_secs(10));
         let pool = SqlitePoolOptions::new()
             .max_connections(8)

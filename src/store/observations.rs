@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use serde::Serialize;
 use sqlx::{FromRow, QueryBuilder, Sqlite, SqliteConnection};
 
-use super::tasks::{insert_task, tasks_of};
+use super::tasks::{ensure_task, task_ids};
 use super::{Store, StoreError};
 
 /// A task to create along with an upload.
@@ -56,13 +56,9 @@ pub(crate) async fn insert_rows(
     rows: &[NewObservation],
 ) -> Result<usize, StoreError> {
     for task in new_tasks {
-        insert_task(conn, dataset_id, &task.name, &task.attributes).await?;
+        ensure_task(conn, dataset_id, &task.name, &task.attributes).await?;
     }
-    let ids: HashMap<String, i64> = tasks_of(conn, dataset_id)
-        .await?
-        .into_iter()
-        .map(|t| (t.name, t.id))
-        .collect();
+    let ids: HashMap<String, i64> = task_ids(conn, dataset_id).await?.into_iter().collect();
     let mut encoded = Vec::with_capacity(rows.len());
     for row in rows {
         let task_id = *ids

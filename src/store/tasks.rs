@@ -64,6 +64,40 @@ pub(crate) async fn insert_task(
     Ok(id)
 }
 
+/// Creates a task unless one of that name exists (two uploads may create the same new task at
+/// once: both then see it created).
+pub(crate) async fn ensure_task(
+    conn: &mut SqliteConnection,
+    dataset_id: &str,
+    name: &str,
+    attributes: &serde_json::Map<String, serde_json::Value>,
+) -> Result<(), StoreError> {
+    sqlx::query(
+        "INSERT INTO tasks (dataset_id, name, attributes, created_at) VALUES ($1, $2, $3, $4) \
+         ON CONFLICT (dataset_id, name) DO NOTHING",
+    )
+    .bind(dataset_id)
+    .bind(name)
+    .bind(serde_json::to_string(attributes)?)
+    .bind(now_text())
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// Ids of a dataset's tasks by name (without counting rows: an upload needs only these).
+pub(crate) async fn task_ids(
+    conn: &mut SqliteConnection,
+    dataset_id: &str,
+) -> Result<Vec<(String, i64)>, StoreError> {
+    Ok(
+        sqlx::query_as("SELECT name, id FROM tasks WHERE dataset_id = $1")
+            .bind(dataset_id)
+            .fetch_all(conn)
+            .await?,
+    )
+}
+
 /// Every task of a dataset in creation order, with row counts.
 pub(crate) async fn tasks_of(
     conn: &mut SqliteConnection,

@@ -339,3 +339,40 @@ async fn processes_opening_a_fresh_file_at_once_all_find_it_migrated() {
         store.close().await;
     }
 }
+
+#[tokio::test]
+async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task() {
+    let store = Store::in_memory().await.unwrap();
+    let id = dataset_with_rows(&store, 2).await;
+    let new_task = [NewTaskRow {
+        name: "430g".into(),
+        attributes: Map::new(),
+    }];
+    let rows = |v: f64| {
+        vec![NewObservation {
+            task: "430g".into(),
+            values: vec![v, v],
+        }]
+    };
+    // Each upload found the task missing before its transaction began.
+    for v in [1.0, 2.0] {
+        assert_eq!(
+            store
+                .insert_observations(&id, &new_task, &rows(v))
+                .await
+                .unwrap(),
+            1
+        );
+    }
+    let tasks = store.tasks(&id).await.unwrap();
+    let names: Vec<(&str, i64)> = tasks
+        .iter()
+        .map(|t| (t.name.as_str(), t.observation_count))
+        .collect();
+    assert_eq!(names, [("0g", 2), ("430g", 2)]);
+    // Creating it by name is still a conflict.
+    assert!(matches!(
+        store.create_task(&id, "430g", &Map::new()).await,
+        Err(StoreError::Conflict(_))
+    ));
+}
