@@ -76,6 +76,22 @@ pub fn fit(
     })
 }
 
+/// The note of a part whose outputs are constant.
+const CONSTANT_OUTPUTS: &str =
+    "the outputs are constant: no hyperparameter can be learned from them, the start is kept";
+
+/// Whether normalized outputs are constant: a spread (max − min) below rounding of their
+/// magnitude, or a single row.
+fn constant(outputs: &[f64]) -> bool {
+    let (lo, hi) = outputs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &y| {
+            (lo.min(y), hi.max(y))
+        });
+    let magnitude = lo.abs().max(hi.abs()).max(1.0);
+    hi - lo <= 1e-12 * magnitude
+}
+
 /// Starting values per part (original units) from `spec.options.initial`: `independent` takes
 /// one set per task, or one shared set used for every task; other kinds one set.
 fn initial_per_part(
@@ -140,6 +156,31 @@ fn fit_part(
         )
     };
     let task_name = part.task.map(|t| data.task_names()[t].clone());
+    if spec.options.optimize && !layout.is_empty() && constant(part.data.outputs()) {
+        // Constant outputs carry no information on the hyperparameters: every objective grows
+        // without bound as the signal and noise variances shrink, so an optimizer only runs them
+        // into their bounds and leaves a covariance singular to rounding (and every later
+        // adaptation with it). The start stands, and the report says why.
+        let e = objective::evaluate(
+            spec,
+            &layout,
+            &part.data,
+            fold_index.as_deref(),
+            &theta0,
+            false,
+        )?;
+        tracker.done += spec.options.restarts;
+        reports.push(RestartReport {
+            task: task_name,
+            start: normalization.hyperparameters_to_original(&h0),
+            final_objective: Some(e.value),
+            iterations: 0,
+            converged: true,
+            jitter: e.jitter,
+            error: Some(CONSTANT_OUTPUTS.into()),
+        });
+        return Ok((h0, e.value));
+    }
     if !spec.options.optimize {
         (tracker.progress)(&Progress {
             restart: 0,

@@ -174,3 +174,49 @@ fn duplicate_inputs_and_one_row_per_task_fit_to_finite_answers() {
     assert!(m.iter().chain(&v).all(|x| x.is_finite()), "{m:?} {v:?}");
     assert!(v.iter().all(|v| *v >= 0.0));
 }
+
+#[test]
+fn constant_outputs_keep_the_start_and_stay_adaptable() {
+    // Six rows at two inputs (three tasks each), all outputs equal: optimizing would run the
+    // signal and noise variances into their bounds and leave K singular to rounding, so the
+    // start stands and an adaptation at a duplicate input still factors.
+    let x: Vec<f64> = (0..6).map(|i| 1.0 + (i / 3) as f64).collect();
+    let t: Vec<usize> = (0..6).map(|i| i % 3).collect();
+    let names = (0..3).map(|i| format!("t{i}")).collect();
+    let d = TrainingData::new(x, 1, t, vec![1e12; 6], names, vec![]).unwrap();
+    for kind in [ModelKind::Pooled, ModelKind::Multitask] {
+        let mut s = spec(kind, true);
+        s.objective = mtgp_gp::Objective::CrossValidation { folds: 3 };
+        let f = quiet(d.clone(), &s).unwrap();
+        let restarts = &f.report.restarts;
+        assert_eq!(restarts.len(), 1, "{restarts:?}");
+        assert!(restarts[0].error.as_deref().unwrap().contains("constant"));
+        // The defaults (σ_f² = 1, σ_n² = 0.01 in normalized units), in original units.
+        let h = match f.model.hyperparameters() {
+            mtgp_gp::ModelHyperparameters::Shared(h) => h.clone(),
+            other => panic!("{other:?}"),
+        };
+        assert!(rel(h.signal_variance, 1e24) < 1e-12, "{h:?}");
+        assert!(rel(h.noise_variance, 1e22) < 1e-12, "{h:?}");
+        let adapted = f
+            .model
+            .posterior()
+            .unwrap()
+            .adapt(
+                mtgp_gp::NewTask {
+                    name: "new".into(),
+                    attributes: vec![],
+                    inputs: vec![1.0, 1.0],
+                    outputs: vec![1e12, 1e12],
+                },
+                mtgp_gp::AdaptOptions::default(),
+            )
+            .unwrap();
+        let p = adapted
+            .posterior
+            .predict(3, &[1.0, 1.5, 9.0], PredictOptions::default())
+            .unwrap();
+        assert!(p.mean.iter().all(|m| rel(*m, 1e12) < 1e-9), "{:?}", p.mean);
+        assert!(p.latent_variance.iter().all(|v| v.is_finite() && *v >= 0.0));
+    }
+}

@@ -149,6 +149,56 @@ fn cases() -> Vec<Case> {
         config: config(&["x"], json!({})),
         expect: Expect::Finite,
     });
+    for (name, extra) in [
+        (
+            "one-row-per-task-independent",
+            json!({"kind": "independent"}),
+        ),
+        (
+            "one-row-per-task-per-task-noise",
+            json!({"noise": "per_task"}),
+        ),
+        (
+            "one-row-per-task-free-form",
+            json!({"task_similarity": {"type": "free_form", "parametrization": "cholesky", "rank": 2}}),
+        ),
+        (
+            "one-row-per-task-nearest-spd",
+            json!({"task_similarity": {"type": "free_form", "parametrization": "nearest_spd"}}),
+        ),
+    ] {
+        cases.push(Case {
+            name,
+            columns: vec!["x", "y"],
+            inputs: vec!["x"],
+            rows: (0..3)
+                .map(|t| (format!("t{t}"), vec![t as f64, 0.5 * t as f64]))
+                .collect(),
+            config: config(&["x"], extra),
+            expect: Expect::Finite,
+        });
+    }
+    let mut pooled = Case {
+        name: "constant-outputs-pooled",
+        columns: vec!["x", "y"],
+        inputs: vec!["x"],
+        rows: (0..6)
+            .map(|i| (format!("t{}", i % 3), vec![1.0 + (i / 3) as f64, 1e12]))
+            .collect(),
+        config: config(&["x"], json!({"kind": "pooled"})),
+        expect: Expect::Constant(1e12),
+    };
+    cases.push(Case {
+        name: "constant-outputs-independent",
+        rows: pooled.rows.clone(),
+        config: config(&["x"], json!({"kind": "independent"})),
+        columns: pooled.columns.clone(),
+        inputs: pooled.inputs.clone(),
+        expect: Expect::Constant(1e12),
+    });
+    pooled.rows.iter_mut().for_each(|(_, v)| v[1] = 1e-12);
+    pooled.expect = Expect::Constant(1e-12);
+    cases.push(pooled);
     // Magnitudes from 1e-12 to 1e12, in inputs and outputs, against the same data at unit scale.
     cases.push(scaled("baseline", 8, 1.0, 1.0));
     cases.push(scaled("tiny-inputs", 8, 1e-12, 1.0));
@@ -177,6 +227,23 @@ fn cases() -> Vec<Case> {
             .collect(),
         config: config(&["x"], json!({})),
         expect: Expect::Finite,
+    });
+    // Noise-free outputs: the noise variance runs to its lower bound.
+    cases.push(Case {
+        name: "noise-free",
+        columns: vec!["x", "y"],
+        inputs: vec!["x"],
+        rows: (0..20)
+            .map(|i| {
+                let x = (i / 2) as f64 * 0.3;
+                (format!("t{}", i % 2), vec![x, x.sin()])
+            })
+            .collect(),
+        config: config(
+            &["x"],
+            json!({"objective": {"type": "marginal_likelihood"}}),
+        ),
+        expect: Expect::Near(1e-3),
     });
     // A constant input column beside a varying one, with one length scale each.
     cases.push(Case {
@@ -232,9 +299,16 @@ async fn check_ready(app: &TestApp, case: &Case, id: &str, model: &Value) -> (Ve
     finite(&report["log_marginal_likelihood"], name);
     finite(&report["objective"], name);
     let h = &report["hyperparameters"];
-    assert!(finite(&h["signal_variance"], name) > 0.0, "{name}: {h}");
-    assert!(finite(&h["noise_variance"], name) > 0.0, "{name}: {h}");
-    finite_all(&h["lengthscales"], name);
+    // One set, or one per task (`independent`).
+    let sets: Vec<&Value> = match h["per_task"].as_object() {
+        Some(per_task) => per_task.values().collect(),
+        None => vec![h],
+    };
+    for h in sets {
+        assert!(finite(&h["signal_variance"], name) > 0.0, "{name}: {h}");
+        assert!(finite(&h["noise_variance"], name) > 0.0, "{name}: {h}");
+        finite_all(&h["lengthscales"], name);
+    }
 
     // At the training inputs, between them and far away.
     let d = case.inputs.len();
@@ -319,6 +393,29 @@ async fn check_ready(app: &TestApp, case: &Case, id: &str, model: &Value) -> (Ve
     {
         finite_all(row, name);
     }
+    // Adapting to a new task from one of these rows gives a ready child with finite answers
+    // (or, for a model kind that cannot adapt, a 422).
+    let resp = app
+        .post(
+            &format!("/v1/models/{id}/adapt"),
+            &json!({"task": "adapted", "observations": [observations[0], observations[0]]}),
+        )
+        .await;
+    if resp.status() == 422 {
+        return latent;
+    }
+    let child = expect(resp, 201).await;
+    assert_eq!(child["status"], "ready", "{name}: {child}");
+    let p = app
+        .post_json(
+            &format!("/v1/models/{}/predict", child["id"].as_str().unwrap()),
+            &json!({"task": "adapted", "inputs": points}),
+            200,
+        )
+        .await;
+    finite_all(&p["outputs"]["y"]["mean"], name);
+    let var = finite_all(&p["outputs"]["y"]["variance"], name);
+    assert!(var.iter().all(|v| *v >= 0.0), "{name}: {var:?}");
     latent
 }
 
@@ -365,6 +462,7 @@ async fn degenerate_data_trains_or_fails_clearly_and_never_answers_nan() {
     let mut baseline = (vec![], vec![]);
     for case in cases() {
         let name = case.name;
+        eprintln!("case {name}");
         app.post_json(
             "/v1/datasets",
             &json!({"name": name, "columns": case.columns}),
