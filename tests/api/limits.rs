@@ -152,6 +152,15 @@ async fn bodies_over_the_limit_are_413_problems_for_json_csv_and_chunked_bodies(
     cfg["name"] = json!("n".repeat(3000));
     problem(app.post("/v1/models", &cfg).await, 413, "body").await;
 
+    // The Open Inference Protocol answers in its own error shape.
+    let infer = json!({"parameters": {"task": "a"}, "inputs": [{"name": "x", "datatype": "FP64",
+                       "shape": [900, 1], "data": vec![0.5; 900]}]});
+    let body = expect(app.post("/v2/models/any/infer", &infer).await, 413).await;
+    assert!(
+        body["error"].as_str().unwrap().contains("--body-limit-mb"),
+        "{body}"
+    );
+
     assert_eq!(counts(&app, "d").await, before);
     assert_eq!(app.get_json("/v1/models", 200).await["models"], json!([]));
     // A small chunked body still goes through.
@@ -349,6 +358,24 @@ async fn a_dataset_at_its_training_cap_refuses_a_new_model_with_409() {
     app.post_json(&format!("/v1/models/{second}/cancel"), &json!({}), 200)
         .await;
     app.post_json("/v1/models", &quick("d"), 202).await;
+
+    // Concurrent requests for the last slot: exactly one gets it.
+    small_dataset(&app, "f").await;
+    let racing: Vec<_> = (0..4)
+        .map(|_| {
+            let (client, url) = (app.client.clone(), app.url("/v1/models"));
+            tokio::spawn(async move {
+                let resp = client.post(url).json(&quick("f")).send().await.unwrap();
+                resp.status().as_u16()
+            })
+        })
+        .collect();
+    let mut statuses = Vec::new();
+    for r in racing {
+        statuses.push(r.await.unwrap());
+    }
+    statuses.sort_unstable();
+    assert_eq!(statuses, vec![202, 409, 409, 409]);
     app.stop().await;
 }
 
