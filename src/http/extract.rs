@@ -73,6 +73,16 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ServiceError> 
                     "number out of range (not a finite 64-bit float)",
                 )])
             }
+            // serde_json reports a value an enum cannot start with (`"kind": null`) as "expected
+            // value", a syntax error; but the body is valid JSON, so it is a bad value.
+            serde_json::error::Category::Syntax
+                if serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok() =>
+            {
+                ServiceError::Invalid(vec![FieldError::new(
+                    field,
+                    "not one of the values this field takes",
+                )])
+            }
             _ => ServiceError::Malformed {
                 detail: format!("malformed JSON: {inner}"),
                 field: None,
@@ -158,6 +168,7 @@ mod tests {
     use serde::Deserialize;
 
     use super::*;
+    use crate::service::types::AdaptMode;
 
     #[derive(Debug, Deserialize)]
     #[allow(dead_code)]
@@ -192,6 +203,26 @@ mod tests {
         }
         assert!(matches!(
             parse_json::<Upload>(b"[[0"),
+            Err(ServiceError::Malformed { .. })
+        ));
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    struct WithEnum {
+        mode: AdaptMode,
+    }
+
+    #[test]
+    fn a_value_an_enum_cannot_start_with_is_a_422_naming_its_field() {
+        for body in [r#"{"mode": null}"#, r#"{"mode": 5}"#, r#"{"mode": [1]}"#] {
+            match parse_json::<WithEnum>(body.as_bytes()) {
+                Err(ServiceError::Invalid(errors)) => assert_eq!(errors[0].field, "mode", "{body}"),
+                other => panic!("expected a 422 for {body}, got {other:?}"),
+            }
+        }
+        assert!(matches!(
+            parse_json::<WithEnum>(br#"{"mode": nul}"#),
             Err(ServiceError::Malformed { .. })
         ));
     }

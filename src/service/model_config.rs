@@ -6,6 +6,8 @@ use mtgp_gp::{DataKernel, ModelKind, NoiseModel};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use super::FieldError;
+
 /// `task_similarity`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
@@ -151,6 +153,44 @@ pub struct ModelConfig {
     pub optimize: bool,
 }
 
+impl ModelConfig {
+    /// What can be wrong with `hyperparameters` without looking at the data: task features of
+    /// another length than the similarity's `dim`, per-task noise that is not a positive number.
+    /// (Task names and length-scale counts are checked against the data in `validate.rs`.)
+    pub fn hyperparameter_problems(&self) -> Vec<FieldError> {
+        let mut errors = Vec::new();
+        let dim = match self.task_similarity {
+            TaskSimilarityConfig::Features { dim } => Some(dim),
+            _ => None,
+        };
+        for (output, h) in self.hyperparameters.iter().flatten() {
+            let field = format!("hyperparameters.{output}");
+            for (task, phi) in h.task_features.iter().flatten() {
+                if let Some(dim) = dim
+                    && phi.len() != dim
+                {
+                    errors.push(FieldError::new(
+                        format!("{field}.task_features.{task}"),
+                        format!(
+                            "expected {dim} feature(s) (task_similarity.dim), got {}",
+                            phi.len()
+                        ),
+                    ));
+                }
+            }
+            for (task, v) in h.task_noise_variances.iter().flatten() {
+                if !(v.is_finite() && *v > 0.0) {
+                    errors.push(FieldError::new(
+                        format!("{field}.task_noise_variances.{task}"),
+                        "must be a positive number",
+                    ));
+                }
+            }
+        }
+        errors
+    }
+}
+
 fn multitask() -> ModelKind {
     ModelKind::Multitask
 }
@@ -166,3 +206,10 @@ fn shared() -> NoiseModel {
 fn cv() -> ObjectiveConfig {
     ObjectiveConfig::CrossValidation { folds: 4 }
 }
+
+#[cfg(test)]
+#[path = "model_config_mutate.rs"]
+mod mutate;
+#[cfg(test)]
+#[path = "model_config_props.rs"]
+mod props;

@@ -119,6 +119,18 @@ impl Service {
                 chosen
             }
         };
+        if let TaskSimilarityConfig::FreeForm {
+            rank: Some(rank), ..
+        } = &cfg.task_similarity
+            && cfg.kind == ModelKind::Multitask
+            && *rank > tasks.len().max(1)
+        {
+            // The engine's bound (`mtgp_gp` params): `W` has at most one column per task.
+            errors.push(FieldError::new(
+                "task_similarity.rank",
+                format!("must be at most the number of tasks ({})", tasks.len()),
+            ));
+        }
         if errors.is_empty() && tasks.is_empty() {
             errors.push(FieldError::new(
                 "dataset",
@@ -234,6 +246,7 @@ impl Service {
         if let Err(mtgp_gp::GpError::InvalidSpec { field, message }) = spec.validate() {
             errors.push(FieldError::new(field, message));
         }
+        errors.extend(cfg.hyperparameter_problems());
         if let Some(h) = &cfg.hyperparameters {
             for k in h.keys() {
                 if !cfg.outputs.contains(k) {
@@ -414,7 +427,21 @@ fn initial_hyperparameters(
         ));
     }
     Ok(Some(match cfg.kind {
-        ModelKind::Independent => ModelHyperparameters::PerTask(vec![hyper; data.task_count()]),
+        // Each task is its own GP with shared noise (`mtgp_gp` splits the model so): its noise
+        // is its own `task_noise_variances` entry, and task features do not apply.
+        ModelKind::Independent => ModelHyperparameters::PerTask(
+            (0..data.task_count())
+                .map(|t| Hyperparameters {
+                    noise_variance: hyper
+                        .task_noise_variances
+                        .as_ref()
+                        .map_or(hyper.noise_variance, |v| v[t]),
+                    task_noise_variances: None,
+                    task_features: None,
+                    ..hyper.clone()
+                })
+                .collect(),
+        ),
         _ => ModelHyperparameters::Shared(hyper),
     }))
 }
