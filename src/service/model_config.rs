@@ -154,34 +154,17 @@ pub struct ModelConfig {
 }
 
 impl ModelConfig {
-    /// What can be wrong with `hyperparameters` without looking at the data: task features of
-    /// another length than the similarity's `dim`, per-task noise that is not a positive number.
-    /// (Task names and length-scale counts are checked against the data in `validate.rs`.)
+    /// What can be wrong with `hyperparameters` without looking at the data: per-task noise that
+    /// is not a positive number. (Task names and length-scale counts are checked against the
+    /// data in `validate.rs`; the length of task features is left to the engine, whose error
+    /// fails the job.)
     pub fn hyperparameter_problems(&self) -> Vec<FieldError> {
         let mut errors = Vec::new();
-        let dim = match self.task_similarity {
-            TaskSimilarityConfig::Features { dim } => Some(dim),
-            _ => None,
-        };
         for (output, h) in self.hyperparameters.iter().flatten() {
-            let field = format!("hyperparameters.{output}");
-            for (task, phi) in h.task_features.iter().flatten() {
-                if let Some(dim) = dim
-                    && phi.len() != dim
-                {
-                    errors.push(FieldError::new(
-                        format!("{field}.task_features.{task}"),
-                        format!(
-                            "expected {dim} feature(s) (task_similarity.dim), got {}",
-                            phi.len()
-                        ),
-                    ));
-                }
-            }
             for (task, v) in h.task_noise_variances.iter().flatten() {
                 if !(v.is_finite() && *v > 0.0) {
                     errors.push(FieldError::new(
-                        format!("{field}.task_noise_variances.{task}"),
+                        format!("hyperparameters.{output}.task_noise_variances.{task}"),
                         "must be a positive number",
                     ));
                 }

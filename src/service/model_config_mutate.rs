@@ -7,7 +7,7 @@ use serde_json::{Value, json};
 use super::props::{hyperparameters, model_tasks};
 
 /// How many mutations [`mutate`] knows.
-pub(super) const MUTATIONS: usize = 31;
+pub(super) const MUTATIONS: usize = 30;
 
 /// The `which`th mutation of `c` and the field its error must name.
 pub(super) fn mutate(c: &Value, which: usize, pick: prop::sample::Index) -> (Value, String) {
@@ -163,13 +163,6 @@ pub(super) fn mutate(c: &Value, which: usize, pick: prop::sample::Index) -> (Val
             "hyperparameters.y9".to_owned()
         }
         28 => {
-            // Features of the wrong length for one task.
-            m["task_similarity"] = json!({"type": "features", "dim": 2});
-            m["hyperparameters"] = hyperparameters(&m, 1.0, 1e-3, 0.5);
-            m["hyperparameters"][&output]["task_features"][&task] = json!([0.1, 0.2, 0.3]);
-            format!("hyperparameters.{output}.task_features.{task}")
-        }
-        30 => {
             m["kind"] = json!("multitask");
             m["task_similarity"] = json!({"type": "free_form", "parametrization": "cholesky", "rank": tasks.len() + 1});
             "task_similarity.rank".to_owned()
