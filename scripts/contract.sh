@@ -7,13 +7,16 @@
 #
 # Usage: scripts/contract.sh
 # Environment: MTGP_BIN (default: the debug build, built if missing), MAX_EXAMPLES (per operation
-# and phase, default 40), SEED (schemathesis seed, default 1), CONTRACT_VENV (where schemathesis is
-# installed, default $TMPDIR/mtgp-contract-venv), SCHEMATHESIS_VERSION (pip spec, default ">=4,<5").
+# and phase, default 40), SEED (schemathesis seed, default 1), WORKERS (schemathesis threads,
+# default 1: Python before 3.12 can fail parsing source in two threads at once), CONTRACT_VENV
+# (where schemathesis is installed, default $TMPDIR/mtgp-contract-venv), SCHEMATHESIS_VERSION
+# (pip spec, default ">=4,<5").
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 MAX_EXAMPLES=${MAX_EXAMPLES:-40}
 SEED=${SEED:-1}
+WORKERS=${WORKERS:-1}
 VENV=${CONTRACT_VENV:-${TMPDIR:-/tmp}/mtgp-contract-venv}
 SCHEMATHESIS_VERSION=${SCHEMATHESIS_VERSION:->=4,<5}
 
@@ -134,7 +137,7 @@ status=0
   --checks all \
   --max-examples "$MAX_EXAMPLES" \
   --seed "$SEED" \
-  --workers 2 \
+  --workers "$WORKERS" \
   --request-timeout 30 \
   --no-color \
   --report junit --report-dir "$TMP/report" &
@@ -142,6 +145,9 @@ RUN_PID=$!
 wait "$RUN_PID" || status=$?
 RUN_PID=
 echo "schemathesis finished in $(($(date +%s) - started)) s with status $status"
+# The seeded dataset and model should have served the whole run (DELETE had its own).
+echo "after the run: GET /v1/datasets/bha-small $(curl -s -o /dev/null -w '%{http_code}' "$BASE/v1/datasets/bha-small")," \
+  "GET /v1/models/$MODEL $(curl -s -o /dev/null -w '%{http_code}' "$BASE/v1/models/$MODEL")"
 if [[ $status -ne 0 ]]; then
   echo "--- server log (last 50 lines)" >&2
   tail -n 50 "$TMP/server.log" >&2
