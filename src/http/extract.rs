@@ -41,7 +41,21 @@ pub fn is_json(media: &str) -> bool {
 }
 
 /// Parses JSON into `T`: syntax errors are 400, type errors 422 naming the field's path.
+///
+/// Every body of this API is an object; serde would also read a struct from an array of its
+/// fields in order (`[[...]]` as `{"observations": [...]}`), which the contract does not allow.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ServiceError> {
+    if bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'[') {
+        return Err(
+            match serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+                Ok(_) => ServiceError::invalid("body", "must be a JSON object"),
+                Err(e) => ServiceError::Malformed {
+                    detail: format!("malformed JSON: {e}"),
+                    field: None,
+                },
+            },
+        );
+    }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();
@@ -57,6 +71,16 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ServiceError> 
                 ServiceError::Invalid(vec![FieldError::new(
                     field,
                     "number out of range (not a finite 64-bit float)",
+                )])
+            }
+            // serde_json reports a value an enum cannot start with (`"kind": null`) as "expected
+            // value", a syntax error; but the body is valid JSON, so it is a bad value.
+            serde_json::error::Category::Syntax
+                if serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok() =>
+            {
+                ServiceError::Invalid(vec![FieldError::new(
+                    field,
+                    "not one of the values this field takes",
                 )])
             }
             _ => ServiceError::Malformed {
@@ -144,6 +168,7 @@ mod tests {
     use serde::Deserialize;
 
     use super::*;
+    use crate::service::types::AdaptMode;
 
     #[derive(Debug, Deserialize)]
     #[allow(dead_code)]
@@ -168,6 +193,38 @@ mod tests {
             }
             other => panic!("expected a 422, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_body_that_is_an_array_is_a_422_not_a_struct_read_by_position() {
+        match parse_json::<Upload>(br#" [[{"values":{"p1":0.5}}]]"#) {
+            Err(ServiceError::Invalid(errors)) => assert_eq!(errors[0].field, "body"),
+            other => panic!("expected a 422, got {other:?}"),
+        }
+        assert!(matches!(
+            parse_json::<Upload>(b"[[0"),
+            Err(ServiceError::Malformed { .. })
+        ));
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    struct WithEnum {
+        mode: AdaptMode,
+    }
+
+    #[test]
+    fn a_value_an_enum_cannot_start_with_is_a_422_naming_its_field() {
+        for body in [r#"{"mode": null}"#, r#"{"mode": 5}"#, r#"{"mode": [1]}"#] {
+            match parse_json::<WithEnum>(body.as_bytes()) {
+                Err(ServiceError::Invalid(errors)) => assert_eq!(errors[0].field, "mode", "{body}"),
+                other => panic!("expected a 422 for {body}, got {other:?}"),
+            }
+        }
+        assert!(matches!(
+            parse_json::<WithEnum>(br#"{"mode": nul}"#),
+            Err(ServiceError::Malformed { .. })
+        ));
     }
 
     #[test]

@@ -7,11 +7,11 @@ mod spec;
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
-use mtgp_gp::TrainingData;
+use mtgp_gp::{ModelKind, TrainingData};
 
 pub use limits::Limits;
 
-use super::model_config::ModelConfig;
+use super::model_config::{ModelConfig, TaskSimilarityConfig};
 use super::{FieldError, Service, ServiceError, ServiceResult};
 use crate::jobs::TrainingSnapshot;
 use crate::jobs::snapshot::OutputSnapshot;
@@ -132,6 +132,18 @@ impl Service {
                 chosen
             }
         };
+        if let TaskSimilarityConfig::FreeForm {
+            rank: Some(rank), ..
+        } = &cfg.task_similarity
+            && cfg.kind == ModelKind::Multitask
+            && *rank > tasks.len().max(1)
+        {
+            // The engine's bound (`mtgp_gp` params): `W` has at most one column per task.
+            errors.push(FieldError::new(
+                "task_similarity.rank",
+                format!("must be at most the number of tasks ({})", tasks.len()),
+            ));
+        }
         if errors.is_empty() && tasks.is_empty() {
             errors.push(FieldError::new(
                 "dataset",

@@ -69,6 +69,7 @@ impl Service {
         if let Err(mtgp_gp::GpError::InvalidSpec { field, message }) = spec.validate() {
             errors.push(FieldError::new(field, message));
         }
+        errors.extend(cfg.hyperparameter_problems());
         if let Some(h) = &cfg.hyperparameters {
             for k in h.keys() {
                 if !cfg.outputs.contains(k) {
