@@ -87,7 +87,21 @@ pub(super) fn initial_hyperparameters(
         ));
     }
     Ok(Some(match cfg.kind {
-        ModelKind::Independent => ModelHyperparameters::PerTask(vec![hyper; data.task_count()]),
+        // Each task is its own GP with shared noise (`mtgp_gp` splits the model so): its noise
+        // is its own `task_noise_variances` entry, and task features do not apply.
+        ModelKind::Independent => ModelHyperparameters::PerTask(
+            (0..data.task_count())
+                .map(|t| Hyperparameters {
+                    noise_variance: hyper
+                        .task_noise_variances
+                        .as_ref()
+                        .map_or(hyper.noise_variance, |v| v[t]),
+                    task_noise_variances: None,
+                    task_features: None,
+                    ..hyper.clone()
+                })
+                .collect(),
+        ),
         _ => ModelHyperparameters::Shared(hyper),
     }))
 }
