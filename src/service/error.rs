@@ -98,6 +98,15 @@ impl From<mtgp_gp::GpError> for ServiceError {
             G::EmptyTask { task } => {
                 ServiceError::invalid("tasks", format!("task {task:?} has no rows"))
             }
+            // Only new rows reach a factorization synchronously (adapt, conditioning): a stored
+            // model was factored when it was fitted.
+            G::NotPositiveDefinite { jitter } => ServiceError::invalid(
+                "observations",
+                format!(
+                    "these rows make the covariance singular (not positive definite even with \
+                     jitter {jitter:e}): duplicate or near-duplicate rows with a tiny noise variance"
+                ),
+            ),
             other => ServiceError::Internal(anyhow::anyhow!(other)),
         }
     }

@@ -7,7 +7,7 @@ use serde_json::{Value, json};
 use super::props::{hyperparameters, model_tasks};
 
 /// How many mutations [`mutate`] knows.
-pub(super) const MUTATIONS: usize = 30;
+pub(super) const MUTATIONS: usize = 31;
 
 /// The `which`th mutation of `c` and the field its error must name.
 pub(super) fn mutate(c: &Value, which: usize, pick: prop::sample::Index) -> (Value, String) {
@@ -166,6 +166,13 @@ pub(super) fn mutate(c: &Value, which: usize, pick: prop::sample::Index) -> (Val
             m["kind"] = json!("multitask");
             m["task_similarity"] = json!({"type": "free_form", "parametrization": "cholesky", "rank": tasks.len() + 1});
             "task_similarity.rank".to_owned()
+        }
+        29 => {
+            m["kind"] = json!("multitask");
+            m["task_similarity"] = json!({"type": "features", "dim": 2});
+            m["hyperparameters"] = hyperparameters(&m, 1.0, 1e-3, 0.5);
+            m["hyperparameters"][&output]["task_features"][&task] = json!([0.0, 0.1, 0.2]);
+            format!("hyperparameters.{output}.task_features.{task}")
         }
         _ => {
             m["noise"] = json!("per_task");

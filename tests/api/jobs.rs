@@ -82,14 +82,12 @@ async fn run_one_trains_queued_models_one_step_at_a_time() {
 async fn a_failed_fit_records_its_error_on_the_model() {
     let app = spawn_app(0).await;
     dataset_from_csv(&app, "bha", simulated_csv("small")).await;
-    // Final hyperparameters whose task features have the wrong dimension (3, the model uses 2).
-    let features: serde_json::Map<String, Value> = ["0g", "78g", "200g", "300g", "430g", "600g"]
-        .iter()
-        .map(|t| (t.to_string(), json!([0.0, 0.0, 0.0])))
-        .collect();
+    // A finite signal variance that overflows once scaled to the normalized outputs (c4 varies
+    // by millimetres): no jitter can factor that covariance, which only the fit finds out.
     let mut cfg = quick_config("bha", &["c4"]);
     cfg["optimize"] = json!(false);
-    cfg["hyperparameters"] = json!({"c4": {"signal_variance": 1e-3, "lengthscales": [0.4], "noise_variance": 1e-7, "task_features": features}});
+    cfg["hyperparameters"] =
+        json!({"c4": {"signal_variance": 1e306, "lengthscales": [0.4], "noise_variance": 1e-7}});
     let id = app.post_json("/v1/models", &cfg, 202).await["id"]
         .as_str()
         .unwrap()

@@ -2,7 +2,7 @@
 
 use mtgp_gp::{DataKernel, Hyperparameters, ModelHyperparameters, ModelKind, TrainingData};
 
-use crate::service::model_config::ModelConfig;
+use crate::service::model_config::{ModelConfig, TaskSimilarityConfig};
 use crate::service::{ServiceError, ServiceResult};
 
 /// The config's hyperparameters for `output`, with task-keyed values put in task-index order.
@@ -34,6 +34,29 @@ pub(super) fn initial_hyperparameters(
     };
     if let Some(f) = &h.task_features {
         by_task("task_features", f.keys().collect())?;
+        let dim = match &cfg.task_similarity {
+            TaskSimilarityConfig::Features { dim } => Some(*dim),
+            TaskSimilarityConfig::Descriptors { extra_features, .. } => Some(*extra_features),
+            _ => None,
+        };
+        for (task, phi) in f {
+            if dim.is_some_and(|d| phi.len() != d) {
+                return Err(ServiceError::invalid(
+                    format!("{field}.task_features.{task}"),
+                    format!(
+                        "expected {} feature(s), got {}",
+                        dim.unwrap_or(0),
+                        phi.len()
+                    ),
+                ));
+            }
+            if phi.iter().any(|v| !v.is_finite()) {
+                return Err(ServiceError::invalid(
+                    format!("{field}.task_features.{task}"),
+                    "must be finite numbers",
+                ));
+            }
+        }
     }
     if let Some(n) = &h.task_noise_variances {
         by_task("task_noise_variances", n.keys().collect())?;
