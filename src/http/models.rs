@@ -114,7 +114,9 @@ async fn predict(
 #[utoipa::path(post, path = "/v1/models/{id}/adapt", tag = "models", request_body = AdaptRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 201, body = ModelView, description = "ready child"), (status = 202, body = ModelView, description = "queued retrain"),
-        (status = 400, body = Problem), (status = 404, body = Problem), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 400, body = Problem), (status = 404, body = Problem),
+        (status = 409, body = Problem, description = "the parent is not ready, or (`all`) the dataset has --max-training-per-dataset models queued or training"),
+        (status = 413, body = Problem, description = "body over --body-limit-mb"),
         (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
 async fn adapt(
     State(s): State<Service>,
@@ -123,7 +125,7 @@ async fn adapt(
     Json(req): Json<AdaptRequest>,
 ) -> ApiResult<Response> {
     limits.check_rows("observations", req.observations.len())?;
-    Ok(match s.adapt(&id, req).await? {
+    Ok(match s.adapt(&id, req, &limits).await? {
         AdaptOutcome::Ready(m) => (StatusCode::CREATED, axum::Json(m)).into_response(),
         AdaptOutcome::Queued(m) => (StatusCode::ACCEPTED, axum::Json(m)).into_response(),
     })

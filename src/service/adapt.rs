@@ -14,6 +14,7 @@ use super::datasets::{attribute_problems, name_problem};
 use super::ingest::read_values;
 use super::model_config::{ModelConfig, TaskSimilarityConfig};
 use super::types::{AdaptMode, AdaptRequest, ModelView};
+use super::validate::Limits;
 use super::{FieldError, Service, ServiceError, ServiceResult, blocking};
 use crate::jobs::TrainingSnapshot;
 use crate::jobs::report::{finite_or_null, hyperparameters_view};
@@ -93,7 +94,12 @@ fn extend_data(
 impl Service {
     /// `POST /v1/models/{id}/adapt`.
     #[tracing::instrument(skip_all, fields(model_id = id, task = %req.task))]
-    pub async fn adapt(&self, id: &str, req: AdaptRequest) -> ServiceResult<AdaptOutcome> {
+    pub async fn adapt(
+        &self,
+        id: &str,
+        req: AdaptRequest,
+        limits: &Limits,
+    ) -> ServiceResult<AdaptOutcome> {
         let parent = self.loaded(id).await?;
         let record = self.store.model(id).await?;
         let cfg: ModelConfig =
@@ -182,6 +188,9 @@ impl Service {
                 out.data = extend_data(&out.data, &req.task, &descriptor, &points, &targets[name])?;
                 out.spec.options.initial = None;
             }
+            // A retrain is a new training model of the dataset: held to its cap like any other.
+            let _admitted = limits.admit_model().await;
+            self.check_training_capacity(&dataset.id, limits).await?;
             let new_id = self
                 .queue_model(
                     cfg.name.clone(),

@@ -490,3 +490,39 @@ async fn a_timed_out_request_is_a_408_problem_and_training_carries_on() {
     app.stop().await;
     drop(dir);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_adapt_retrain_is_held_to_the_training_cap_and_writes_nothing_when_refused() {
+    let (_dir, app) = app_with(|c| c.http.limits.max_training_per_dataset = 1).await;
+    small_dataset(&app, "d").await;
+    let parent = ready_model(&app, "d").await;
+    let adapt = format!("/v1/models/{parent}/adapt");
+    let retrain = |task: &str| {
+        json!({"task": task, "optimize": "all",
+               "observations": [{"values": {"x": 0.2, "y": 0.9}}, {"values": {"x": 1.1, "y": 1.4}}]})
+    };
+    // The first retrain takes the dataset's only slot; the second is refused like a new model.
+    app.post_json(&adapt, &retrain("c"), 202).await;
+    let resp = app.post(&adapt, &retrain("e")).await;
+    assert_eq!(resp.headers()["content-type"], "application/problem+json");
+    let body = expect(resp, 409).await;
+    assert!(
+        body["detail"]
+            .as_str()
+            .unwrap()
+            .contains("--max-training-per-dataset"),
+        "{body}"
+    );
+    // Refused means nothing written: no model, no task "e".
+    let models = app.get_json("/v1/models", 200).await["models"].clone();
+    assert_eq!(models.as_array().unwrap().len(), 2, "{models}");
+    let tasks = app.get_json("/v1/datasets/d/tasks", 200).await.to_string();
+    assert!(
+        tasks.contains("\"c\"") && !tasks.contains("\"e\""),
+        "{tasks}"
+    );
+    // A ready-child adaptation trains nothing and is not held to the cap.
+    let child = json!({"task": "g", "observations": [{"values": {"x": 0.4, "y": 0.2}}]});
+    app.post_json(&adapt, &child, 201).await;
+    app.stop().await;
+}
