@@ -48,7 +48,8 @@ pub struct ServeArgs {
     #[arg(long, env = "MTGP_AUTH_CACHE_SECS", default_value_t = auth::DEFAULT_CACHE_TTL.as_secs())]
     pub auth_cache_secs: u64,
     /// Allow `--auth off` on a non-loopback address (anyone who can reach it may change models).
-    #[arg(long, env = "MTGP_INSECURE_NO_AUTH")]
+    // Boolish: the variable takes `1`/`0` and `yes`/`no` as well as `true`/`false`.
+    #[arg(long, env = "MTGP_INSECURE_NO_AUTH", value_parser = clap::builder::BoolishValueParser::new())]
     pub insecure_no_auth: bool,
     /// Predictions (predict, evaluate, OIP infer) admitted at once; more get a 503 with Retry-After.
     #[arg(long, env = "MTGP_MAX_CONCURRENT_PREDICTIONS", default_value_t = 256)]

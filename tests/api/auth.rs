@@ -348,6 +348,13 @@ fn serve_refuses_a_non_loopback_address_without_auth() {
     assert!(stderr.contains("--insecure-no-auth"), "{stderr}");
 
     starts(&["--addr", "0.0.0.0:0", "--insecure-no-auth"], &[]).expect("insecure flag");
+    starts(&["--addr", "0.0.0.0:0"], &[("MTGP_INSECURE_NO_AUTH", "1")])
+        .expect("MTGP_INSECURE_NO_AUTH=1");
+    let (mut cmd, _dir) =
+        serve_command(&["--addr", "0.0.0.0:0"], &[("MTGP_INSECURE_NO_AUTH", "0")]);
+    let out = cmd.output().expect("run mtgp serve");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("refusing to serve on 0.0.0.0"), "{stderr}");
     starts(&["--addr", "0.0.0.0:0"], &[("MTGP_AUTH", "writes")]).expect("MTGP_AUTH=writes");
     starts(&["--addr", "127.0.0.1:0"], &[]).expect("loopback without auth");
 }
