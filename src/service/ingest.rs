@@ -254,6 +254,21 @@ impl Service {
             .store
             .observations_page(&d.id, q.task.as_deref(), after, limit + 1)
             .await?;
+        // An unknown task is a 422 as everywhere else (DESIGN §3), not an empty page; looked up
+        // only when the page is empty, so paging a known task costs nothing more.
+        if let Some(task) = q.task.as_deref().filter(|_| rows.is_empty())
+            && !self
+                .store
+                .tasks(&d.id)
+                .await?
+                .iter()
+                .any(|t| t.name == task)
+        {
+            return Err(ServiceError::invalid(
+                "task",
+                format!("the dataset has no task {task:?}"),
+            ));
+        }
         let more = rows.len() as i64 > limit;
         let observations: Vec<ObservationView> = rows
             .into_iter()

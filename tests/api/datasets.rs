@@ -93,6 +93,9 @@ async fn datasets_by_id_or_name_json_uploads_and_cursor_paging() {
     }
     assert_eq!(pages, 3);
     assert_eq!(xs, (0..250).filter(|i| i % 2 == 1).collect::<Vec<i64>>());
+    // An unknown task is a 422 naming `task`, not an empty page.
+    let unknown = expect(app.get("/v1/datasets/tiny/observations?task=c").await, 422).await;
+    assert_eq!(unknown["errors"][0]["field"], "task", "{unknown}");
 
     let list = app.get_json("/v1/datasets", 200).await;
     assert_eq!(list["datasets"][0]["observation_count"], 250);
