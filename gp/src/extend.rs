@@ -2,6 +2,8 @@
 //! task), and the parent's factor extended by the new rows without refactoring (block Cholesky:
 //! `L21 = K_no L_ooᵀ⁻¹`, `L22 = chol(K_nn + σ² I − L21 L21ᵀ)`). (Owner: model work.)
 
+use std::sync::OnceLock;
+
 use faer::Mat;
 
 use crate::factored::{Factored, solve_k, with_frozen_features};
@@ -125,6 +127,12 @@ pub(crate) fn child(
         alpha,
         scaled,
         jitter: old.jitter,
+        // The parent's inverse, when it has one, extends at `O(n²k)`; otherwise it is made on
+        // the child's first prediction.
+        inverse: match old.inverse.get() {
+            Some(inv) => OnceLock::from(inv.extend(ext.v.as_ref(), ext.l22.as_ref())),
+            None => OnceLock::new(),
+        },
     };
     // Clone the other parts only: the extended one replaces its parent's n × n factor.
     let mut extended = Some(extended);

@@ -6,7 +6,11 @@
 use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
+use std::sync::OnceLock;
+
 use faer::{Mat, MatRef, Par};
+
+use crate::predict::inverse::InverseFactor;
 
 use crate::kernel::data::{correlation, scale_inputs, sq_dist};
 use crate::spec::PER_TASK_NOISE_MIN_ROWS;
@@ -14,6 +18,9 @@ use crate::{
     GpError, Hyperparameters, ModelKind, ModelSpec, NoiseModel, TaskSimilarity, TrainingData,
     covariance,
 };
+
+/// Up to this many points a prediction multiplies by the kept `L⁻¹` (see [`Factored::solve_lower`]).
+pub(crate) const INVERSE_MAX_POINTS: usize = 32;
 
 /// A factored GP (one part of a model: the whole model, or one task under `independent`).
 #[derive(Debug, Clone)]
@@ -36,6 +43,8 @@ pub(crate) struct Factored {
     pub scaled: Vec<f64>,
     /// The jitter the factorization needed.
     pub jitter: f64,
+    /// `L⁻¹`, made on the first prediction of a few points (or extended from the parent's).
+    pub inverse: OnceLock<InverseFactor>,
 }
 
 /// Normalized predictions of one GP.
@@ -106,7 +115,29 @@ impl Factored {
             alpha,
             scaled,
             jitter: factor.jitter,
+            inverse: OnceLock::new(),
         })
+    }
+
+    /// `L⁻¹`, inverted on first use.
+    pub fn inverse(&self) -> &InverseFactor {
+        self.inverse
+            .get_or_init(|| InverseFactor::new(self.l.as_ref()))
+    }
+
+    /// `L⁻¹ b` for `b` of `n × p`: through the kept inverse for a few points (independent row
+    /// blocks, two threads), a triangular solve in place otherwise (a matrix right-hand side keeps
+    /// the solve busy enough that the inverse gains nothing, and the solve needs no inversion).
+    pub fn solve_lower(&self, b: Mat<f64>) -> Mat<f64> {
+        if b.ncols() <= INVERSE_MAX_POINTS {
+            let mut out = Mat::<f64>::zeros(b.nrows(), b.ncols());
+            self.inverse().apply(b.as_ref(), out.as_mut());
+            out
+        } else {
+            let mut b = b;
+            solve_lower_triangular_in_place(self.l.as_ref(), b.as_mut(), Par::Seq);
+            b
+        }
     }
 
     /// Number of rows.
@@ -180,14 +211,14 @@ impl Factored {
     ) -> RawPrediction {
         let dim = self.data.dim();
         let p = x.len() / dim;
-        let mut v = self.cross(c, x);
+        let v = self.cross(c, x);
         let mean: Vec<f64> = (0..p)
             .map(|j| {
                 let col = v.col(j);
                 col.iter().zip(&self.alpha).map(|(k, a)| k * a).sum()
             })
             .collect();
-        solve_lower_triangular_in_place(self.l.as_ref(), v.as_mut(), Par::Seq);
+        let v = self.solve_lower(v);
         let prior = c_self * self.h.signal_variance;
         let latent: Vec<f64> = (0..p)
             .map(|j| (prior - v.col(j).squared_norm_l2()).max(0.0))

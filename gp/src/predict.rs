@@ -1,6 +1,8 @@
 //! The factored posterior: prediction for known tasks and for unseen tasks by their attributes.
 //! (Owner: model work.)
 
+pub(crate) mod inverse;
+
 use crate::factored::{Factored, RawPrediction};
 use crate::{FittedModel, GpError, ModelKind, TaskSimilarity, TrainingData, covariance};
 
@@ -158,7 +160,10 @@ impl Posterior {
             .map(|p| {
                 let n = p.len();
                 let m = p.task_matrix.nrows();
-                n * n * f + n * f + m * m * f + data(&p.data)
+                // The factor `L`, and `L⁻¹` (row blocks) whether made yet or not. An adapted
+                // child shares its parent's blocks; each model counts them in full.
+                let inverse = n * (n + inverse::BLOCK_ROWS) / 2;
+                (n * n + inverse) * f + n * f + m * m * f + data(&p.data)
             })
             .sum();
         std::mem::size_of::<Self>() + parts + data(self.model.data())

@@ -112,9 +112,21 @@ fn the_schur_objective_and_its_gradient_equal_a_full_recomputation() {
 
 #[test]
 fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
-    for (normalize, k) in [(false, 2), (false, 8), (true, 8)] {
+    // `warm`: the parent has predicted before, so the child extends the parent's kept `L⁻¹`
+    // instead of inverting its own factor on its first prediction.
+    for (normalize, k, warm) in [
+        (false, 2, false),
+        (false, 8, false),
+        (true, 8, false),
+        (false, 2, true),
+        (true, 8, true),
+    ] {
         let (model, task, old) = parent_and_new(normalize, k);
         let post = model.posterior().unwrap();
+        if warm {
+            post.predict(0, &[1.0, 2.0], PredictOptions::default())
+                .unwrap();
+        }
         let adapted = post.adapt(task.clone(), AdaptOptions::default()).unwrap();
         assert_eq!(adapted.model.data().len(), old.len() + k);
         assert_eq!(adapted.model.data().task_names()[3], "new");

@@ -270,3 +270,36 @@ fn bad_inputs_are_errors_not_panics() {
         .is_err()
     );
 }
+
+/// At n = 1302 the kept `L⁻¹` spans many row blocks and is read by two threads; a small noise
+/// makes `K` ill-conditioned. One-point predictions (through `L⁻¹`) equal the dense formulas and a
+/// 40-point prediction of the same points (a triangular solve, no inverse).
+#[test]
+fn large_ill_conditioned_one_point_predictions_equal_the_dense_formulas() {
+    let d = data(6, 217, 3, 5);
+    let mut h = hyper(6, 3);
+    h.noise_variance = 1e-6;
+    let model = FittedModel::new(
+        spec(ModelKind::Multitask, false),
+        d.clone(),
+        ModelHyperparameters::Shared(h.clone()),
+    )
+    .unwrap();
+    let post = model.posterior().unwrap();
+    let dense = Dense::new(&d, &h, 0.0);
+    let x: Vec<f64> = (0..40 * 3).map(|i| (0.37 * i as f64 + 0.1) % 3.0).collect();
+    let opts = PredictOptions::default();
+    for task in [0, 4] {
+        let batch = post.predict(task, &x, opts).unwrap();
+        let (m, v, _) = dense.predict(task, &rows(&x[..5 * 3], 3));
+        for j in 0..5 {
+            let one = post.predict(task, &x[3 * j..3 * j + 3], opts).unwrap();
+            // The dense LU inverse carries the conditioning's error (~1e-7 here); the two factored
+            // paths agree far more closely with each other.
+            assert!((one.mean[0] - m[j]).abs() < 1e-6, "{task} {j}");
+            assert!((one.latent_variance[0] - v[j]).abs() < 1e-7, "{task} {j}");
+            assert!((one.mean[0] - batch.mean[j]).abs() < 1e-10);
+            assert!((one.latent_variance[0] - batch.latent_variance[j]).abs() < 1e-11);
+        }
+    }
+}

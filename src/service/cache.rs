@@ -25,7 +25,9 @@ pub struct LoadedModel {
 }
 
 impl LoadedModel {
-    /// Bytes held by the factors.
+    /// Bytes held by the factors: per output `L` (`n²` numbers), the kept `L⁻¹` of the one-point
+    /// prediction path (`n²/2`, counted from the start although it is made on the first
+    /// prediction) and the training rows.
     pub fn memory_bytes(&self) -> usize {
         self.outputs.iter().map(|(_, p)| p.memory_bytes()).sum()
     }
@@ -186,6 +188,15 @@ mod tests {
         assert!(cache.get("a").is_some() && cache.get("c").is_some());
         cache.remove("a");
         assert_eq!(cache.len(), 1);
+    }
+
+    #[test]
+    fn a_model_accounts_for_its_factor_and_the_kept_inverse() {
+        let n = 300;
+        let bytes = model("a", n).memory_bytes();
+        let numbers = n * n + n * n / 2;
+        assert!(bytes >= numbers * 8, "{bytes}");
+        assert!(bytes < (numbers + 200 * n) * 8, "{bytes}");
     }
 
     #[test]
