@@ -145,6 +145,61 @@ fn bench_adapt(c: &mut Criterion) {
     group.finish();
 }
 
+/// Six outputs of 6 × 216 rows (as a model of the big preset with all six cables as outputs)
+/// adapted to a new task by 8 rows, the parents having predicted once (their `L⁻¹` exists): one
+/// output after the other, and split over two threads as the service does.
+fn bench_adapt_outputs(c: &mut Criterion) {
+    let all = synthetic(6, 216, 3);
+    let outputs: Vec<_> = (0..6)
+        .map(|o| {
+            let y: Vec<f64> = all
+                .outputs()
+                .iter()
+                .map(|y| y * (1.0 + 0.1 * o as f64))
+                .collect();
+            let data = TrainingData::new(
+                all.inputs().to_vec(),
+                3,
+                all.tasks().to_vec(),
+                y,
+                all.task_names().to_vec(),
+                vec![],
+            )
+            .unwrap();
+            let post = model(data, 6).posterior().unwrap();
+            post.predict(0, &[1.0, 1.0, 1.0], PredictOptions::default())
+                .unwrap();
+            post
+        })
+        .collect();
+    let mut rng = Lcg(11);
+    let inputs: Vec<f64> = (0..24).map(|_| 3.0 * rng.next()).collect();
+    let task = |o: usize| NewTask {
+        name: "new".into(),
+        attributes: vec![],
+        inputs: inputs.clone(),
+        outputs: (0..8).map(|j| (inputs[3 * j] + o as f64).sin()).collect(),
+    };
+    let run = |range: std::ops::Range<usize>| {
+        range
+            .map(|o| outputs[o].adapt(task(o), AdaptOptions::default()).unwrap())
+            .collect::<Vec<_>>()
+    };
+    let mut group = c.benchmark_group("adapt_6_outputs_n1296_k8");
+    group.sample_size(10);
+    group.bench_function("one_by_one", |b| b.iter(|| run(0..6)));
+    group.bench_function("two_threads", |b| {
+        b.iter(|| {
+            std::thread::scope(|scope| {
+                let other = scope.spawn(|| run(0..3));
+                let mine = run(3..6);
+                (other.join().unwrap(), mine)
+            })
+        })
+    });
+    group.finish();
+}
+
 fn bench_predict(c: &mut Criterion) {
     let big = model(synthetic(6, 216, 3), 6).posterior().unwrap();
     let small = model(synthetic(6, 51, 1), 6).posterior().unwrap();
@@ -178,5 +233,11 @@ fn bench_predict(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_predict, bench_adapt, bench_fit);
+criterion_group!(
+    benches,
+    bench_predict,
+    bench_adapt,
+    bench_adapt_outputs,
+    bench_fit
+);
 criterion_main!(benches);

@@ -9,7 +9,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::{Mat, Par};
 use mtgp_gp::covariance::train_covariance;
-use mtgp_gp::objective::evaluate;
+use mtgp_gp::objective::{Workspace, evaluate, evaluate_in};
 use mtgp_gp::params::Layout;
 use mtgp_gp::spec::{FreeFormParametrization, ModelKind, Objective, TaskSimilarity};
 use mtgp_gp::{ModelSpec, TrainingData};
@@ -100,9 +100,24 @@ fn bench_set(c: &mut Criterion, label: &str, data: &TrainingData) {
             let theta = layout
                 .to_theta(&layout.default_hyperparameters())
                 .expect("theta");
+            // As a fit evaluates: one workspace for all evaluations.
+            let mut workspace = Workspace::default();
             group.bench_function(format!("{tag}_{name}"), |b| {
-                b.iter(|| black_box(evaluate(&spec, &layout, data, None, &theta, true).unwrap()))
+                b.iter(|| {
+                    black_box(
+                        evaluate_in(&mut workspace, &spec, &layout, data, None, &theta, true)
+                            .unwrap(),
+                    )
+                })
             });
+            if name == "features" {
+                // Buffers allocated per evaluation, for comparison.
+                group.bench_function(format!("{tag}_{name}_allocating"), |b| {
+                    b.iter(|| {
+                        black_box(evaluate(&spec, &layout, data, None, &theta, true).unwrap())
+                    })
+                });
+            }
         }
     }
     let spec = ModelSpec::default();

@@ -129,8 +129,10 @@ fn fit_part(
         )),
         Objective::MarginalLikelihood => None,
     };
+    let mut workspace = objective::Workspace::default();
     let mut evaluate = |theta: &[f64]| {
-        objective::evaluate(
+        objective::evaluate_in(
+            &mut workspace,
             spec,
             &layout,
             &part.data,

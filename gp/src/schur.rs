@@ -62,7 +62,19 @@ impl SchurPieces {
                 w[(i, t * k + j)] = kx_on[(i, j)];
             }
         }
-        solve_lower_triangular_in_place(gp.l.as_ref(), w.as_mut(), Par::Seq);
+        // `B_m` is zero above task m's first row, and so is `W_m = L⁻¹B_m`: each block's solve
+        // starts there (with rows grouped by task, about 2.4× fewer flops for six tasks).
+        for t in 0..m {
+            let Some(first) = tasks.iter().position(|&x| x == t) else {
+                continue;
+            };
+            let rest = n - first;
+            solve_lower_triangular_in_place(
+                gp.l.as_ref().submatrix(first, first, rest, rest),
+                w.as_mut().submatrix_mut(first, t * k, rest, k),
+                Par::Seq,
+            );
+        }
         let mut q = Mat::<f64>::zeros(m * k, m * k);
         matmul(
             q.as_mut(),

@@ -297,3 +297,33 @@ fn invalid_setups_are_rejected() {
     s.options.restarts = 0;
     assert!(matches!(quiet(d, &s), Err(GpError::InvalidSpec { .. })));
 }
+
+/// A fit reuses one workspace for all its evaluations: whatever an earlier evaluation (another
+/// `θ`, another objective, another size) left in it, an evaluation equals a fresh one bit for bit.
+#[test]
+fn evaluations_in_a_reused_workspace_equal_fresh_ones() {
+    use mtgp_gp::objective::{Workspace, evaluate, evaluate_in};
+    use mtgp_gp::params::Layout;
+    use mtgp_gp::spec::Objective;
+    let mut workspace = Workspace::default();
+    for (rows, objective) in [
+        (9, Objective::CrossValidation { folds: 3 }),
+        (12, Objective::MarginalLikelihood),
+        (12, Objective::CrossValidation { folds: 4 }),
+        (7, Objective::MarginalLikelihood),
+    ] {
+        let d = data(3, rows, 2, 4);
+        let s = ModelSpec {
+            objective,
+            ..spec(ModelKind::Multitask, false)
+        };
+        let layout = Layout::new(&s, &d).unwrap();
+        let theta = layout.to_theta(&layout.default_hyperparameters()).unwrap();
+        for shift in [0.0, 0.3, -0.2] {
+            let t: Vec<f64> = theta.iter().map(|v| v + shift).collect();
+            let reused = evaluate_in(&mut workspace, &s, &layout, &d, None, &t, true).unwrap();
+            let fresh = evaluate(&s, &layout, &d, None, &t, true).unwrap();
+            assert_eq!(reused, fresh, "{rows} {objective:?} {shift}");
+        }
+    }
+}

@@ -203,29 +203,14 @@ impl Service {
         // fitted outputs) run off the runtime.
         let records = blocking(move || -> ServiceResult<AdaptedRecords> {
             let started = Instant::now();
-            let adapted = work
-                .outputs
-                .iter()
-                .map(|(name, post)| {
-                    let y = &targets[name];
-                    let a = match post.model().data().task_index(&task) {
-                        Some(t) => post.condition(t, &points, y)?,
-                        None => post.adapt(
-                            NewTask {
-                                name: task.clone(),
-                                attributes: descriptor.clone(),
-                                inputs: points.clone(),
-                                outputs: y.clone(),
-                            },
-                            AdaptOptions {
-                                optimize,
-                                ..AdaptOptions::default()
-                            },
-                        )?,
-                    };
-                    Ok((name.clone(), a))
-                })
-                .collect::<ServiceResult<Vec<(String, Adapted)>>>()?;
+            let rows = NewRows {
+                task: &task,
+                descriptor: &descriptor,
+                points: &points,
+                targets: &targets,
+                optimize,
+            };
+            let adapted = adapt_outputs(&work.outputs, &rows)?;
             adapted_records(
                 &work.inputs,
                 adapted,
@@ -281,6 +266,66 @@ impl Service {
         }));
         Ok(AdaptOutcome::Ready(self.model(&id).await?))
     }
+}
+
+/// The rows an adaptation adds, the same for every output but their values.
+struct NewRows<'a> {
+    task: &'a str,
+    descriptor: &'a [f64],
+    points: &'a [f64],
+    targets: &'a BTreeMap<String, Vec<f64>>,
+    optimize: bool,
+}
+
+/// Adapts (or conditions) one output's posterior to the new rows.
+fn adapt_output(
+    name: &str,
+    post: &mtgp_gp::Posterior,
+    rows: &NewRows<'_>,
+) -> ServiceResult<Adapted> {
+    let y = &rows.targets[name];
+    Ok(match post.model().data().task_index(rows.task) {
+        Some(t) => post.condition(t, rows.points, y)?,
+        None => post.adapt(
+            NewTask {
+                name: rows.task.to_owned(),
+                attributes: rows.descriptor.to_vec(),
+                inputs: rows.points.to_vec(),
+                outputs: y.clone(),
+            },
+            AdaptOptions {
+                optimize: rows.optimize,
+                ..AdaptOptions::default()
+            },
+        )?,
+    })
+}
+
+/// Every output's adaptation, in output order. They are independent: with more than one output
+/// half of them run on a second thread (each reads its own parent factor, so two cores read two
+/// factors at once). Blocking.
+fn adapt_outputs(
+    outputs: &[(String, mtgp_gp::Posterior)],
+    rows: &NewRows<'_>,
+) -> ServiceResult<Vec<(String, Adapted)>> {
+    let run = |part: &[(String, mtgp_gp::Posterior)]| -> ServiceResult<Vec<(String, Adapted)>> {
+        part.iter()
+            .map(|(name, post)| Ok((name.clone(), adapt_output(name, post, rows)?)))
+            .collect()
+    };
+    if outputs.len() < 2 {
+        return run(outputs);
+    }
+    let (first, second) = outputs.split_at(outputs.len() / 2);
+    let (a, b) = std::thread::scope(|scope| {
+        let other = scope.spawn(|| run(first));
+        let mine = run(second);
+        (other.join(), mine)
+    });
+    let mut adapted =
+        a.map_err(|_| ServiceError::Internal(anyhow::anyhow!("an adaptation thread panicked")))??;
+    adapted.extend(b?);
+    Ok(adapted)
 }
 
 /// What the store and the cache get of an adaptation, built off the runtime.
@@ -343,3 +388,7 @@ fn adapted_records(
         posteriors,
     })
 }
+
+#[cfg(test)]
+#[path = "adapt_tests.rs"]
+mod tests;

@@ -95,6 +95,21 @@ pub fn balanced_split(n: usize) -> usize {
 pub fn gram_lower_threads(kernel: DataKernel, s: &[f64], dim: usize, threads: usize) -> Mat<f64> {
     let n = s.len() / dim;
     let mut k = Mat::<f64>::zeros(n, n);
+    gram_lower_into(&mut k, kernel, s, dim, threads);
+    k
+}
+
+/// [`gram_lower_threads`] into `k` (`n × n`); its strict upper triangle is left as it was.
+#[track_caller]
+pub fn gram_lower_into(
+    k: &mut Mat<f64>,
+    kernel: DataKernel,
+    s: &[f64],
+    dim: usize,
+    threads: usize,
+) {
+    let n = s.len() / dim;
+    assert!(k.nrows() == n && k.ncols() == n, "k is n × n");
     if threads < 2 || n < 64 {
         fill_gram(k.as_mut(), 0, kernel, s, dim);
     } else {
@@ -105,7 +120,6 @@ pub fn gram_lower_threads(kernel: DataKernel, s: &[f64], dim: usize, threads: us
             fill_gram(right, split, kernel, s, dim);
         });
     }
-    k
 }
 
 /// Fills columns `first..first + block.ncols()` of the lower triangle.

@@ -23,24 +23,25 @@ use super::mll::{inverse_lower, invert_in_place, solve};
 use crate::GpError;
 use crate::covariance::{copy_lower, factor_in_place, mirror_lower};
 
-/// Value and (if asked) the lower triangle of `G`. `l` is the factor of `K` (lower triangle);
-/// its storage is reused.
+/// Value, and (if asked) the lower triangle of `G` in `gm` (returns whether it was written). `l`
+/// holds the factor of `K` (lower triangle); it and `scratch` (all three `n × n`, any content)
+/// are overwritten on the way.
 pub(super) fn evaluate(
-    l: Mat<f64>,
+    l: &mut Mat<f64>,
+    scratch: &mut Mat<f64>,
+    gm: &mut Mat<f64>,
     y: &[f64],
     blocks: &[Range<usize>],
     with_gradient: bool,
     par: Par,
-) -> Result<(f64, Option<Mat<f64>>), GpError> {
+) -> Result<(f64, bool), GpError> {
     let n = y.len();
-    let mut l = l;
-    let alpha = solve(&l, y, par);
+    let alpha = solve(l, y, par);
     // `l` becomes A = K⁻¹; the scratch that receives L⁻¹ becomes Q afterwards.
-    let mut q_buffer = Mat::<f64>::zeros(n, n);
-    invert_in_place(&mut l, &mut q_buffer, par);
-    let mut a = l;
-    mirror_lower(&mut a);
-    let q_mat = &mut q_buffer;
+    invert_in_place(l, scratch, par);
+    let a = l;
+    mirror_lower(a);
+    let q_mat = scratch;
     let mut value = 0.0;
     let mut d = vec![0.0; n];
     let mut g = vec![0.0; n];
@@ -91,20 +92,19 @@ pub(super) fn evaluate(
         }
     }
     if !with_gradient {
-        return Ok((value, None));
+        return Ok((value, false));
     }
     let q: Vec<f64> = (0..n)
         .map(|i| rank_terms.iter().map(|(_, w)| w[i]).sum())
         .collect();
     // A is no longer needed: it becomes Q diag(d).
-    let mut qd = a;
+    let qd = a;
     for (j, dj) in d.iter().enumerate() {
         let dst = qd.col_as_slice_mut(j);
         for (x, src) in dst.iter_mut().zip(q_mat.col_as_slice(j)) {
             *x = src * dj;
         }
     }
-    let mut gm = Mat::<f64>::zeros(n, n);
     triangular_matmul(
         gm.as_mut(),
         BlockStructure::TriangularLower,
@@ -130,5 +130,5 @@ pub(super) fn evaluate(
             }
         }
     }
-    Ok((value, Some(gm)))
+    Ok((value, true))
 }

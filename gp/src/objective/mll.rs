@@ -46,26 +46,25 @@ pub(crate) fn invert_in_place(l: &mut Mat<f64>, linv: &mut Mat<f64>, par: Par) {
     );
 }
 
-/// Value and (if asked) the lower triangle of `G`, from the factor `l` of `K` (consumed: `G`
-/// is written into its storage).
+/// Value, and (if asked) the lower triangle of `G` written over the factor in `l` (returns
+/// whether it was). `scratch` (`n × n`, any content) receives `L⁻¹` on the way.
 pub(super) fn evaluate(
-    mut l: Mat<f64>,
+    l: &mut Mat<f64>,
+    scratch: &mut Mat<f64>,
     y: &[f64],
     with_gradient: bool,
     par: Par,
-) -> (f64, Option<Mat<f64>>) {
+) -> (f64, bool) {
     let n = y.len();
-    let alpha = solve(&l, y, par);
+    let alpha = solve(l, y, par);
     let fit: f64 = y.iter().zip(&alpha).map(|(a, b)| a * b).sum();
     let log_det_half: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
     let value = -0.5 * fit - log_det_half - 0.5 * n as f64 * (2.0 * PI).ln();
     if !with_gradient {
-        return (value, None);
+        return (value, false);
     }
-    let mut linv = Mat::<f64>::zeros(n, n);
-    invert_in_place(&mut l, &mut linv, par);
-    drop(linv);
-    let mut g = l;
+    invert_in_place(l, scratch, par);
+    let g = l;
     for j in 0..n {
         let aj = alpha[j];
         let col = g.col_as_slice_mut(j);
@@ -73,5 +72,5 @@ pub(super) fn evaluate(
             col[i] = 0.5 * (alpha[i] * aj - col[i]);
         }
     }
-    (value, Some(g))
+    (value, true)
 }

@@ -14,7 +14,7 @@ use faer::{Mat, Par};
 
 use crate::covariance::{assemble_lower, factor_in_place, parallelism, task_matrix};
 use crate::kernel::data::{
-    balanced_split, gram_lower_threads, lengthscale_weight, scale_inputs, sq_dist,
+    balanced_split, gram_lower_into, lengthscale_weight, scale_inputs, sq_dist,
 };
 use crate::kernel::task;
 use crate::params::{Role, Values};
@@ -32,9 +32,76 @@ pub struct Evaluation {
     pub jitter: f64,
 }
 
+/// The `n × n` buffers of an evaluation, kept from one evaluation to the next: allocating them
+/// anew costs a page fault per 4 KiB touched (a sizeable part of a cross-validation evaluation
+/// at n = 1296). Make one per fit and pass it to every [`evaluate_in`].
+#[derive(Debug)]
+pub struct Workspace {
+    /// `K_x`, lower triangle.
+    kx: Mat<f64>,
+    /// `K`, then its factor, then `G` (marginal likelihood) or `K⁻¹` and `Q diag(d)` (CV).
+    k: Mat<f64>,
+    /// `L⁻¹`, then `Q` (CV).
+    scratch: Mat<f64>,
+    /// `G` (CV).
+    g: Mat<f64>,
+}
+
+impl Default for Workspace {
+    fn default() -> Self {
+        let empty = || Mat::zeros(0, 0);
+        Self {
+            kx: empty(),
+            k: empty(),
+            scratch: empty(),
+            g: empty(),
+        }
+    }
+}
+
+impl Workspace {
+    /// Sizes every buffer to `n × n` (contents are whatever they were).
+    fn ensure(&mut self, n: usize, cross_validation: bool) {
+        let fit = |m: &mut Mat<f64>| {
+            if m.nrows() != n || m.ncols() != n {
+                *m = Mat::zeros(n, n);
+            }
+        };
+        fit(&mut self.kx);
+        fit(&mut self.k);
+        fit(&mut self.scratch);
+        if cross_validation {
+            fit(&mut self.g);
+        }
+    }
+}
+
 /// Evaluates `spec.objective` at `θ` on `data` (normalized units). `folds` is the fold index per row
 /// (cross-validation only; `None` assigns them with [`folds::assign`] from `spec.options.seed`).
+/// Allocates its buffers: repeated evaluations should use [`evaluate_in`].
 pub fn evaluate(
+    spec: &ModelSpec,
+    layout: &Layout,
+    data: &TrainingData,
+    folds: Option<&[usize]>,
+    theta: &[f64],
+    with_gradient: bool,
+) -> Result<Evaluation, GpError> {
+    let mut workspace = Workspace::default();
+    evaluate_in(
+        &mut workspace,
+        spec,
+        layout,
+        data,
+        folds,
+        theta,
+        with_gradient,
+    )
+}
+
+/// [`evaluate`] with the `n × n` buffers of `workspace` (sized on first use).
+pub fn evaluate_in(
+    workspace: &mut Workspace,
     spec: &ModelSpec,
     layout: &Layout,
     data: &TrainingData,
@@ -82,17 +149,31 @@ pub fn evaluate(
 
     let s = scale_inputs(layout.kernel, &values.lengthscales, &x, dim);
     let par = parallelism(n);
-    let kx = gram_lower_threads(layout.kernel, &s, dim, threads(par));
+    let cross_validation = matches!(spec.objective, Objective::CrossValidation { .. });
+    workspace.ensure(n, cross_validation);
+    let Workspace {
+        kx,
+        k,
+        scratch,
+        g: g_cv,
+    } = workspace;
+    gram_lower_into(kx, layout.kernel, &s, dim, threads(par));
+    let kx = &*kx;
     let row_noise: Vec<f64> = tasks.iter().map(|&t| values.task_noise[t]).collect();
     let sf2 = values.signal_variance;
-    let mut k = Mat::<f64>::zeros(n, n);
-    assemble_lower(&mut k, &kx, &tasks, &kt, sf2, &row_noise);
-    let jitter = factor_in_place(&mut k, par, &mut |k| {
-        assemble_lower(k, &kx, &tasks, &kt, sf2, &row_noise)
+    assemble_lower(k, kx, &tasks, &kt, sf2, &row_noise);
+    let jitter = factor_in_place(k, par, &mut |k| {
+        assemble_lower(k, kx, &tasks, &kt, sf2, &row_noise)
     })?;
     let (value, g) = match spec.objective {
-        Objective::MarginalLikelihood => mll::evaluate(k, &y, with_gradient, par),
-        Objective::CrossValidation { .. } => cv::evaluate(k, &y, &blocks, with_gradient, par)?,
+        Objective::MarginalLikelihood => {
+            let (value, written) = mll::evaluate(k, scratch, &y, with_gradient, par);
+            (value, written.then_some(&*k))
+        }
+        Objective::CrossValidation { .. } => {
+            let (value, written) = cv::evaluate(k, scratch, g_cv, &y, &blocks, with_gradient, par)?;
+            (value, written.then_some(&*g_cv))
+        }
     };
     if !value.is_finite() {
         return Err(GpError::NotPositiveDefinite { jitter });
@@ -101,8 +182,8 @@ pub fn evaluate(
         None => Vec::new(),
         Some(g) => {
             let inputs = Inputs {
-                g: &g,
-                kx: &kx,
+                g,
+                kx,
                 s: &s,
                 dim,
                 tasks: &tasks,
