@@ -141,6 +141,13 @@ fn bench_adapt(c: &mut Criterion) {
                     .unwrap()
             })
         });
+        // A parent that has predicted: the child also extends the parent's `L⁻¹`.
+        let warm = posterior.clone();
+        warm.predict(0, &[1.0, 1.0, 1.0], PredictOptions::default())
+            .unwrap();
+        group.bench_function(format!("k{k}_parent_inverse"), |b| {
+            b.iter(|| warm.adapt(task.clone(), AdaptOptions::default()).unwrap())
+        });
     }
     group.finish();
 }
@@ -227,6 +234,21 @@ fn bench_predict(c: &mut Criterion) {
             );
         })
     });
+    // The 1,000-point solve alone, on one and on two threads.
+    let src = faer::Mat::<f64>::from_fn(l.nrows(), 1000, |i, j| ((i + j) as f64).sin());
+    let mut rhs = src.clone();
+    for (name, par) in [("seq", faer::Par::Seq), ("rayon2", faer::Par::rayon(2))] {
+        group.bench_function(format!("n1296_trsm_1000_{name}"), |b| {
+            b.iter(|| {
+                rhs.copy_from(&src);
+                faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                    l,
+                    rhs.as_mut(),
+                    par,
+                );
+            })
+        });
+    }
     group.bench_function("n306_1_point", |b| {
         b.iter(|| small.predict(2, black_box(&[1.1]), opts).unwrap())
     });

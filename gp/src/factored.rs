@@ -134,6 +134,8 @@ impl Factored {
             self.inverse().apply(b.as_ref(), out.as_mut());
             out
         } else {
+            // One thread: two were slower at 1,000 points on the shared two cores (bench
+            // `predict/n1296_trsm_1000_*`), and the service runs outputs on two threads anyway.
             let mut b = b;
             solve_lower_triangular_in_place(self.l.as_ref(), b.as_mut(), Par::Seq);
             b
