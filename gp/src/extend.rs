@@ -2,12 +2,13 @@
 //! task), and the parent's factor extended by the new rows without refactoring (block Cholesky:
 //! `L21 = K_no L_ooᵀ⁻¹`, `L22 = chol(K_nn + σ² I − L21 L21ᵀ)`). (Owner: model work.)
 
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use faer::Mat;
 
 use crate::factored::{Factored, solve_k, with_frozen_features};
 use crate::kernel::data::scale_inputs;
+use crate::predict::inverse::PendingExtension;
 use crate::{FittedModel, GpError, ModelHyperparameters, Posterior, TaskSimilarity, TrainingData};
 
 /// A new task to add with its rows.
@@ -127,12 +128,16 @@ pub(crate) fn child(
         alpha,
         scaled,
         jitter: old.jitter,
-        // The parent's inverse, when it has one, extends at `O(n²k)`; otherwise it is made on
-        // the child's first prediction.
-        inverse: match old.inverse.get() {
-            Some(inv) => OnceLock::from(inv.extend(ext.v.as_ref(), ext.l22.as_ref())),
-            None => OnceLock::new(),
-        },
+        // The parent's inverse, when it has one, extends at `O(n²k)` on the child's first
+        // prediction; otherwise the child inverts its own factor then.
+        inverse: OnceLock::new(),
+        pending: old.inverse.get().map(|parent| {
+            Arc::new(PendingExtension {
+                parent: parent.clone(),
+                v: ext.v.clone(),
+                l22: ext.l22.clone(),
+            })
+        }),
     };
     // Clone the other parts only: the extended one replaces its parent's n × n factor.
     let mut extended = Some(extended);

@@ -6,11 +6,11 @@
 use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use faer::{Mat, MatRef, Par};
 
-use crate::predict::inverse::InverseFactor;
+use crate::predict::inverse::{InverseFactor, PendingExtension};
 
 use crate::kernel::data::{correlation, scale_inputs, sq_dist};
 use crate::spec::PER_TASK_NOISE_MIN_ROWS;
@@ -43,8 +43,11 @@ pub(crate) struct Factored {
     pub scaled: Vec<f64>,
     /// The jitter the factorization needed.
     pub jitter: f64,
-    /// `L⁻¹`, made on the first prediction of a few points (or extended from the parent's).
+    /// `L⁻¹`, made on the first prediction of a few points.
     pub inverse: OnceLock<InverseFactor>,
+    /// For an extended factor whose parent had its inverse: that inverse and the new rows, from
+    /// which [`Factored::inverse`] extends instead of inverting.
+    pub pending: Option<Arc<PendingExtension>>,
 }
 
 /// Normalized predictions of one GP.
@@ -116,13 +119,17 @@ impl Factored {
             scaled,
             jitter: factor.jitter,
             inverse: OnceLock::new(),
+            pending: None,
         })
     }
 
-    /// `L⁻¹`, inverted on first use.
+    /// `L⁻¹`, made on first use: extended from the parent's at `O(n²k)` when there is a pending
+    /// extension, inverted (`n³/3` flops) otherwise.
     pub fn inverse(&self) -> &InverseFactor {
-        self.inverse
-            .get_or_init(|| InverseFactor::new(self.l.as_ref()))
+        self.inverse.get_or_init(|| match &self.pending {
+            Some(p) => p.parent.extend(p.v.as_ref(), p.l22.as_ref()),
+            None => InverseFactor::new(self.l.as_ref()),
+        })
     }
 
     /// `L⁻¹ b` for `b` of `n × p`: through the kept inverse for a few points (independent row

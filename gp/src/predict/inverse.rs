@@ -49,6 +49,15 @@ impl RowBlock {
     }
 }
 
+/// The inverse of an extended factor, not made yet: the parent's `L₁₁⁻¹` and the new rows
+/// `[Vᵀ L₂₂]` ([`InverseFactor::extend`] on first use, so an adaptation does not pay for it).
+#[derive(Debug)]
+pub(crate) struct PendingExtension {
+    pub parent: InverseFactor,
+    pub v: Mat<f64>,
+    pub l22: Mat<f64>,
+}
+
 /// `L⁻¹` of a lower factor, in shared row blocks.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct InverseFactor {
