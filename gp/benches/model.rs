@@ -141,7 +141,69 @@ fn bench_adapt(c: &mut Criterion) {
                     .unwrap()
             })
         });
+        // A parent that has predicted: the child also extends the parent's `L⁻¹`.
+        let warm = posterior.clone();
+        warm.predict(0, &[1.0, 1.0, 1.0], PredictOptions::default())
+            .unwrap();
+        group.bench_function(format!("k{k}_parent_inverse"), |b| {
+            b.iter(|| warm.adapt(task.clone(), AdaptOptions::default()).unwrap())
+        });
     }
+    group.finish();
+}
+
+/// Six outputs of 6 × 216 rows (as a model of the big preset with all six cables as outputs)
+/// adapted to a new task by 8 rows, the parents having predicted once (their `L⁻¹` exists): one
+/// output after the other, and split over two threads as the service does.
+fn bench_adapt_outputs(c: &mut Criterion) {
+    let all = synthetic(6, 216, 3);
+    let outputs: Vec<_> = (0..6)
+        .map(|o| {
+            let y: Vec<f64> = all
+                .outputs()
+                .iter()
+                .map(|y| y * (1.0 + 0.1 * o as f64))
+                .collect();
+            let data = TrainingData::new(
+                all.inputs().to_vec(),
+                3,
+                all.tasks().to_vec(),
+                y,
+                all.task_names().to_vec(),
+                vec![],
+            )
+            .unwrap();
+            let post = model(data, 6).posterior().unwrap();
+            post.predict(0, &[1.0, 1.0, 1.0], PredictOptions::default())
+                .unwrap();
+            post
+        })
+        .collect();
+    let mut rng = Lcg(11);
+    let inputs: Vec<f64> = (0..24).map(|_| 3.0 * rng.next()).collect();
+    let task = |o: usize| NewTask {
+        name: "new".into(),
+        attributes: vec![],
+        inputs: inputs.clone(),
+        outputs: (0..8).map(|j| (inputs[3 * j] + o as f64).sin()).collect(),
+    };
+    let run = |range: std::ops::Range<usize>| {
+        range
+            .map(|o| outputs[o].adapt(task(o), AdaptOptions::default()).unwrap())
+            .collect::<Vec<_>>()
+    };
+    let mut group = c.benchmark_group("adapt_6_outputs_n1296_k8");
+    group.sample_size(10);
+    group.bench_function("one_by_one", |b| b.iter(|| run(0..6)));
+    group.bench_function("two_threads", |b| {
+        b.iter(|| {
+            std::thread::scope(|scope| {
+                let other = scope.spawn(|| run(0..3));
+                let mine = run(3..6);
+                (other.join().unwrap(), mine)
+            })
+        })
+    });
     group.finish();
 }
 
@@ -172,11 +234,32 @@ fn bench_predict(c: &mut Criterion) {
             );
         })
     });
+    // The 1,000-point solve alone, on one and on two threads.
+    let src = faer::Mat::<f64>::from_fn(l.nrows(), 1000, |i, j| ((i + j) as f64).sin());
+    let mut rhs = src.clone();
+    for (name, par) in [("seq", faer::Par::Seq), ("rayon2", faer::Par::rayon(2))] {
+        group.bench_function(format!("n1296_trsm_1000_{name}"), |b| {
+            b.iter(|| {
+                rhs.copy_from(&src);
+                faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                    l,
+                    rhs.as_mut(),
+                    par,
+                );
+            })
+        });
+    }
     group.bench_function("n306_1_point", |b| {
         b.iter(|| small.predict(2, black_box(&[1.1]), opts).unwrap())
     });
     group.finish();
 }
 
-criterion_group!(benches, bench_predict, bench_adapt, bench_fit);
+criterion_group!(
+    benches,
+    bench_predict,
+    bench_adapt,
+    bench_adapt_outputs,
+    bench_fit
+);
 criterion_main!(benches);
