@@ -3,7 +3,8 @@
 //!
 //! DESIGN §1 "Adaptation to a new load": the data kernel and every known task's features stay
 //! fixed; only the new task's `D_φ` features are optimized on `log p(y_new | y_old)` in the parent's
-//! normalized units (the Schur complement of `schur.rs` makes each evaluation independent of the old row count), from
+//! normalized units (the Schur complement of `schur.rs` makes each evaluation independent of the
+//! old row count, and stays accurate for nearly identical tasks), from
 //! a start at each known task's features and seeded random starts. The child's factor is the
 //! parent's extended by the new rows (no refactorization); its description holds the new task and
 //! rows, so [`FittedModel::posterior`] rebuilds the same factor.
@@ -144,7 +145,7 @@ impl Posterior {
             })?
         };
         let (e, c, c_self) = evaluate(&phi)?;
-        let v = pieces.v(&c);
+        let (v, l22) = pieces.extension(&c, c_self)?;
         let (model, posterior) = child(
             self,
             Extension {
@@ -160,7 +161,7 @@ impl Posterior {
                 c,
                 c_self,
                 v,
-                l22: e.l22,
+                l22,
             },
         )?;
         Ok(Adapted {
@@ -219,16 +220,17 @@ impl Posterior {
         let (c, c_self) = gp.task_row(local);
         let pieces = SchurPieces::new(gp, &x, &y, &vec![noise; y.len()]);
         let e = pieces.evaluate(&c, c_self)?;
+        let (v, l22) = pieces.extension(&c, c_self)?;
         let ext = Extension {
             part,
             task,
             new_task: None,
             inputs,
             outputs,
-            v: pieces.v(&c),
+            v,
             c,
             c_self,
-            l22: e.l22,
+            l22,
         };
         let report = AdaptReport {
             objective: e.value,

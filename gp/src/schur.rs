@@ -3,16 +3,28 @@
 //!
 //! With the data kernel fixed, `K_on = Σ_m c_m B_m`, where `B_m = K_x(X_o, X_n)` with the rows of
 //! tasks other than `m` zeroed. So `V = L⁻¹K_on = Σ_m c_m W_m` with `W_m = L⁻¹B_m` computed once
-//! (`O(n²·M·k)`), and with `Q = WᵀW`, `u = Wᵀ L⁻¹y_o` (also once):
+//! (`O(n²·M·k)`), and with the thin QR factorization `W = Q_W R` (`R = [R_0 … R_{M−1}]`,
+//! `M·k × M·k`) and `u = Wᵀ L⁻¹y_o` (also once):
 //!
 //! * mean `μ = K_no K_oo⁻¹ y_o = Σ_m c_m u_m`,
-//! * Schur complement `S = c_self K_x(X_n,X_n) + σ_n² I − Σ_{m,m'} c_m c_m' Q_{mm'}`,
+//! * `Z = Σ_m c_m R_m = Q_Wᵀ V`, so `VᵀV = ZᵀZ`,
+//! * Schur complement `S = c_self K_x(X_n,X_n) + σ_n² I − ZᵀZ`,
 //! * `log p = −½ rᵀS⁻¹r − ½ log|S| − k/2 log 2π`, `r = y_n − μ`,
-//! * `∂log p/∂c_m = aᵀu_m − 2 Σ_m' c_m' ⟨Γ, Q_{mm'}⟩` with `a = S⁻¹r`, `Γ = ½(aaᵀ − S⁻¹)`
-//!   (`d log N = aᵀ dμ + ⟨Γ, dS⟩`, and `Q_{m'm} = Q_{mm'}ᵀ`).
+//! * `∂log p/∂c_m = aᵀu_m − 2 ⟨R_m, ZΓ⟩` with `a = S⁻¹r`, `Γ = ½(aaᵀ − S⁻¹)`
+//!   (`d log N = aᵀ dμ + ⟨Γ, dS⟩`, `dS = −(R_mᵀZ + ZᵀR_m) dc_m` and `Γ` symmetric).
 //!
-//! Every evaluation is then `O(M²k² + k³)`, independent of the number of old rows. (Owner: model
-//! work.)
+//! Every evaluation is then `O(M²k² + k³)`, independent of the number of old rows.
+//!
+//! Why `Z` and not `Q = WᵀW` expanded as `Σ_{m,m'} c_m c_m' Q_{mm'}`: when the tasks are nearly
+//! identical, `K_oo` is nearly singular along the directions that tell tasks apart, so each
+//! `W_m = L⁻¹B_m` is large (`‖W_m‖² ~ 1/(1 − similarity)`) while their combination `V` is of
+//! the size of `K_x`. The expanded sum subtracts terms of size `‖W‖²` to leave `VᵀV`, with a
+//! rounding error `ε‖W‖²` that can exceed the small `S` itself (a negative posterior
+//! variance). Combining first, `Z` (like `V`) carries an error of only `ε‖W‖`, and `ZᵀZ` is then
+//! an exact-to-rounding Gram matrix, `‖Z‖ ≈ ‖V‖`: `S` is formed as the trailing block of the full
+//! Cholesky factorization would form it (`K_22 − L_21 L_21ᵀ`). The QR (Householder, stable) keeps
+//! `‖R_m‖ = ‖W_m‖` and the cost independent of `n`; a Cholesky factor of `Q` would instead square
+//! the conditioning that the QR avoids. (Owner: model work.)
 
 use faer::linalg::matmul::matmul;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
@@ -27,8 +39,8 @@ pub(crate) struct SchurPieces {
     m: usize,
     /// `[W_0 … W_{M−1}]`, `n × M·k`.
     w: Mat<f64>,
-    /// `WᵀW`, `M·k × M·k`.
-    q: Mat<f64>,
+    /// `R` of the thin QR factorization of `W` (`min(n, M·k) × M·k`).
+    r: Mat<f64>,
     /// `Wᵀ L⁻¹ y_o`, `M·k`.
     u: Vec<f64>,
     /// `K_x(X_n, X_n)` (with `σ_f²`).
@@ -39,12 +51,10 @@ pub(crate) struct SchurPieces {
     y: Vec<f64>,
 }
 
-/// The Schur complement's factor and what the gradient needs.
+/// `log p(y_n | y_o)` and its gradient with respect to `c`.
 pub(crate) struct SchurEvaluation {
     pub value: f64,
     pub gradient: Vec<f64>,
-    /// Lower factor of `S`.
-    pub l22: Mat<f64>,
 }
 
 impl SchurPieces {
@@ -75,15 +85,7 @@ impl SchurPieces {
                 Par::Seq,
             );
         }
-        let mut q = Mat::<f64>::zeros(m * k, m * k);
-        matmul(
-            q.as_mut(),
-            Accum::Replace,
-            w.transpose(),
-            w.as_ref(),
-            1.0,
-            Par::Seq,
-        );
+        let r = w.qr().thin_R().to_owned();
         let mut beta = Mat::from_fn(n, 1, |i, _| gp.data.outputs()[i]);
         solve_lower_triangular_in_place(gp.l.as_ref(), beta.as_mut(), Par::Seq);
         let u = (0..m * k)
@@ -100,7 +102,7 @@ impl SchurPieces {
             k,
             m,
             w,
-            q,
+            r,
             u,
             kx_nn,
             diagonal: noise.iter().map(|s| s + gp.jitter).collect(),
@@ -117,31 +119,63 @@ impl SchurPieces {
         })
     }
 
-    /// `log p(y_n | y_o)` and its gradient with respect to `c` (see the module docs).
-    pub fn evaluate(&self, c: &[f64], c_self: f64) -> Result<SchurEvaluation, GpError> {
-        let (k, m) = (self.k, self.m);
-        let block = |a: usize, b: usize, i: usize, j: usize| self.q[(a * k + i, b * k + j)];
-        let mut s = Mat::from_fn(k, k, |i, j| {
-            let mut v = c_self * self.kx_nn[(i, j)];
-            for a in 0..m {
-                for b in 0..m {
-                    v -= c[a] * c[b] * block(a, b, i, j);
-                }
+    /// The new rows' blocks of the extended factor: `L21ᵀ = V` and the lower factor `L22` of
+    /// `S = c_self K_x(X_n,X_n) + D − VᵀV`, formed from this `V` itself (as the full Cholesky
+    /// factorization forms its trailing block) so the child's factor is consistent to rounding.
+    pub fn extension(&self, c: &[f64], c_self: f64) -> Result<(Mat<f64>, Mat<f64>), GpError> {
+        let v = self.v(c);
+        let s = self.schur_complement(&v, c_self);
+        Ok((v, self.factor(&s)?))
+    }
+
+    /// `c_self K_x(X_n,X_n) + D − GᵀG` for `G = V` or `G = Z` (the same Gram matrix).
+    fn schur_complement(&self, g: &Mat<f64>, c_self: f64) -> Mat<f64> {
+        let k = self.k;
+        let mut s = Mat::<f64>::zeros(k, k);
+        matmul(
+            s.as_mut(),
+            Accum::Replace,
+            g.transpose(),
+            g.as_ref(),
+            -1.0,
+            Par::Seq,
+        );
+        for j in 0..k {
+            for i in 0..k {
+                s[(i, j)] += c_self * self.kx_nn[(i, j)];
             }
-            v
-        });
-        for i in 0..k {
-            s[(i, i)] += self.diagonal[i];
+            s[(j, j)] += self.diagonal[j];
         }
-        let r: Vec<f64> = (0..k)
-            .map(|i| self.y[i] - (0..m).map(|a| c[a] * self.u[a * k + i]).sum::<f64>())
-            .collect();
+        s
+    }
+
+    /// The lower Cholesky factor of `S`.
+    fn factor(&self, s: &Mat<f64>) -> Result<Mat<f64>, GpError> {
         let llt = s
             .llt(Side::Lower)
             .map_err(|_| GpError::NotPositiveDefinite {
                 jitter: self.diagonal.iter().cloned().fold(0.0, f64::max),
             })?;
-        let l22 = llt.L().to_owned();
+        Ok(llt.L().to_owned())
+    }
+
+    /// `Z = Σ_m c_m R_m` (`min(n, M·k) × k`), with `ZᵀZ = VᵀV` (see the module docs).
+    fn z(&self, c: &[f64]) -> Mat<f64> {
+        let k = self.k;
+        Mat::from_fn(self.r.nrows(), k, |i, j| {
+            (0..self.m).map(|t| c[t] * self.r[(i, t * k + j)]).sum()
+        })
+    }
+
+    /// `log p(y_n | y_o)` and its gradient with respect to `c` (see the module docs).
+    pub fn evaluate(&self, c: &[f64], c_self: f64) -> Result<SchurEvaluation, GpError> {
+        let (k, m) = (self.k, self.m);
+        let z = self.z(c);
+        let s = self.schur_complement(&z, c_self);
+        let r: Vec<f64> = (0..k)
+            .map(|i| self.y[i] - (0..m).map(|a| c[a] * self.u[a * k + i]).sum::<f64>())
+            .collect();
+        let l22 = self.factor(&s)?;
         let mut s_inv = Mat::<f64>::identity(k, k);
         solve_lower_triangular_in_place(l22.as_ref(), s_inv.as_mut(), Par::Seq);
         faer::linalg::triangular_solve::solve_upper_triangular_in_place(
@@ -156,26 +190,19 @@ impl SchurPieces {
         let fit: f64 = r.iter().zip(&a).map(|(r, a)| r * a).sum();
         let value = -0.5 * fit - log_det - 0.5 * k as f64 * (2.0 * std::f64::consts::PI).ln();
         let gamma = Mat::from_fn(k, k, |i, j| 0.5 * (a[i] * a[j] - s_inv[(i, j)]));
+        let z_gamma = &z * &gamma;
         let gradient = (0..m)
             .map(|t| {
                 let mean_part: f64 = (0..k).map(|i| a[i] * self.u[t * k + i]).sum();
                 let mut cov_part = 0.0;
-                for (b, cb) in c.iter().enumerate().take(m) {
-                    let mut inner = 0.0;
-                    for j in 0..k {
-                        for i in 0..k {
-                            inner += gamma[(i, j)] * block(t, b, i, j);
-                        }
+                for j in 0..k {
+                    for i in 0..z.nrows() {
+                        cov_part += self.r[(i, t * k + j)] * z_gamma[(i, j)];
                     }
-                    cov_part += cb * inner;
                 }
                 mean_part - 2.0 * cov_part
             })
             .collect();
-        Ok(SchurEvaluation {
-            value,
-            gradient,
-            l22,
-        })
+        Ok(SchurEvaluation { value, gradient })
     }
 }
