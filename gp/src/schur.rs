@@ -85,7 +85,7 @@ impl SchurPieces {
                 Par::Seq,
             );
         }
-        let r = w.qr().thin_R().to_owned();
+        let r = thin_r(&w);
         let mut beta = Mat::from_fn(n, 1, |i, _| gp.data.outputs()[i]);
         solve_lower_triangular_in_place(gp.l.as_ref(), beta.as_mut(), Par::Seq);
         let u = (0..m * k)
@@ -205,4 +205,30 @@ impl SchurPieces {
             .collect();
         Ok(SchurEvaluation { value, gradient })
     }
+}
+
+/// The `min(n, c) × c` upper-trapezoidal `R` of the Householder QR factorization of `w` (`n × c`),
+/// on this thread (the adaptation's outputs already run on threads of their own).
+fn thin_r(w: &Mat<f64>) -> Mat<f64> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::qr::no_pivoting::factor;
+    let (n, c) = w.shape();
+    let size = n.min(c);
+    let block_size = factor::recommended_block_size::<f64>(n, c);
+    let mut qr = w.clone();
+    let mut coeff = Mat::<f64>::zeros(block_size, size);
+    factor::qr_in_place(
+        qr.as_mut(),
+        coeff.as_mut(),
+        Par::Seq,
+        MemStack::new(&mut MemBuffer::new(factor::qr_in_place_scratch::<f64>(
+            n,
+            c,
+            block_size,
+            Par::Seq,
+            Default::default(),
+        ))),
+        Default::default(),
+    );
+    Mat::from_fn(size, c, |i, j| if i <= j { qr[(i, j)] } else { 0.0 })
 }
