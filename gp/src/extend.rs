@@ -6,8 +6,9 @@ use std::sync::{Arc, OnceLock};
 
 use faer::Mat;
 
-use crate::factored::{Factored, solve_k, with_frozen_features};
+use crate::factored::{Factored, with_frozen_features};
 use crate::kernel::data::scale_inputs;
+use crate::lower::LowerFactor;
 use crate::predict::inverse::PendingExtension;
 use crate::{FittedModel, GpError, ModelHyperparameters, Posterior, TaskSimilarity, TrainingData};
 
@@ -92,18 +93,8 @@ pub(crate) fn child(
     let old = &parent.parts()[ext.part];
     let crate::model::Part { spec, data, .. } = model.parts()?.swap_remove(ext.part);
     let h = with_frozen_features(&spec, model.part_hyperparameters()?.swap_remove(ext.part));
-    let (n, k) = (old.len(), ext.outputs.len());
-    let mut l = Mat::<f64>::zeros(n + k, n + k);
-    // The lower triangle only: the strict upper one is zero in both.
-    for j in 0..n {
-        l.col_as_slice_mut(j)[j..n].copy_from_slice(&old.l.col_as_slice(j)[j..n]);
-    }
-    l.as_mut()
-        .submatrix_mut(n, 0, k, n)
-        .copy_from(ext.v.transpose());
-    l.as_mut()
-        .submatrix_mut(n, n, k, k)
-        .copy_from(ext.l22.as_ref());
+    // The parent's factor bordered by the new rows, not copied (see `lower.rs`).
+    let l = LowerFactor::bordered(old.l.clone(), ext.v.clone(), ext.l22.clone());
     let task_matrix = if ext.new_task.is_some() {
         let m = old.task_matrix.nrows();
         Mat::from_fn(m + 1, m + 1, |a, b| match (a == m, b == m) {
@@ -115,7 +106,7 @@ pub(crate) fn child(
     } else {
         old.task_matrix.clone()
     };
-    let alpha = solve_k(l.as_ref(), data.outputs());
+    let alpha = l.solve_k(data.outputs());
     let counts = data.rows_per_task();
     let scaled = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
     let extended = Factored {

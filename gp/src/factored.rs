@@ -3,13 +3,11 @@
 //! for task l"), the log marginal likelihood and the block extension by new rows live here; the
 //! public wrappers are in `predict.rs` and `adapt.rs`. (Owner: model work.)
 
-use faer::linalg::triangular_solve::{
-    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
-};
 use std::sync::{Arc, OnceLock};
 
-use faer::{Mat, MatRef, Par};
+use faer::{Mat, Par};
 
+use crate::lower::LowerFactor;
 use crate::predict::inverse::{InverseFactor, PendingExtension};
 
 use crate::kernel::data::{correlation, scale_inputs, sq_dist};
@@ -35,8 +33,8 @@ pub(crate) struct Factored {
     pub counts: Vec<usize>,
     /// `K_t`, `M × M`.
     pub task_matrix: Mat<f64>,
-    /// Lower Cholesky factor of the training covariance.
-    pub l: Mat<f64>,
+    /// Lower Cholesky factor of the training covariance (an adapted child's borders its parent's).
+    pub l: Arc<LowerFactor>,
     /// `K⁻¹ y`.
     pub alpha: Vec<f64>,
     /// Training inputs divided by their length scales, row-major (for cheap cross covariances).
@@ -90,21 +88,14 @@ pub(crate) fn with_frozen_features(spec: &ModelSpec, mut h: Hyperparameters) -> 
     h
 }
 
-/// `x = L⁻¹ b` then `L⁻ᵀ x`: `K⁻¹ b` from the factor.
-pub(crate) fn solve_k(l: MatRef<'_, f64>, b: &[f64]) -> Vec<f64> {
-    let mut x = Mat::from_fn(b.len(), 1, |i, _| b[i]);
-    solve_lower_triangular_in_place(l, x.as_mut(), Par::Seq);
-    solve_upper_triangular_in_place(l.transpose(), x.as_mut(), Par::Seq);
-    (0..b.len()).map(|i| x[(i, 0)]).collect()
-}
-
 impl Factored {
     /// Factors `K` of `spec` on normalized `data` at normalized `h`.
     pub fn new(spec: ModelSpec, data: TrainingData, h: Hyperparameters) -> Result<Self, GpError> {
         let h = with_frozen_features(&spec, h);
         let k = covariance::train_covariance(&spec, &data, &h);
         let factor = covariance::factor(&k)?;
-        let alpha = solve_k(factor.l.as_ref(), data.outputs());
+        let l = LowerFactor::from_dense(factor.l);
+        let alpha = l.solve_k(data.outputs());
         let task_matrix = task_matrix(&spec, &data, &h);
         let counts = data.rows_per_task();
         let scaled = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
@@ -114,7 +105,7 @@ impl Factored {
             h,
             counts,
             task_matrix,
-            l: factor.l,
+            l,
             alpha,
             scaled,
             jitter: factor.jitter,
@@ -128,7 +119,7 @@ impl Factored {
     pub fn inverse(&self) -> &InverseFactor {
         self.inverse.get_or_init(|| match &self.pending {
             Some(p) => p.parent.extend(p.v.as_ref(), p.l22.as_ref()),
-            None => InverseFactor::new(self.l.as_ref()),
+            None => InverseFactor::new(self.l.dense()),
         })
     }
 
@@ -144,7 +135,7 @@ impl Factored {
             // One thread: two were slower at 1,000 points on the shared two cores (bench
             // `predict/n1296_trsm_1000_*`), and the service runs outputs on two threads anyway.
             let mut b = b;
-            solve_lower_triangular_in_place(self.l.as_ref(), b.as_mut(), Par::Seq);
+            self.l.solve_lower_in_place(b.as_mut());
             b
         }
     }
@@ -183,7 +174,7 @@ impl Factored {
             .zip(&self.alpha)
             .map(|(y, a)| y * a)
             .sum();
-        let log_det: f64 = (0..n).map(|i| self.l[(i, i)].ln()).sum();
+        let log_det = self.l.log_det();
         -0.5 * fit - log_det - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln()
     }
 

@@ -26,6 +26,7 @@ mod fit;
 pub mod folds;
 pub mod hyper;
 pub mod kernel;
+mod lower;
 pub mod metrics;
 pub mod model;
 pub mod normalize;

@@ -49,7 +49,7 @@ impl Posterior {
     /// The lower Cholesky factors, one per GP of the model (one, or one per task for
     /// `independent`), in normalized units, column-major `n × n`.
     pub fn factors(&self) -> Vec<faer::MatRef<'_, f64>> {
-        self.parts.iter().map(|p| p.l.as_ref()).collect()
+        self.parts.iter().map(|p| p.l.dense()).collect()
     }
     /// The largest jitter a factorization needed.
     pub fn jitter(&self) -> f64 {
@@ -161,7 +161,8 @@ impl Posterior {
                 let n = p.len();
                 let m = p.task_matrix.nrows();
                 // The factor `L`, and `L⁻¹` (row blocks) whether made yet or not. An adapted
-                // child shares its parent's blocks; each model counts them in full.
+                // child borders its parent's `L` (until it needs a dense one) and shares its
+                // `L⁻¹` blocks; each model counts both in full, an upper bound.
                 let inverse = n * (n + inverse::BLOCK_ROWS) / 2;
                 (n * n + inverse) * f + n * f + m * m * f + data(&p.data)
             })
