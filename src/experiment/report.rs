@@ -90,17 +90,20 @@ pub fn markdown(results: &Results, problem: &Problem) -> String {
         plan.preset.name(),
         plan.direction.name()
     );
+    let made = results.outcomes.len() - results.resumed;
+    let fits = if results.resumed == 0 {
+        format!("{made} fits in {:.0} s wall time", results.wall_seconds)
+    } else {
+        format!(
+            "{} fits, {made} of them in this run's {:.0} s wall time (the others recorded by an earlier run)",
+            results.outcomes.len(),
+            results.wall_seconds
+        )
+    };
     let _ = writeln!(
         md,
-        "R = {} draws per cell, seed {}, {} restarts × at most {} L-BFGS iterations per fit, {} threads; {} fits, {} of them in this run's {:.0} s wall time (the others recorded by an earlier run).\n",
-        plan.repeats,
-        plan.seed,
-        plan.restarts,
-        plan.max_iterations,
-        plan.threads,
-        results.outcomes.len(),
-        results.outcomes.len() - results.resumed,
-        results.wall_seconds
+        "R = {} draws per cell, seed {}, {} restarts × at most {} L-BFGS iterations per fit, {} threads; {fits}.\n",
+        plan.repeats, plan.seed, plan.restarts, plan.max_iterations, plan.threads,
     );
     let amounts: Vec<String> = plan
         .amounts_pct
