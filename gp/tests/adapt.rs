@@ -1,5 +1,7 @@
 //! Adaptation and conditioning against full recomputations: the Schur-complement objective, its
 //! gradient, the extended factor, and the child's predictions.
+//! The same checks when the known tasks are nearly identical are in
+//! `adapt_nearly_identical_tasks.rs`; the parent-and-new-task fixtures in `support/adapt.rs`.
 
 mod support;
 
@@ -10,56 +12,8 @@ use mtgp_gp::{
     AdaptOptions, FittedModel, GpError, Hyperparameters, ModelHyperparameters, NewTask,
     PredictOptions, TrainingData,
 };
+use support::adapt::parent_and_new;
 use support::{data, hyper, max_diff, se_ard, spec, task_kernel};
-
-/// A parent on tasks 0..3 of a 4-task set, and the rows of task 3 as the new task.
-fn parent_and_new(normalize: bool, k: usize) -> (FittedModel, NewTask, TrainingData) {
-    parent_and_new_with(data(4, 14, 2, 21), normalize, k, hyper(3, 2))
-}
-
-/// [`parent_and_new`] on the rows `all` (of four tasks) with the parent's hyperparameters `h`.
-fn parent_and_new_with(
-    all: TrainingData,
-    normalize: bool,
-    k: usize,
-    h: Hyperparameters,
-) -> (FittedModel, NewTask, TrainingData) {
-    let old: Vec<usize> = (0..all.len()).filter(|&i| all.tasks()[i] < 3).collect();
-    let new: Vec<usize> = (0..all.len())
-        .filter(|&i| all.tasks()[i] == 3)
-        .take(k)
-        .collect();
-    let pick = |idx: &[usize]| -> (Vec<f64>, Vec<f64>) {
-        (
-            idx.iter().flat_map(|&i| all.input(i).to_vec()).collect(),
-            idx.iter().map(|&i| all.outputs()[i]).collect(),
-        )
-    };
-    let (xo, yo) = pick(&old);
-    let old_data = TrainingData::new(
-        xo,
-        2,
-        old.iter().map(|&i| all.tasks()[i]).collect(),
-        yo,
-        all.task_names()[..3].to_vec(),
-        vec![],
-    )
-    .unwrap();
-    let model = FittedModel::new(
-        spec(ModelKind::Multitask, normalize),
-        old_data.clone(),
-        ModelHyperparameters::Shared(h),
-    )
-    .unwrap();
-    let (xn, yn) = pick(&new);
-    let task = NewTask {
-        name: "new".into(),
-        attributes: vec![],
-        inputs: xn,
-        outputs: yn,
-    };
-    (model, task, old_data)
-}
 
 /// `log N(y_n; K_no K_oo⁻¹ y_o, K_nn + σ² I − K_no K_oo⁻¹ K_on)` by explicit inverses, in the
 /// units of the raw numbers (normalize: false), with the new task's features `phi`.
@@ -296,129 +250,4 @@ fn adapt_errors() {
         post.adapt(task, AdaptOptions::default()),
         Err(GpError::EmptyTask { .. })
     ));
-}
-
-/// Four tasks of 14 rows each, all drawn from one function (task 0's of [`data`]): a new task
-/// as alike to the known ones as they are to each other.
-fn alike_tasks() -> TrainingData {
-    let one = data(1, 56, 2, 21);
-    let names = (0..4).map(|t| format!("load{t}")).collect();
-    let inputs = (0..one.len()).flat_map(|i| one.input(i).to_vec()).collect();
-    let tasks = (0..one.len()).map(|i| i / 14).collect();
-    TrainingData::new(inputs, 2, tasks, one.outputs().to_vec(), names, vec![]).unwrap()
-}
-
-/// Hyperparameters whose three tasks are nearly identical (features within 3e-3 of each other,
-/// task similarity ≥ 1 − 4e-6) and whose noise is small (1e-6): the old kernel matrix is then
-/// nearly singular along the directions that tell tasks apart. (Forming the Schur complement as
-/// `c_self K_x + σ² − Σ c_m c_m' Q_mm'` missed these tests by 1e-5 and more.)
-fn nearly_identical_tasks() -> Hyperparameters {
-    Hyperparameters {
-        noise_variance: 1e-6,
-        task_features: Some(vec![vec![0.2, 0.1], vec![0.2021, 0.1], vec![0.2, 0.1027]]),
-        ..hyper(3, 2)
-    }
-}
-
-/// `max |a − b| / max(|b|)`: a difference relative to the size of the reference values.
-fn relative_diff(a: &[f64], b: &[f64]) -> f64 {
-    let scale = b.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    max_diff(a, b) / scale
-}
-
-/// `max_i |a_i − b_i| / |b_i|`: each (positive) variance relative to itself.
-fn elementwise_relative_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(a, b)| (a - b).abs() / b.abs())
-        .fold(0.0, f64::max)
-}
-
-#[test]
-fn the_schur_objective_stays_exact_for_nearly_identical_tasks() {
-    for k in [2, 5, 8] {
-        let h = nearly_identical_tasks();
-        let (model, task, _) = parent_and_new_with(alike_tasks(), false, k, h.clone());
-        let post = model.posterior().unwrap();
-        for phi in [[0.2003, 0.1004], [0.2, 0.1], [0.25, 0.05]] {
-            let (value, _) = post.adapt_objective(&task, &phi).unwrap();
-            // log p(y_n | y_o) = log p(all) − log p(old), each by a Cholesky factorization.
-            let mut all_h = h.clone();
-            all_h.task_features.as_mut().unwrap().push(phi.to_vec());
-            let all = FittedModel::new(
-                spec(ModelKind::Multitask, false),
-                all_rows(&model, &task),
-                ModelHyperparameters::Shared(all_h),
-            )
-            .unwrap()
-            .posterior()
-            .unwrap();
-            let full = all.log_marginal_likelihood() - post.log_marginal_likelihood();
-            assert!(
-                (value - full).abs() < 1e-6 * (1.0 + full.abs()),
-                "k {k} phi {phi:?}: {value} vs {full}"
-            );
-        }
-    }
-}
-
-#[test]
-fn a_child_of_nearly_identical_tasks_predicts_as_a_model_built_with_all_rows() {
-    for k in 2..=8 {
-        let (model, task, _) =
-            parent_and_new_with(alike_tasks(), false, k, nearly_identical_tasks());
-        let post = model.posterior().unwrap();
-        let adapted = post.adapt(task.clone(), AdaptOptions::default()).unwrap();
-        let mut h = nearly_identical_tasks();
-        h.task_features = Some(adapted.model.task_features().unwrap());
-        let fresh = FittedModel::new(
-            spec(ModelKind::Multitask, false),
-            adapted.model.data().clone(),
-            ModelHyperparameters::Shared(h),
-        )
-        .unwrap()
-        .posterior()
-        .unwrap();
-        // The new task's own rows (where the variance is near the noise) and a grid.
-        let mut x = task.inputs.clone();
-        x.extend((0..10).map(|i| 0.3 * i as f64));
-        let opts = PredictOptions {
-            full_covariance: true,
-        };
-        for t in 0..4 {
-            let p = adapted.posterior.predict(t, &x, opts).unwrap();
-            let q = fresh.predict(t, &x, opts).unwrap();
-            let n = p.mean.len();
-            let diagonal = |c: &Option<Vec<f64>>| -> Vec<f64> {
-                let c = c.as_ref().unwrap();
-                (0..n).map(|i| c[i * n + i]).collect()
-            };
-            let (pd, qd) = (diagonal(&p.covariance), diagonal(&q.covariance));
-            assert!(qd.iter().all(|&v| v >= 0.0));
-            let diffs = [
-                relative_diff(&p.mean, &q.mean),
-                elementwise_relative_diff(&p.latent_variance, &q.latent_variance),
-                elementwise_relative_diff(&pd, &qd),
-            ];
-            assert!(
-                diffs.iter().all(|&d| d < 1e-6),
-                "k {k} task {t}: mean, variance, covariance diagonal differ by {diffs:?}"
-            );
-        }
-    }
-}
-
-/// The parent's rows followed by `task`'s as a new task.
-fn all_rows(model: &FittedModel, task: &NewTask) -> TrainingData {
-    let old = model.data();
-    let dim = old.dim();
-    let mut inputs: Vec<f64> = (0..old.len()).flat_map(|i| old.input(i).to_vec()).collect();
-    inputs.extend(&task.inputs);
-    let mut tasks = old.tasks().to_vec();
-    tasks.extend(std::iter::repeat_n(old.task_count(), task.outputs.len()));
-    let mut outputs = old.outputs().to_vec();
-    outputs.extend(&task.outputs);
-    let mut names = old.task_names().to_vec();
-    names.push(task.name.clone());
-    TrainingData::new(inputs, dim, tasks, outputs, names, vec![]).unwrap()
 }

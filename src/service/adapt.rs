@@ -2,6 +2,8 @@
 //! parent's cached factor (`optimize: "new_task"` or `"none"`), or a queued full retrain (`"all"`).
 //! The new task and its rows go into the dataset in the same transaction as the child model.
 
+mod records;
+
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
@@ -17,11 +19,10 @@ use super::types::{AdaptMode, AdaptRequest, ModelView};
 use super::validate::Limits;
 use super::{FieldError, Service, ServiceError, ServiceResult, blocking};
 use crate::jobs::TrainingSnapshot;
-use crate::jobs::report::{finite_or_null, hyperparameters_view};
-use crate::jobs::snapshot::OutputSnapshot;
-use crate::store::models::{ModelOutput, NewModel, ReadyModel};
+use crate::store::models::{NewModel, ReadyModel};
 use crate::store::new_id;
 use crate::store::observations::{NewObservation, NewTaskRow};
+use records::{AdaptedRecords, adapted_records};
 
 /// What an adaptation made.
 pub enum AdaptOutcome {
@@ -335,67 +336,6 @@ fn adapt_outputs(
         a.map_err(|_| ServiceError::Internal(anyhow::anyhow!("an adaptation thread panicked")))??;
     adapted.extend(b?);
     Ok(adapted)
-}
-
-/// What the store and the cache get of an adaptation, built off the runtime.
-struct AdaptedRecords {
-    outputs: Vec<ModelOutput>,
-    /// The child's training snapshot, as JSON.
-    snapshot: String,
-    reports: BTreeMap<String, Value>,
-    posteriors: Vec<(String, mtgp_gp::Posterior)>,
-}
-
-/// Reports, stored fitted outputs and the snapshot of adapted outputs. Blocking: the JSON of
-/// `n` rows per output.
-fn adapted_records(
-    inputs: &[String],
-    adapted: Vec<(String, Adapted)>,
-    seconds: f64,
-    optimized: bool,
-) -> ServiceResult<AdaptedRecords> {
-    let internal = |e: serde_json::Error| ServiceError::Internal(e.into());
-    let mut outputs = Vec::new();
-    let mut reports = BTreeMap::new();
-    let mut snapshot = TrainingSnapshot {
-        inputs: inputs.to_vec(),
-        outputs: BTreeMap::new(),
-    };
-    let mut posteriors = Vec::new();
-    for (name, a) in adapted {
-        let fm = &a.model;
-        // The child's own factor gives the likelihood; `fm.log_marginal_likelihood()` would
-        // factor the covariance again.
-        let report = json!({
-            "hyperparameters": hyperparameters_view(fm.hyperparameters(), fm.data().task_names()),
-            "objective": finite_or_null(a.report.objective),
-            "log_marginal_likelihood": finite_or_null(a.posterior.log_marginal_likelihood()),
-            "n": fm.data().len(),
-            "seconds": seconds,
-            "restarts": [],
-            "adaptation": {"optimized": optimized, "starts": a.report.starts},
-        });
-        outputs.push(ModelOutput {
-            output: name.clone(),
-            fitted: serde_json::to_string(fm).map_err(internal)?,
-            report: report.to_string(),
-        });
-        snapshot.outputs.insert(
-            name.clone(),
-            OutputSnapshot {
-                spec: fm.spec().clone(),
-                data: fm.data().clone(),
-            },
-        );
-        reports.insert(name.clone(), report);
-        posteriors.push((name, a.posterior));
-    }
-    Ok(AdaptedRecords {
-        outputs,
-        snapshot: serde_json::to_string(&snapshot).map_err(internal)?,
-        reports,
-        posteriors,
-    })
 }
 
 #[cfg(test)]

@@ -3,6 +3,8 @@
 //! path.
 #![allow(dead_code, clippy::needless_range_loop)]
 
+pub mod adapt;
+
 use faer::Mat;
 use faer::linalg::solvers::DenseSolveCore;
 use mtgp_gp::spec::{DataKernel, ModelKind, ModelSpec, NoiseModel, Objective, TaskSimilarity};
