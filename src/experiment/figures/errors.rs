@@ -4,8 +4,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::padded;
 use super::plot_error;
+use super::{clipped, padded};
 use crate::experiment::Results;
 use crate::experiment::protocol::{Direction, Method};
 use crate::experiment::report::{nll_of, rmse_of};
@@ -41,12 +41,32 @@ pub(super) fn errors_figure(results: &Results, method: Method, path: &Path) -> a
                 (amount, points)
             })
             .collect();
-        let y_range = padded(series.iter().flat_map(|(_, s)| s.iter().map(|p| p.1)));
-        let metric = if is_nll {
+        // nLL per row in nats: an axis 20 nats tall from the best mean shows every ordinary
+        // difference; RMSE stays whole, as in the thesis.
+        let means = series.iter().flat_map(|(_, s)| s.iter().map(|p| p.1));
+        let (y_range, clipped) = if is_nll {
+            clipped(means, 20.0)
+        } else {
+            (padded(means), false)
+        };
+        let top = y_range.end;
+        // Off-scale means sit on the top edge as triangles labelled with their value.
+        let series: Vec<(u32, Vec<(f64, f64)>, Vec<(f64, f64)>)> = series
+            .into_iter()
+            .map(|(amount, points)| {
+                let off: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.1 > top).collect();
+                let shown = points.into_iter().map(|(x, y)| (x, y.min(top))).collect();
+                (amount, shown, off)
+            })
+            .collect();
+        let mut metric = if is_nll {
             "validation nLL".to_string()
         } else {
             format!("validation RMSE ({unit})")
         };
+        if clipped {
+            metric.push_str(" (axis clipped)");
+        }
         let mut chart = ChartBuilder::on(area)
             .caption(format!("{}: {metric}", method.name()), ("sans-serif", 18))
             .margin(12)
@@ -62,7 +82,7 @@ pub(super) fn errors_figure(results: &Results, method: Method, path: &Path) -> a
             .x_label_formatter(&|x| format!("{x:.0}"))
             .draw()
             .map_err(plot_error)?;
-        for (k, (amount, points)) in series.into_iter().enumerate() {
+        for (k, (amount, points, off)) in series.into_iter().enumerate() {
             let color = Palette99::pick(k).to_rgba();
             chart
                 .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))
@@ -70,7 +90,23 @@ pub(super) fn errors_figure(results: &Results, method: Method, path: &Path) -> a
                 .label(format!("{amount} %"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
             chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .draw_series(
+                    points
+                        .iter()
+                        .filter(|p| p.1 < top)
+                        .map(|&p| Circle::new(p, 3, color.filled())),
+                )
+                .map_err(plot_error)?;
+            chart
+                .draw_series(off.iter().map(|&(x, y)| {
+                    EmptyElement::at((x, top))
+                        + TriangleMarker::new((0, 0), 6, color.filled())
+                        + Text::new(
+                            format!("{y:.3e}"),
+                            (8, 2 + 12 * k as i32),
+                            ("sans-serif", 11),
+                        )
+                }))
                 .map_err(plot_error)?;
         }
         chart

@@ -85,6 +85,25 @@ pub(super) fn plot_error<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plotting: {e:?}")
 }
 
+/// A y range for nLL means, of which a few may be off by orders of magnitude (one overconfident
+/// draw gives a mean in the thousands where the rest are near −5): [`padded`] over the values up to
+/// `max(q₇₅ + 3·(q₇₅ − min), min + min_span)`, and whether some value lies above that (drawn
+/// clipped at the top). `min_span` keeps ordinary spreads whole when the bulk is tight.
+pub(super) fn clipped(
+    values: impl IntoIterator<Item = f64>,
+    min_span: f64,
+) -> (std::ops::Range<f64>, bool) {
+    let mut v: Vec<f64> = values.into_iter().filter(|v| v.is_finite()).collect();
+    if v.len() < 4 {
+        return (padded(v), false);
+    }
+    v.sort_by(f64::total_cmp);
+    let (lo, q75) = (v[0], v[(3 * (v.len() - 1)) / 4]);
+    let cap = (q75 + 3.0 * (q75 - lo)).max(lo + min_span);
+    let clipped = v.last().is_some_and(|&hi| hi > cap);
+    (padded(v.into_iter().filter(|&x| x <= cap)), clipped)
+}
+
 /// `lo..hi` widened by 5 % (or by 1 when flat) so lines do not sit on the frame.
 pub(super) fn padded(values: impl IntoIterator<Item = f64>) -> std::ops::Range<f64> {
     let (lo, hi) = values
@@ -128,4 +147,27 @@ pub(super) fn curve(inputs: &[f64], outputs: &[f64]) -> Vec<(f64, f64)> {
         .collect();
     points.sort_by(|a, b| a.0.total_cmp(&b.0));
     points
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clipped;
+
+    #[test]
+    fn an_outlying_mean_is_clipped_and_ordinary_spreads_are_not() {
+        let typical = [-5.9, -5.7, -5.6, -5.5, -5.2, -4.9, -0.1, 6.9];
+        let (range, clip) = clipped(typical, 20.0);
+        assert!(!clip);
+        assert!(range.start < -5.9 && range.end > 6.9);
+
+        let with_outlier = typical.iter().copied().chain([10461.4, 118.1]);
+        let (range, clip) = clipped(with_outlier, 20.0);
+        assert!(clip);
+        assert!(
+            range.end > 6.9 && range.end < 20.0,
+            "the axis ends past the bulk, not at {}",
+            range.end
+        );
+        assert!(range.start < -5.9);
+    }
 }
