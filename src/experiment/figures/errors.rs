@@ -10,6 +10,9 @@ use crate::experiment::Results;
 use crate::experiment::protocol::{Direction, Method};
 use crate::experiment::report::{nll_of, rmse_of};
 
+/// (previously seen tasks, mean) pairs of one amount.
+type Points = Vec<(f64, f64)>;
+
 /// Fig. 3.8: mean validation nLL and RMSE against the number of previously seen tasks.
 pub(super) fn errors_figure(results: &Results, method: Method, path: &Path) -> anyhow::Result<()> {
     let plan = &results.plan;
@@ -21,7 +24,7 @@ pub(super) fn errors_figure(results: &Results, method: Method, path: &Path) -> a
         Direction::Inverse => "bar",
     };
     for (area, is_nll) in panels.iter().zip([true, false]) {
-        let series: Vec<(u32, Vec<(f64, f64)>)> = plan
+        let series: Vec<(u32, Points)> = plan
             .amounts_pct
             .iter()
             .map(|&amount| {
@@ -51,7 +54,7 @@ pub(super) fn errors_figure(results: &Results, method: Method, path: &Path) -> a
         };
         let top = y_range.end;
         // Off-scale means sit on the top edge as triangles labelled with their value.
-        let series: Vec<(u32, Vec<(f64, f64)>, Vec<(f64, f64)>)> = series
+        let series: Vec<(u32, Points, Points)> = series
             .into_iter()
             .map(|(amount, points)| {
                 let off: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.1 > top).collect();
