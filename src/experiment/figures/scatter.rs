@@ -109,14 +109,85 @@ pub(super) fn features_figure(results: &Results, path: &Path) -> anyhow::Result<
         .y_desc("feature 2")
         .draw()
         .map_err(plot_error)?;
-    for (f, name) in features.iter().zip(names) {
-        let at = (coordinate(f, 0), coordinate(f, 1));
+    let points: Vec<(f64, f64)> = features
+        .iter()
+        .map(|f| (coordinate(f, 0), coordinate(f, 1)))
+        .collect();
+    let pixels: Vec<(i32, i32)> = points.iter().map(|p| chart.backend_coord(p)).collect();
+    let (_, rows) = chart.plotting_area().get_pixel_range();
+    let offsets = label_offsets(&pixels, (rows.start + rows.end) / 2);
+    for ((&at, name), &(dx, dy)) in points.iter().zip(names).zip(&offsets) {
+        // A label moved off its point (tasks with near-equal features) gets a leader line.
+        let leader = if dy == -14 {
+            vec![]
+        } else {
+            vec![(0, 0), (dx, dy + 7)]
+        };
         chart
             .draw_series([EmptyElement::at(at)
                 + Circle::new((0, 0), 4, BLUE.filled())
-                + Text::new(name.clone(), (6, -14), ("sans-serif", 14))])
+                + PathElement::new(leader, BLACK.mix(0.4))
+                + Text::new(name.clone(), (dx, dy), ("sans-serif", 14))])
             .map_err(plot_error)?;
     }
     root.present().map_err(plot_error)?;
     Ok(true)
+}
+
+/// Pixel offsets of the points' labels, (6, −14) unless that overlaps a label placed before: then
+/// moved in 15-pixel steps until free (towards the middle row `middle` of the plot, so a stack does
+/// not leave the frame), keeping tasks with near-equal features readable.
+fn label_offsets(pixels: &[(i32, i32)], middle: i32) -> Vec<(i32, i32)> {
+    const WIDTH: i32 = 48;
+    const HEIGHT: i32 = 15;
+    let mut order: Vec<usize> = (0..pixels.len()).collect();
+    // Placed from the frame inwards: the bottom half from the bottom up, the top half downwards.
+    order.sort_by_key(|&i| {
+        let (x, y) = pixels[i];
+        (y <= middle, if y > middle { -y } else { y }, x)
+    });
+    let mut placed: Vec<(i32, i32)> = Vec::new();
+    let mut offsets = vec![(6, -14); pixels.len()];
+    for i in order {
+        let (x, y) = pixels[i];
+        let step = if y > middle { -HEIGHT } else { HEIGHT };
+        let mut dy = -14;
+        while placed
+            .iter()
+            .any(|&(px, py)| (px - (x + 6)).abs() < WIDTH && (py - (y + dy)).abs() < HEIGHT)
+        {
+            dy += step;
+        }
+        placed.push((x + 6, y + dy));
+        offsets[i] = (6, dy);
+    }
+    offsets
+}
+
+#[cfg(test)]
+mod tests {
+    use super::label_offsets;
+
+    #[test]
+    fn labels_of_near_points_do_not_overlap_and_lone_ones_stay_put() {
+        let pixels = [(100, 300), (102, 301), (101, 303), (400, 50)];
+        let offsets = label_offsets(&pixels, 200);
+        assert_eq!(offsets[3], (6, -14));
+        // Below the middle the stack grows upwards, into the frame.
+        assert!(offsets[..3].iter().all(|&(_, dy)| dy <= -14));
+        let boxes: Vec<(i32, i32)> = pixels
+            .iter()
+            .zip(&offsets)
+            .map(|(&(x, y), &(dx, dy))| (x + dx, y + dy))
+            .collect();
+        for a in 0..3 {
+            for b in a + 1..3 {
+                let (pa, pb) = (boxes[a], boxes[b]);
+                assert!(
+                    (pa.1 - pb.1).abs() >= 15,
+                    "labels {a} and {b} overlap: {boxes:?}"
+                );
+            }
+        }
+    }
 }
