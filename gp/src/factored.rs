@@ -8,6 +8,7 @@ use std::sync::{Arc, OnceLock};
 use faer::{Mat, Par};
 
 use crate::lower::LowerFactor;
+use crate::predict::PredictOptions;
 use crate::predict::inverse::{InverseFactor, PendingExtension};
 
 use crate::kernel::data::{correlation, scale_inputs, sq_dist};
@@ -126,10 +127,10 @@ impl Factored {
     /// `L⁻¹ b` for `b` of `n × p`: through the kept inverse for a few points (independent row
     /// blocks, two threads), a triangular solve in place otherwise (a matrix right-hand side keeps
     /// the solve busy enough that the inverse gains nothing, and the solve needs no inversion).
-    pub fn solve_lower(&self, b: Mat<f64>) -> Mat<f64> {
+    pub fn solve_lower(&self, b: Mat<f64>, concurrent: bool) -> Mat<f64> {
         if b.ncols() <= INVERSE_MAX_POINTS {
             let mut out = Mat::<f64>::zeros(b.nrows(), b.ncols());
-            self.inverse().apply(b.as_ref(), out.as_mut());
+            self.inverse().apply(b.as_ref(), out.as_mut(), concurrent);
             out
         } else {
             // One thread: two were slower at 1,000 points on the shared two cores (bench
@@ -207,7 +208,7 @@ impl Factored {
         c_self: f64,
         noise: f64,
         x: &[f64],
-        full_covariance: bool,
+        options: PredictOptions,
     ) -> RawPrediction {
         let dim = self.data.dim();
         let p = x.len() / dim;
@@ -218,13 +219,13 @@ impl Factored {
                 col.iter().zip(&self.alpha).map(|(k, a)| k * a).sum()
             })
             .collect();
-        let v = self.solve_lower(v);
+        let v = self.solve_lower(v, options.concurrent);
         let prior = c_self * self.h.signal_variance;
         let latent: Vec<f64> = (0..p)
             .map(|j| (prior - v.col(j).squared_norm_l2()).max(0.0))
             .collect();
         let noisy = latent.iter().map(|s| s + noise).collect();
-        let covariance = full_covariance.then(|| {
+        let covariance = options.full_covariance.then(|| {
             let mut cov = covariance::data_cross(&self.spec, &self.h, x, x, dim);
             for j in 0..p {
                 for i in 0..p {

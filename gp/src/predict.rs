@@ -2,6 +2,7 @@
 //! (Owner: model work.)
 
 pub(crate) mod inverse;
+mod second_thread;
 
 use crate::factored::{Factored, RawPrediction};
 use crate::{FittedModel, GpError, ModelKind, TaskSimilarity, TrainingData, covariance};
@@ -11,6 +12,12 @@ use crate::{FittedModel, GpError, ModelKind, TaskSimilarity, TrainingData, covar
 pub struct PredictOptions {
     /// Also the full latent covariance of the points.
     pub full_covariance: bool,
+    /// The caller runs other predictions at the same time (several outputs on several threads,
+    /// say). A prediction of a few points against a large factor (n ≥ 640) reads half of the
+    /// factor on a second thread: by default a kept one, which answers a prediction alone fastest
+    /// (it is awake: waking rayon's pool costs about 90 µs, as long as the half it saves); with
+    /// this set, rayon's pool, whose work stealing balances many concurrent predictions better.
+    pub concurrent: bool,
 }
 
 /// Predictions at `p` points, original units.
@@ -96,7 +103,7 @@ impl Posterior {
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[part];
         let (c, c_self) = gp.task_row(local);
-        let raw = gp.predict(&c, c_self, gp.noise(local), &x, options.full_covariance);
+        let raw = gp.predict(&c, c_self, gp.noise(local), &x, options);
         Ok(self.to_original(raw))
     }
 
@@ -123,7 +130,7 @@ impl Posterior {
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[0];
         let (c, c_self) = unseen_task_row(gp, attributes, None)?;
-        let raw = gp.predict(&c, c_self, gp.h.noise_variance, &x, options.full_covariance);
+        let raw = gp.predict(&c, c_self, gp.h.noise_variance, &x, options);
         Ok(self.to_original(raw))
     }
 

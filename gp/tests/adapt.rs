@@ -123,6 +123,7 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
         let x: Vec<f64> = (0..10).map(|i| 0.3 * i as f64).collect();
         let opts = PredictOptions {
             full_covariance: true,
+            concurrent: false,
         };
         for t in 0..4 {
             let p = adapted.posterior.predict(t, &x, opts).unwrap();

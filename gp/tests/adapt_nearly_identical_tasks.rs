@@ -97,6 +97,7 @@ fn a_child_of_nearly_identical_tasks_predicts_as_a_model_built_with_all_rows() {
         x.extend((0..10).map(|i| 0.3 * i as f64));
         let opts = PredictOptions {
             full_covariance: true,
+            concurrent: false,
         };
         for t in 0..4 {
             let p = adapted.posterior.predict(t, &x, opts).unwrap();

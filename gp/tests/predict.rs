@@ -11,6 +11,7 @@ use support::{Dense, data, hyper, max_diff, rows, spec};
 
 const FULL: PredictOptions = PredictOptions {
     full_covariance: true,
+    concurrent: false,
 };
 
 fn points(dim: usize) -> Vec<f64> {

@@ -12,6 +12,7 @@ use support::{data, hyper, max_diff, spec};
 
 const OPTS: PredictOptions = PredictOptions {
     full_covariance: false,
+    concurrent: false,
 };
 
 fn descriptors_model(d: TrainingData) -> FittedModel {

@@ -186,14 +186,18 @@ fn solve_group(group: &[Job]) -> Vec<Answer> {
         .collect();
     let dim = model.inputs.len().max(1);
     let task = group[0].task;
+    // Each output's solve reads its own factor: two threads read two factors at once.
+    let (first, second) = model.outputs.split_at(model.outputs.len() / 2);
+    let options = PredictOptions {
+        concurrent: !first.is_empty(),
+        ..PredictOptions::default()
+    };
     let predict = |outputs: &[(String, Posterior)]| -> Vec<Result<Prediction, GpError>> {
         outputs
             .iter()
-            .map(|(_, post)| post.predict(task, &stacked, PredictOptions::default()))
+            .map(|(_, post)| post.predict(task, &stacked, options))
             .collect()
     };
-    // Each output's solve reads its own factor: two threads read two factors at once.
-    let (first, second) = model.outputs.split_at(model.outputs.len() / 2);
     let results = std::thread::scope(|scope| {
         let other = scope.spawn(|| predict(first));
         let mine = predict(second);

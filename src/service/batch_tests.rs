@@ -128,6 +128,7 @@ async fn full_covariance_and_large_requests_bypass_the_queue() {
     let (task, points) = request(3);
     let options = PredictOptions {
         full_covariance: true,
+        concurrent: false,
     };
     let answer = batcher
         .predict(model.clone(), task, points.clone(), options)

@@ -103,6 +103,7 @@ impl Service {
         }
         let options = PredictOptions {
             full_covariance: req.full_covariance,
+            ..PredictOptions::default()
         };
         let p = req.inputs.len();
         let predictions = match task_index(&model, &req.task, "task") {

@@ -17,6 +17,8 @@ use faer::linalg::triangular_inverse::invert_lower_triangular;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
+use super::second_thread;
+
 /// Rows per block.
 pub(crate) const BLOCK_ROWS: usize = 64;
 
@@ -124,33 +126,54 @@ impl InverseFactor {
         Self { blocks }
     }
 
-    /// `out = L⁻¹ b` for `b` and `out` of `n × p`; on two threads for large factors.
-    pub fn apply(&self, b: MatRef<'_, f64>, out: MatMut<'_, f64>) {
+    /// The block index that divides the stored numbers most evenly (`1..blocks`): a one-point
+    /// product is bound by reading them, so the two threads' times are in their ratio.
+    fn balanced_split(&self) -> usize {
+        let total = self.stored();
+        let mut before = 0;
+        let mut best = (usize::MAX, 1);
+        for (i, blk) in self.blocks.iter().enumerate().take(self.blocks.len() - 1) {
+            before += blk.data.len();
+            let imbalance = before.abs_diff(total - before);
+            if imbalance < best.0 {
+                best = (imbalance, i + 1);
+            }
+        }
+        best.1
+    }
+
+    /// `out = L⁻¹ b` for `b` and `out` of `n × p`, for large factors on two threads: this one and
+    /// the kept second one, or for a `concurrent` caller two of rayon's pool.
+    pub fn apply(&self, b: MatRef<'_, f64>, out: MatMut<'_, f64>, concurrent: bool) {
         let n = self.len();
         assert!(b.nrows() == n && out.nrows() == n && b.ncols() == out.ncols());
         if n < TWO_THREADS_FROM_ROWS || self.blocks.len() < 2 {
             apply_blocks(&self.blocks, b, out);
             return;
         }
-        // Split where half of the stored numbers lie on each side.
-        let half = self.stored() / 2;
-        let mut seen = 0;
-        let split = self
-            .blocks
-            .iter()
-            .position(|blk| {
-                seen += blk.data.len();
-                seen >= half
-            })
-            .map_or(self.blocks.len() - 1, |i| i + 1)
-            .clamp(1, self.blocks.len() - 1);
+        let split = self.balanced_split();
         let (early, late) = self.blocks.split_at(split);
         let at = late[0].first;
-        let (top, bottom) = out.split_at_row_mut(at);
-        rayon::join(
+        let (top, mut bottom) = out.split_at_row_mut(at);
+        if concurrent {
+            rayon::join(
+                || apply_blocks(early, b, top),
+                || apply_blocks_offset(late, b, bottom, at),
+            );
+            return;
+        }
+        // The kept thread's half owns what it reads: shared blocks and a copy of `b`.
+        let late = late.to_vec();
+        let rhs = b.to_owned();
+        let (late_rows, ()) = second_thread::on_two_threads(
+            move || {
+                let mut rows = Mat::<f64>::zeros(n - at, rhs.ncols());
+                apply_blocks_offset(&late, rhs.as_ref(), rows.as_mut(), at);
+                rows
+            },
             || apply_blocks(early, b, top),
-            || apply_blocks_offset(late, b, bottom, at),
         );
+        bottom.copy_from(&late_rows);
     }
 }
 
@@ -175,5 +198,56 @@ fn apply_blocks_offset(
             1.0,
             Par::Seq,
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_two_threads_get_the_most_even_split_of_the_stored_numbers() {
+        for n in [640, 1000, 1296, 1302] {
+            let inv = InverseFactor::new(Mat::<f64>::identity(n, n).as_ref());
+            let sizes: Vec<usize> = inv.blocks.iter().map(|b| b.data.len()).collect();
+            let imbalance = |split: usize| {
+                let before: usize = sizes[..split].iter().sum();
+                before.abs_diff(inv.stored() - before)
+            };
+            let chosen = inv.balanced_split();
+            assert!(
+                (1..sizes.len()).contains(&chosen),
+                "n = {n}: split {chosen}"
+            );
+            let best = (1..sizes.len()).map(imbalance).min().unwrap();
+            assert_eq!(imbalance(chosen), best, "n = {n}");
+        }
+    }
+
+    #[test]
+    fn a_split_product_equals_the_dense_inverse_times_b() {
+        let n = 1296;
+        // A well-conditioned lower factor with distinct entries, so a misplaced row would show.
+        let l = Mat::<f64>::from_fn(n, n, |i, j| match i.cmp(&j) {
+            std::cmp::Ordering::Equal => 2.0 + (i % 7) as f64 * 0.1,
+            std::cmp::Ordering::Greater => 0.3 * ((i * 31 + j * 17) % 13) as f64 / (n as f64),
+            std::cmp::Ordering::Less => 0.0,
+        });
+        let inv = InverseFactor::new(l.as_ref());
+        for (p, concurrent) in [(1, false), (3, false), (1, true), (3, true)] {
+            let b = Mat::<f64>::from_fn(n, p, |i, j| ((i + 5 * j) as f64 * 0.37).sin());
+            let mut out = Mat::<f64>::zeros(n, p);
+            inv.apply(b.as_ref(), out.as_mut(), concurrent);
+            // L · out must give back b.
+            let back = &l * &out;
+            let worst = (0..p)
+                .flat_map(|j| (0..n).map(move |i| (i, j)))
+                .map(|(i, j)| (back[(i, j)] - b[(i, j)]).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-12,
+                "p = {p}, {concurrent}: |L·(L⁻¹b) − b| = {worst:e}"
+            );
+        }
     }
 }
