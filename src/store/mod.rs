@@ -46,6 +46,54 @@ impl From<serde_json::Error> for StoreError {
     }
 }
 
+/// How long [`Store::connect`] keeps retrying an open that finds the database locked.
+pub const OPEN_RETRY_FOR: Duration = Duration::from_secs(30);
+
+/// Why one attempt to open the database failed: locked by another opener (worth retrying), or
+/// anything else.
+enum OpenError {
+    Busy(sqlx::Error),
+    Failed(StoreError),
+}
+
+impl OpenError {
+    fn from_sqlx(e: sqlx::Error) -> Self {
+        if is_busy(&e) {
+            OpenError::Busy(e)
+        } else {
+            OpenError::Failed(e.into())
+        }
+    }
+
+    fn from_migrate(e: sqlx::migrate::MigrateError) -> Self {
+        match e {
+            sqlx::migrate::MigrateError::Execute(e)
+            | sqlx::migrate::MigrateError::ExecuteMigration(e, _)
+                if is_busy(&e) =>
+            {
+                OpenError::Busy(e)
+            }
+            e => OpenError::Failed(StoreError::Other(e.into())),
+        }
+    }
+}
+
+impl From<StoreError> for OpenError {
+    fn from(e: StoreError) -> Self {
+        OpenError::Failed(e)
+    }
+}
+
+/// SQLITE_BUSY or SQLITE_LOCKED, extended codes included (the primary code is the low byte).
+fn is_busy(e: &sqlx::Error) -> bool {
+    let sqlx::Error::Database(db) = e else {
+        return false;
+    };
+    db.code()
+        .and_then(|c| c.parse::<i32>().ok())
+        .is_some_and(|c| matches!(c & 0xff, 5 | 6))
+}
+
 /// Maps a unique-constraint violation to [`StoreError::Conflict`] with `message`.
 pub(crate) fn on_unique(e: sqlx::Error, message: impl FnOnce() -> String) -> StoreError {
     match &e {
@@ -63,8 +111,31 @@ pub struct Store {
 impl Store {
     /// Opens (creating the file if missing) and migrates the database at `url`, in WAL mode with
     /// foreign keys on.
+    ///
+    /// Several processes may open a fresh file at once (`serve` and `worker` started together).
+    /// Switching a new file to WAL takes an exclusive lock that SQLite's busy timeout does not
+    /// wait for, so the losers get "database is locked" at once; such an open is retried for up
+    /// to [`OPEN_RETRY_FOR`] rather than failing the process.
     pub async fn connect(url: &str) -> Result<Self, StoreError> {
-        let options = SqliteConnectOptions::from_str(url)?
+        let deadline = tokio::time::Instant::now() + OPEN_RETRY_FOR;
+        let mut pause = Duration::from_millis(5);
+        loop {
+            match Self::open_once(url).await {
+                Err(OpenError::Busy(e)) if tokio::time::Instant::now() < deadline => {
+                    tracing::debug!(error = %e, "database busy while opening; retrying");
+                    tokio::time::sleep(pause).await;
+                    pause = (pause * 2).min(Duration::from_millis(200));
+                }
+                Err(OpenError::Busy(e)) => return Err(e.into()),
+                Err(OpenError::Failed(e)) => return Err(e),
+                Ok(store) => return Ok(store),
+            }
+        }
+    }
+
+    async fn open_once(url: &str) -> Result<Self, OpenError> {
+        let options = SqliteConnectOptions::from_str(url)
+            .map_err(StoreError::from)?
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
             // `Full` syncs the WAL at every commit, so an acknowledged write survives a power
@@ -78,17 +149,28 @@ impl Store {
         let pool = SqlitePoolOptions::new()
             .max_connections(8)
             .connect_with(options)
-            .await?;
-        // Several processes may open a fresh file at once (`serve` and `worker`): migrate under
-        // the write lock, so one applies the migrations and the others then find them applied.
-        let mut lock = pool.begin_with("BEGIN IMMEDIATE").await?;
-        // (`run_direct` is `run` on a connection; `run(&mut *lock)` makes this future fail the
-        // `Send` check of `tokio::spawn`, see sqlx's comment on it.)
-        sqlx::migrate!("./migrations")
-            .run_direct(None, &mut *lock, false)
             .await
-            .map_err(|e| StoreError::Other(e.into()))?;
-        lock.commit().await?;
+            .map_err(OpenError::from_sqlx)?;
+        // Migrate under the write lock, so one opener applies the migrations and the others then
+        // find them applied.
+        let migrated = async {
+            let mut lock = pool
+                .begin_with("BEGIN IMMEDIATE")
+                .await
+                .map_err(OpenError::from_sqlx)?;
+            // (`run_direct` is `run` on a connection; `run(&mut *lock)` makes this future fail
+            // the `Send` check of `tokio::spawn`, see sqlx's comment on it.)
+            sqlx::migrate!("./migrations")
+                .run_direct(None, &mut *lock, false)
+                .await
+                .map_err(OpenError::from_migrate)?;
+            lock.commit().await.map_err(OpenError::from_sqlx)
+        }
+        .await;
+        if let Err(e) = migrated {
+            pool.close().await;
+            return Err(e);
+        }
         Ok(Self { pool })
     }
 

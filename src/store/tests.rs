@@ -320,23 +320,27 @@ async fn dead_owners_jobs_fail_once_their_attempts_run_out() {
     assert!(m.error.unwrap().contains("interrupted"));
 }
 
+/// Switching a fresh file to WAL fails at once, without waiting, for every opener but one; before
+/// `connect` retried that, three runs of these 100 rounds in four lost an opener to "database is locked".
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn processes_opening_a_fresh_file_at_once_all_find_it_migrated() {
-    let dir = tempfile::tempdir().unwrap();
-    let url = format!("sqlite://{}", dir.path().join("fresh.db").display());
-    let opening: Vec<_> = (0..4)
-        .map(|_| {
-            let url = url.clone();
-            tokio::spawn(async move { Store::connect(&url).await })
-        })
-        .collect();
-    for o in opening {
-        let store = o
-            .await
-            .unwrap()
-            .expect("every opener migrates or finds it migrated");
-        assert!(store.datasets().await.unwrap().is_empty());
-        store.close().await;
+    for _round in 0..100 {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("fresh.db").display());
+        let opening: Vec<_> = (0..4)
+            .map(|_| {
+                let url = url.clone();
+                tokio::spawn(async move { Store::connect(&url).await })
+            })
+            .collect();
+        for o in opening {
+            let store = o
+                .await
+                .unwrap()
+                .expect("every opener migrates or finds it migrated");
+            assert!(store.datasets().await.unwrap().is_empty());
+            store.close().await;
+        }
     }
 }
 
