@@ -7,7 +7,7 @@
 #
 # Optimizer budget per fit: `small` 3 restarts × at most 200 L-BFGS iterations, `big` 1 start × at
 # most 50 (docs/experiments.md says why). A stopped run carries on where it stopped (`--resume`):
-# re-run the script. On two idle cores the whole record takes about two and a half hours.
+# re-run the script. On two idle cores the whole record takes under two hours.
 #
 # Usage: scripts/experiments.sh
 # Environment: MTGP_BIN (a prebuilt binary: skips the release build), THREADS (default all cores).

@@ -4,6 +4,7 @@
 pub mod config;
 pub mod dashboard;
 pub mod experiment;
+pub mod float_mode;
 pub mod http;
 pub mod jobs;
 pub mod service;

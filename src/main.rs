@@ -28,6 +28,11 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
+    // Before any thread exists, so that every thread inherits the mode (see `float_mode`).
+    mtgp::float_mode::with_subnormals_flushed(run)
+}
+
+fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Serve(args) => mtgp::serve_from_args(args),
         Command::Worker(args) => mtgp::worker_from_args(args),
