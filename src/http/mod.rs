@@ -2,6 +2,7 @@
 //! OpenAPI document. Handlers are thin: extract, one service call, respond.
 
 pub mod auth;
+pub mod connection;
 pub mod dashboard;
 pub mod datasets;
 pub mod error;
@@ -72,6 +73,7 @@ pub fn app(service: Service, settings: &HttpSettings) -> Router {
                     tracing::info_span!("request", request_id = %id, method = %req.method(), uri = %req.uri())
                 }))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
+                .layer(middleware::from_fn(connection::close_when_body_unread))
                 .layer(middleware::from_fn(record_metrics))
                 .layer(middleware::from_fn_with_state(guard, auth::authenticate))
                 .layer(middleware::from_fn_with_state(settings.timeout, timeout::request_timeout))

@@ -108,6 +108,8 @@ async fn predictions_past_the_concurrency_limit_are_shed_with_503_and_retry_afte
 
     let resp = app.post(&predict, &one).await;
     assert_eq!(resp.headers()["retry-after"], "3");
+    // Shed before its body was read, so the connection is not kept for the client's next request.
+    assert_eq!(resp.headers()["connection"], "close");
     let body = problem(resp, 503, "max_concurrent_predictions").await;
     assert!(
         body["detail"]
@@ -130,7 +132,10 @@ async fn predictions_past_the_concurrency_limit_are_shed_with_503_and_retry_afte
     app.get_json(&format!("/v1/models/{id}"), 200).await;
 
     drop(gate);
-    assert_eq!(held.await.unwrap().status(), 200);
+    let admitted = held.await.unwrap();
+    assert_eq!(admitted.status(), 200);
+    // A request whose body was read keeps its connection.
+    assert!(admitted.headers().get("connection").is_none());
     // The permit is back.
     app.post_json(&predict, &one, 200).await;
     app.post_json(&format!("/v2/models/{id}/infer"), &infer, 200)

@@ -60,7 +60,10 @@ async fn bodies_over_the_limit_are_413_problems_for_json_csv_and_chunked_bodies(
     let csv: String = std::iter::once("task,x,y\n".to_owned())
         .chain((0..200).map(|i| format!("new,{i},{i}\n")))
         .collect();
-    problem(app.post_csv(up, csv.clone()).await, 413, "body").await;
+    let refused = app.post_csv(up, csv.clone()).await;
+    // Unread body bytes are left on the connection, so the server closes it.
+    assert_eq!(refused.headers()["connection"], "close");
+    problem(refused, 413, "body").await;
 
     let (status, body) = chunked_upload(&app, up, csv.as_bytes()).await;
     assert_eq!(status, 413, "{body}");
@@ -74,7 +77,9 @@ async fn bodies_over_the_limit_are_413_problems_for_json_csv_and_chunked_bodies(
     // The Open Inference Protocol answers in its own error shape.
     let infer = json!({"parameters": {"task": "a"}, "inputs": [{"name": "x", "datatype": "FP64",
                        "shape": [900, 1], "data": vec![0.5; 900]}]});
-    let body = expect(app.post("/v2/models/any/infer", &infer).await, 413).await;
+    let refused = app.post("/v2/models/any/infer", &infer).await;
+    assert_eq!(refused.headers()["connection"], "close");
+    let body = expect(refused, 413).await;
     assert!(
         body["error"].as_str().unwrap().contains("--body-limit-mb"),
         "{body}"
