@@ -1,6 +1,5 @@
 //! The process computes with subnormal numbers flushed to zero (flush-to-zero and
-//! denormals-are-zero on x86, flush-to-zero on aarch64), the mode numerical runtimes such as
-//! XLA's CPU backend also run in.
+//! denormals-are-zero on x86, flush-to-zero on aarch64).
 //!
 //! Why: a fit that drives a length scale far below the spacing of its inputs (the inverse
 //! direction of the `big` experiment ends at 1.1 mm on an input spanning 117 mm) produces kernel

@@ -78,12 +78,6 @@ impl OpenError {
     }
 }
 
-impl From<StoreError> for OpenError {
-    fn from(e: StoreError) -> Self {
-        OpenError::Failed(e)
-    }
-}
-
 /// SQLITE_BUSY or SQLITE_LOCKED, extended codes included (the primary code is the low byte).
 fn is_busy(e: &sqlx::Error) -> bool {
     let sqlx::Error::Database(db) = e else {
@@ -135,7 +129,7 @@ impl Store {
 
     async fn open_once(url: &str) -> Result<Self, OpenError> {
         let options = SqliteConnectOptions::from_str(url)
-            .map_err(StoreError::from)?
+            .map_err(OpenError::from_sqlx)?
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
             // `Full` syncs the WAL at every commit, so an acknowledged write survives a power
