@@ -1,32 +1,26 @@
 //! mtgp: learns one multi-task Gaussian process model of a compliant robot across the loads it
 //! lifts, trains it in durable background jobs, and serves predictions with variances over HTTP.
+//!
+//! This package is the top of the workspace (`docs/design.md` §3): the command line ([`cli`]),
+//! the configuration that assembles each layer's settings ([`config`]), logging and the metrics
+//! recorder ([`telemetry`]), and [`App`], the running service: `mtgp-core`'s use cases behind
+//! `mtgp-http`'s router.
 
+pub mod cli;
 pub mod config;
-pub mod dashboard;
 pub mod experiment;
 pub mod float_mode;
-pub mod http;
-pub mod jobs;
-pub mod service;
 pub mod sim;
-pub mod store;
 pub mod telemetry;
-pub mod token_cli;
-pub mod worker_cli;
 
-use std::sync::Arc;
-
-use anyhow::Context;
+use mtgp_core::Core;
 use tokio::net::TcpListener;
 
 use config::Config;
-use service::Service;
-use store::Store;
 
 /// A started application: database open and migrated, workers running, not yet listening.
 pub struct App {
-    /// The use cases (tests reach the worker through `service.workers`).
-    pub service: Service,
+    core: Core,
     config: Config,
     upkeep: tokio::task::JoinHandle<()>,
 }
@@ -47,19 +41,18 @@ impl App {
     /// processes, and starts the worker threads.
     pub async fn start(config: Config) -> anyhow::Result<Self> {
         telemetry::metrics_handle();
-        let store = Store::connect(&config.database_url)
-            .await
-            .with_context(|| format!("opening {}", config.database_url))?;
-        let pool = Arc::new(
-            jobs::recovery::start_pool(&store, config.worker.clone(), config.workers).await?,
-        );
-        let service = Service::new(store, config.model_cache_bytes, pool);
+        let core = Core::start(config.core.clone()).await?;
         let upkeep = tokio::spawn(metrics_upkeep());
         Ok(Self {
-            service,
+            core,
             config,
             upkeep,
         })
+    }
+
+    /// The use cases (tests step the workers through `core().workers()`).
+    pub fn core(&self) -> &Core {
+        &self.core
     }
 
     /// Serves on `listener` until `shutdown` resolves; then stops accepting, finishes in-flight
@@ -69,15 +62,17 @@ impl App {
         listener: TcpListener,
         shutdown: impl Future<Output = ()> + Send + 'static,
     ) -> anyhow::Result<()> {
-        let router = http::app(self.service.clone(), &self.config.http);
-        tracing::info!(addr = %listener.local_addr()?, workers = self.config.workers, "listening");
+        let router = mtgp_http::app(
+            &self.core,
+            telemetry::metrics_handle().clone(),
+            &self.config.http,
+        );
+        tracing::info!(addr = %listener.local_addr()?, workers = self.config.core.workers, "listening");
         axum::serve(listener, router)
             .with_graceful_shutdown(shutdown)
             .await?;
         self.upkeep.abort();
-        let pool = self.service.workers.clone();
-        tokio::task::spawn_blocking(move || pool.shutdown()).await?;
-        self.service.store.close().await;
+        self.core.shutdown().await?;
         tracing::info!("stopped");
         Ok(())
     }
@@ -113,25 +108,4 @@ pub async fn shutdown_signal() {
         () = term => {},
     }
     tracing::info!("shutting down");
-}
-
-/// Runs `mtgp serve` until SIGINT/SIGTERM.
-pub fn serve_from_args(args: config::ServeArgs) -> anyhow::Result<()> {
-    telemetry::init_logging(args.log_format);
-    let config = Config::from(&args);
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?;
-    runtime.block_on(async move {
-        let listener = TcpListener::bind(&args.addr)
-            .await
-            .with_context(|| format!("binding {}", args.addr))?;
-        http::auth::check_exposure(listener.local_addr()?, &config.http.auth)?;
-        run(config, listener, shutdown_signal()).await
-    })
-}
-
-/// Runs `mtgp worker` (training workers only, no HTTP) until SIGINT/SIGTERM.
-pub fn worker_from_args(args: config::WorkerArgs) -> anyhow::Result<()> {
-    worker_cli::run(args)
 }

@@ -16,15 +16,15 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run the HTTP service (embedded SQLite, training workers in the same process).
-    Serve(mtgp::config::ServeArgs),
+    Serve(mtgp::cli::serve::ServeArgs),
     /// Run training workers only (no HTTP) against the database a `serve` uses.
-    Worker(mtgp::config::WorkerArgs),
+    Worker(mtgp::cli::worker::WorkerCommand),
     /// Write a simulated data set of the compliant trunk as CSV.
     Simulate(mtgp::sim::cli::SimulateArgs),
     /// Run the thesis's evaluation protocol offline on the simulator.
     Experiment(mtgp::experiment::ExperimentArgs),
     /// Create, list and revoke the API's bearer tokens.
-    Token(mtgp::token_cli::TokenArgs),
+    Token(mtgp::cli::token::TokenArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -34,10 +34,10 @@ fn main() -> anyhow::Result<()> {
 
 fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
-        Command::Serve(args) => mtgp::serve_from_args(args),
-        Command::Worker(args) => mtgp::worker_from_args(args),
+        Command::Serve(args) => mtgp::cli::serve::run(args),
+        Command::Worker(args) => mtgp::cli::worker::run(args),
         Command::Simulate(args) => mtgp::sim::cli::run(args),
         Command::Experiment(args) => mtgp::experiment::run(args),
-        Command::Token(args) => mtgp::token_cli::run(args),
+        Command::Token(args) => mtgp::cli::token::run(args),
     }
 }

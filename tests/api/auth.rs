@@ -4,8 +4,8 @@
 
 mod cli;
 
-use mtgp::http::auth::token::{self, Scope};
-use mtgp::http::auth::{AuthMode, AuthSettings};
+use mtgp_core::tokens::Scope;
+use mtgp_http::{AuthMode, AuthSettings};
 use reqwest::Method;
 use serde_json::{Value, json};
 
@@ -42,10 +42,7 @@ async fn call(
 }
 
 async fn issue(app: &TestApp, scope: Scope) -> String {
-    token::issue(&app.service.store, scope, None)
-        .await
-        .expect("issue")
-        .1
+    app.core.tokens().issue(scope, None).await.expect("issue").1
 }
 
 fn new_dataset(name: &str) -> Option<Value> {
@@ -91,7 +88,7 @@ async fn writes_mode_guards_changes_only() {
     );
     let missing = call(&app, Method::POST, "/v1/datasets", None, new_dataset("a")).await;
     assert_problem(&missing, 401, "scope=\"write\"");
-    for bad in [token::generate(), "not-a-token".to_owned()] {
+    for bad in [mtgp_core::tokens::generate(), "not-a-token".to_owned()] {
         let got = call(
             &app,
             Method::POST,
@@ -273,7 +270,10 @@ async fn open_paths_stay_open_and_are_configurable() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_revoked_token_is_refused() {
     let app = spawn_app_with_auth(AuthMode::Required).await;
-    let (record, secret) = token::issue(&app.service.store, Scope::Write, Some("robot"))
+    let (record, secret) = app
+        .core
+        .tokens()
+        .issue(Scope::Write, Some("robot"))
         .await
         .expect("issue");
     assert_eq!(
@@ -282,11 +282,7 @@ async fn a_revoked_token_is_refused() {
             .0,
         200
     );
-    app.service
-        .store
-        .revoke_token(&record.id)
-        .await
-        .expect("revoke");
+    app.core.tokens().revoke(&record.id).await.expect("revoke");
     let got = call(&app, Method::GET, "/v1/models", Some(&secret), None).await;
     assert_problem(&got, 401, "error=\"invalid_token\"");
     app.stop().await;

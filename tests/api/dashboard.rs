@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
-use mtgp::dashboard::plots::palette::hex;
-use mtgp::dashboard::plots::{AXIS_PADDING, FRAME_COLOUR};
+use mtgp_plot::palette::hex;
+use mtgp_plot::{AXIS_PADDING, FRAME_COLOUR};
 use roxmltree::{Document, Node};
 use serde_json::{Value, json};
 
@@ -267,10 +267,7 @@ async fn the_page_is_served_and_a_queued_model_has_no_plots_yet() {
             .unwrap()
             .starts_with("text/html")
     );
-    assert_eq!(
-        resp.text().await.unwrap(),
-        mtgp::dashboard::page::index_html()
-    );
+    assert_eq!(resp.text().await.unwrap(), mtgp_http::index_html());
 
     dataset_from_csv(&app, "bha-small", simulated_csv("small")).await;
     let queued = app

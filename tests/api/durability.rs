@@ -279,7 +279,11 @@ async fn sigkill_at_random_moments_loses_no_acknowledged_write_and_strands_no_jo
         let store = open_store(&url).await;
         let counts = store.job_counts().await.unwrap();
         store.close().await;
-        killed_mid_job += usize::from(counts.iter().any(|(s, n)| s == "running" && *n > 0));
+        killed_mid_job += usize::from(
+            counts
+                .iter()
+                .any(|(s, n)| s.as_str() == "running" && *n > 0),
+        );
 
         server = Proc::serve(&url, port, 1, &ENV);
         wait_up(&client, &base).await;

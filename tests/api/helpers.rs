@@ -5,9 +5,9 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use mtgp::config::Config;
-use mtgp::http::auth::{AuthMode, AuthSettings};
-use mtgp::jobs::{Outcome, WorkerSettings};
-use mtgp::store::Store;
+use mtgp_core::jobs::{Outcome, WorkerSettings};
+use mtgp_http::{AuthMode, AuthSettings};
+use mtgp_store::Store;
 use serde_json::{Value, json};
 use tokio::sync::oneshot;
 
@@ -21,7 +21,7 @@ pub struct TestApp {
     pub base: String,
     pub client: reqwest::Client,
     pub db_url: String,
-    pub service: mtgp::service::Service,
+    pub core: mtgp_core::Core,
     stop: Option<oneshot::Sender<()>>,
     served: Option<tokio::task::JoinHandle<anyhow::Result<()>>>,
     _dir: Option<tempfile::TempDir>,
@@ -37,8 +37,8 @@ pub fn temp_db() -> (tempfile::TempDir, String) {
 /// Test settings: fast heartbeats and short leases.
 pub fn test_config(db_url: &str, workers: usize) -> Config {
     let mut c = Config::new(db_url);
-    c.workers = workers;
-    c.worker = WorkerSettings {
+    c.core.workers = workers;
+    c.core.worker = WorkerSettings {
         lease: Duration::from_secs(5),
         heartbeat: Duration::from_millis(50),
         poll: Duration::from_millis(100),
@@ -75,9 +75,9 @@ pub async fn spawn_with(config: Config) -> TestApp {
         .await
         .expect("bind");
     let base = format!("http://{}", listener.local_addr().expect("addr"));
-    let db_url = config.database_url.clone();
+    let db_url = config.core.database_url.clone();
     let app = mtgp::App::start(config).await.expect("start");
-    let service = app.service.clone();
+    let core = app.core().clone();
     let (stop, stopped) = oneshot::channel::<()>();
     let served = tokio::spawn(app.serve(listener, async {
         let _ = stopped.await;
@@ -86,7 +86,7 @@ pub async fn spawn_with(config: Config) -> TestApp {
         base,
         client: reqwest::Client::new(),
         db_url,
-        service,
+        core,
         stop: Some(stop),
         served: Some(served),
         _dir: None,
@@ -137,7 +137,7 @@ impl TestApp {
 
     /// Runs one worker step on the blocking pool (apps spawned with 0 workers).
     pub async fn run_one(&self) -> Outcome {
-        let pool = self.service.workers.clone();
+        let pool = self.core.workers().clone();
         tokio::task::spawn_blocking(move || pool.worker().run_one())
             .await
             .expect("join")

@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use mtgp::jobs::Outcome;
+use mtgp_core::jobs::Outcome;
 use serde_json::{Value, json};
 
 use crate::helpers::*;
@@ -132,7 +132,7 @@ async fn cancel_stops_a_running_fit() {
     assert_eq!(cancelled["status"], "cancelled");
     let store = open_store(&app.db_url).await;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(30);
-    while store.jobs_of(&id).await.unwrap()[0].state != "cancelled" {
+    while store.jobs_of(&id).await.unwrap()[0].state.as_str() != "cancelled" {
         assert!(
             tokio::time::Instant::now() < deadline,
             "the fit did not stop"

@@ -10,6 +10,7 @@ mod flow;
 mod helpers;
 mod jobs;
 mod limits;
+mod model_config;
 mod numerics;
 mod openapi;
 mod recovery;

@@ -84,7 +84,7 @@ async fn job_of(url: &str, id: &str) -> (String, i64) {
     let store = open_store(url).await;
     let jobs = store.jobs_of(id).await.unwrap();
     store.close().await;
-    (jobs[0].state.clone(), jobs[0].attempts)
+    (jobs[0].state.to_string(), jobs[0].attempts)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -6,8 +6,7 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use mtgp::http::auth::token;
-use mtgp::http::auth::{AuthMode, AuthSettings};
+use mtgp_http::{AuthMode, AuthSettings};
 use reqwest::Method;
 
 use super::{assert_problem, call, new_dataset};
@@ -100,7 +99,7 @@ async fn the_token_command_creates_lists_and_revokes() {
     let (ok, write, err) = token_cli(&url, &["create", "--scope", "write", "--name", "ci"]);
     assert!(ok, "{err}");
     let write = write.trim().to_owned();
-    assert!(token::well_formed(&write), "{write}");
+    assert!(mtgp_core::tokens::well_formed(&write), "{write}");
     let (ok, read, err) = token_cli(&url, &["create", "--scope", "read"]);
     assert!(ok, "{err}");
     let read = read.trim().to_owned();
@@ -131,7 +130,10 @@ async fn the_token_command_creates_lists_and_revokes() {
             .expect("hashes");
     let mut hashes: Vec<String> = stored.into_iter().map(|(h,)| h).collect();
     hashes.sort();
-    let mut expected = vec![token::hash(&write), token::hash(&read)];
+    let mut expected = vec![
+        mtgp_core::tokens::hash(&write),
+        mtgp_core::tokens::hash(&read),
+    ];
     expected.sort();
     assert_eq!(hashes, expected);
     store.close().await;

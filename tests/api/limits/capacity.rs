@@ -10,7 +10,7 @@ use crate::helpers::*;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_dataset_at_its_training_cap_refuses_a_new_model_with_409() {
-    let (_dir, app) = app_with(|c| c.http.limits.max_training_per_dataset = 1).await;
+    let (_dir, app) = app_with(|c| c.core.limits.max_training_per_dataset = 1).await;
     small_dataset(&app, "d").await;
     small_dataset(&app, "e").await;
     let first = app.post_json("/v1/models", &quick("d"), 202).await["id"]
@@ -77,7 +77,7 @@ async fn a_dataset_at_its_training_cap_refuses_a_new_model_with_409() {
 /// Waits until `n` predictions of model `id` are held in the (paused) batcher's queue.
 async fn until_queued(app: &TestApp, id: &str, n: usize) {
     let deadline = tokio::time::Instant::now() + Duration::from_secs(30);
-    while app.service.batcher.queued(id) < n {
+    while app.core.predictor().queued(id) < n {
         assert!(tokio::time::Instant::now() < deadline, "never queued");
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
@@ -99,7 +99,7 @@ async fn predictions_past_the_concurrency_limit_are_shed_with_503_and_retry_afte
     let one = json!({"task": "a", "inputs": [[0.1]]});
 
     // One prediction admitted and held in the batcher: the only permit is taken.
-    let gate = app.service.batcher.pause();
+    let gate = app.core.predictor().pause();
     let held = tokio::spawn({
         let (client, url, body) = (app.client.clone(), app.url(&predict), one.clone());
         async move { client.post(url).json(&body).send().await.unwrap() }
@@ -161,7 +161,7 @@ async fn a_timed_out_request_is_a_408_problem_and_training_carries_on() {
     assert_eq!(ready["status"], "ready", "{ready}");
 
     // A prediction held in the batcher outlives the timeout, while a new model trains.
-    let gate = app.service.batcher.pause();
+    let gate = app.core.predictor().pause();
     let mut cfg = quick("d");
     cfg["restarts"] = json!(2);
     let training = app.post_json("/v1/models", &cfg, 202).await["id"]
@@ -193,7 +193,7 @@ async fn a_timed_out_request_is_a_408_problem_and_training_carries_on() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_adapt_retrain_is_held_to_the_training_cap_and_writes_nothing_when_refused() {
-    let (_dir, app) = app_with(|c| c.http.limits.max_training_per_dataset = 1).await;
+    let (_dir, app) = app_with(|c| c.core.limits.max_training_per_dataset = 1).await;
     small_dataset(&app, "d").await;
     let parent = ready_model(&app, "d").await;
     let adapt = format!("/v1/models/{parent}/adapt");

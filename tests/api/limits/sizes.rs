@@ -95,7 +95,7 @@ async fn bodies_over_the_limit_are_413_problems_for_json_csv_and_chunked_bodies(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn uploads_over_the_row_limit_are_422_and_insert_nothing() {
-    let (_dir, app) = app_with(|c| c.http.limits.max_upload_rows = 3).await;
+    let (_dir, app) = app_with(|c| c.core.limits.max_upload_rows = 3).await;
     small_dataset_rows_allowed(&app).await;
     let before = counts(&app, "d").await;
     let up = "/v1/datasets/d/observations?create_tasks=true";
@@ -153,7 +153,7 @@ async fn small_dataset_rows_allowed(app: &TestApp) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn predictions_over_the_point_limit_are_422_on_every_path() {
-    let (_dir, app) = app_with(|c| c.http.limits.max_predict_points = 2).await;
+    let (_dir, app) = app_with(|c| c.core.limits.max_predict_points = 2).await;
     small_dataset(&app, "d").await;
     let id = ready_model(&app, "d").await;
     let predict = format!("/v1/models/{id}/predict");
@@ -212,8 +212,8 @@ async fn predictions_over_the_point_limit_are_422_on_every_path() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn restarts_and_iterations_over_their_limits_are_422_and_queue_nothing() {
     let (_dir, app) = app_with(|c| {
-        c.http.limits.max_restarts = 2;
-        c.http.limits.max_iterations = 50;
+        c.core.limits.max_restarts = 2;
+        c.core.limits.max_iterations = 50;
     })
     .await;
     small_dataset(&app, "d").await;

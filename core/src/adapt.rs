@@ -1,0 +1,354 @@
+//! Adaptation to a new load from a few rows: a ready child model made synchronously against the
+//! parent's cached factor (`optimize: "new_task"` or `"none"`), or a queued full retrain (`"all"`).
+//! The new task and its rows go into the dataset in the same transaction as the child model.
+
+mod records;
+pub mod views;
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use mtgp_gp::{AdaptOptions, Adapted, NewTask, TrainingData};
+use mtgp_store::models::{NewModel, ReadyModel};
+use mtgp_store::observations::{NewObservation, NewTaskRow};
+use mtgp_store::{Store, new_id};
+use serde_json::{Value, json};
+
+pub use views::{AdaptMode, AdaptRequest};
+
+use crate::datasets::ingest::read_values;
+use crate::jobs::TrainingSnapshot;
+use crate::loaded::LoadedModel;
+use crate::models::views::ModelView;
+use crate::models::{ModelConfig, TaskSimilarityConfig};
+use crate::names::{attribute_problems, name_problem};
+use crate::{CoreError, CoreResult, FieldError, Limits, LoadedModels, Models, blocking};
+use records::{AdaptedRecords, adapted_records};
+
+/// The adaptation use case.
+#[derive(Clone)]
+pub struct Adapter {
+    store: Store,
+    loaded: LoadedModels,
+    models: Models,
+    limits: Limits,
+}
+
+/// What an adaptation made.
+pub enum AdaptOutcome {
+    /// A ready child (201).
+    Ready(ModelView),
+    /// A queued retrain (202).
+    Queued(ModelView),
+}
+
+/// The new task's numeric attribute vector for a `descriptors` model (empty otherwise).
+fn descriptor_vector(
+    cfg: &ModelConfig,
+    attributes: &serde_json::Map<String, Value>,
+) -> CoreResult<Vec<f64>> {
+    let TaskSimilarityConfig::Descriptors {
+        attributes: names, ..
+    } = &cfg.task_similarity
+    else {
+        return Ok(vec![]);
+    };
+    names
+        .iter()
+        .map(|a| {
+            attributes.get(a).and_then(Value::as_f64).ok_or_else(|| {
+                CoreError::invalid(
+                    format!("attributes.{a}"),
+                    "required numeric attribute of this model",
+                )
+            })
+        })
+        .collect()
+}
+
+/// Appends `k` rows of a (possibly new) task to a training set.
+fn extend_data(
+    data: &TrainingData,
+    task: &str,
+    attrs: &[f64],
+    inputs: &[f64],
+    outputs: &[f64],
+) -> CoreResult<TrainingData> {
+    let mut names = data.task_names().to_vec();
+    let mut attributes = data.task_attributes().to_vec();
+    let t = match data.task_index(task) {
+        Some(t) => t,
+        None => {
+            names.push(task.to_owned());
+            if !attributes.is_empty() {
+                attributes.push(attrs.to_vec());
+            }
+            names.len() - 1
+        }
+    };
+    let mut x = data.inputs().to_vec();
+    x.extend_from_slice(inputs);
+    let mut tasks = data.tasks().to_vec();
+    tasks.extend(std::iter::repeat_n(t, outputs.len()));
+    let mut y = data.outputs().to_vec();
+    y.extend_from_slice(outputs);
+    Ok(TrainingData::new(
+        x,
+        data.dim(),
+        tasks,
+        y,
+        names,
+        attributes,
+    )?)
+}
+
+impl Adapter {
+    pub(crate) fn new(store: Store, loaded: LoadedModels, models: Models, limits: &Limits) -> Self {
+        Self {
+            store,
+            loaded,
+            models,
+            limits: limits.clone(),
+        }
+    }
+
+    /// `POST /v1/models/{id}/adapt`.
+    #[tracing::instrument(skip_all, fields(model_id = id, task = %req.task))]
+    pub async fn adapt(&self, id: &str, req: AdaptRequest) -> CoreResult<AdaptOutcome> {
+        self.limits
+            .check_rows("observations", req.observations.len())?;
+        let parent = self.loaded.get(id).await?;
+        let record = self.store.model(id).await?;
+        let cfg: ModelConfig =
+            serde_json::from_str(&record.config).map_err(|e| CoreError::Internal(e.into()))?;
+        let dataset_id = parent
+            .dataset_id()
+            .map(str::to_owned)
+            .ok_or_else(|| CoreError::Conflict("the model's dataset was deleted".into()))?;
+        let dataset = self.store.dataset(&dataset_id).await?;
+
+        let mut errors = attribute_problems("attributes", &req.attributes);
+        if let Some(p) = name_problem(&req.task) {
+            errors.push(FieldError::new("task", p));
+        }
+        if req.observations.is_empty() {
+            errors.push(FieldError::new("observations", "must not be empty"));
+        }
+        let rows: Vec<Vec<f64>> = req
+            .observations
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                read_values(
+                    &format!("observations[{i}].values"),
+                    &o.values,
+                    &dataset.columns,
+                    &mut errors,
+                )
+            })
+            .collect();
+        if !errors.is_empty() {
+            errors.truncate(20);
+            return Err(CoreError::Invalid(errors));
+        }
+        let existing = self
+            .store
+            .tasks(&dataset.id)
+            .await?
+            .into_iter()
+            .find(|t| t.name == req.task);
+        let attributes = existing
+            .as_ref()
+            .map_or(req.attributes.clone(), |t| t.attributes.clone());
+        let descriptor = descriptor_vector(&cfg, &attributes)?;
+        let new_tasks: Vec<NewTaskRow> = match existing {
+            Some(_) => vec![],
+            None => vec![NewTaskRow {
+                name: req.task.clone(),
+                attributes: req.attributes.clone(),
+            }],
+        };
+        let stored: Vec<NewObservation> = rows
+            .iter()
+            .map(|r| NewObservation {
+                task: req.task.clone(),
+                values: r.clone(),
+            })
+            .collect();
+        let col = |name: &str| dataset.columns.iter().position(|c| c == name).unwrap_or(0);
+        let input_cols: Vec<usize> = parent.inputs().iter().map(|c| col(c)).collect();
+        let points: Vec<f64> = rows
+            .iter()
+            .flat_map(|r| input_cols.iter().map(|&c| r[c]))
+            .collect();
+        let targets: BTreeMap<String, Vec<f64>> = parent
+            .outputs()
+            .iter()
+            .map(|(name, _)| (name.clone(), rows.iter().map(|r| r[col(name)]).collect()))
+            .collect();
+
+        if req.optimize == AdaptMode::All {
+            if matches!(
+                cfg.task_similarity,
+                TaskSimilarityConfig::FeaturesFrom { .. }
+            ) {
+                return Err(CoreError::invalid(
+                    "optimize",
+                    "\"all\" cannot retrain a model with frozen task features",
+                ));
+            }
+            let parent_snapshot: TrainingSnapshot =
+                serde_json::from_str(&self.store.model_snapshot(id).await?)
+                    .map_err(|e| CoreError::Internal(e.into()))?;
+            let mut snapshot = parent_snapshot.clone();
+            for (name, out) in snapshot.outputs.iter_mut() {
+                out.data = extend_data(&out.data, &req.task, &descriptor, &points, &targets[name])?;
+                out.spec.options.initial = None;
+            }
+            // A retrain is a new training model of the dataset: held to its cap like any other.
+            let new_id = self
+                .models
+                .queue(
+                    cfg.name.clone(),
+                    &dataset.id,
+                    Some(id.to_owned()),
+                    &json!(cfg),
+                    &snapshot,
+                    &new_tasks,
+                    &stored,
+                )
+                .await?;
+            return Ok(AdaptOutcome::Queued(self.models.accepted(&new_id).await?));
+        }
+
+        let optimize = req.optimize == AdaptMode::NewTask;
+        let task = req.task.clone();
+        let work = parent.clone();
+        // The adaptation and everything derived from the child factors (reports, the JSON of the
+        // fitted outputs) run off the runtime.
+        let records = blocking(move || -> CoreResult<AdaptedRecords> {
+            let started = Instant::now();
+            let rows = NewRows {
+                task: &task,
+                descriptor: &descriptor,
+                points: &points,
+                targets: &targets,
+                optimize,
+            };
+            let adapted = adapt_outputs(work.outputs(), &rows)?;
+            adapted_records(
+                work.inputs(),
+                adapted,
+                started.elapsed().as_secs_f64(),
+                optimize,
+            )
+        })
+        .await??;
+        self.store_adapted(&parent, id, &cfg, &dataset.id, records, &new_tasks, &stored)
+            .await
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    async fn store_adapted(
+        &self,
+        parent: &LoadedModel,
+        parent_id: &str,
+        cfg: &ModelConfig,
+        dataset_id: &str,
+        records: AdaptedRecords,
+        new_tasks: &[NewTaskRow],
+        rows: &[NewObservation],
+    ) -> CoreResult<AdaptOutcome> {
+        let AdaptedRecords {
+            outputs,
+            snapshot,
+            reports,
+            posteriors,
+        } = records;
+        let id = new_id();
+        let ready = ReadyModel {
+            model: NewModel {
+                id: id.clone(),
+                name: cfg.name.clone(),
+                dataset_id: Some(dataset_id.to_owned()),
+                parent_id: Some(parent_id.to_owned()),
+                config: json!(cfg).to_string(),
+                snapshot,
+                outputs: posteriors.iter().map(|(n, _)| n.clone()).collect(),
+            },
+            training: json!({ "outputs": reports }).to_string(),
+            outputs,
+        };
+        self.store
+            .create_ready_model(&ready, new_tasks, rows)
+            .await?;
+        self.loaded.insert(Arc::new(LoadedModel::new(
+            id.clone(),
+            Some(dataset_id.to_owned()),
+            parent.inputs().to_vec(),
+            parent.descriptors().map(<[String]>::to_vec),
+            posteriors,
+        )?));
+        Ok(AdaptOutcome::Ready(self.models.get(&id).await?))
+    }
+}
+
+/// The rows an adaptation adds, the same for every output but their values.
+struct NewRows<'a> {
+    task: &'a str,
+    descriptor: &'a [f64],
+    points: &'a [f64],
+    targets: &'a BTreeMap<String, Vec<f64>>,
+    optimize: bool,
+}
+
+/// Adapts (or conditions) one output's posterior to the new rows.
+fn adapt_output(name: &str, post: &mtgp_gp::Posterior, rows: &NewRows<'_>) -> CoreResult<Adapted> {
+    let y = &rows.targets[name];
+    Ok(match post.model().data().task_index(rows.task) {
+        Some(t) => post.condition(t, rows.points, y)?,
+        None => post.adapt(
+            NewTask {
+                name: rows.task.to_owned(),
+                attributes: rows.descriptor.to_vec(),
+                inputs: rows.points.to_vec(),
+                outputs: y.clone(),
+            },
+            AdaptOptions {
+                optimize: rows.optimize,
+                ..AdaptOptions::default()
+            },
+        )?,
+    })
+}
+
+/// Every output's adaptation, in output order. They are independent: with more than one output
+/// half of them run on a second thread (each reads its own parent factor, so two cores read two
+/// factors at once). Blocking.
+fn adapt_outputs(
+    outputs: &[(String, mtgp_gp::Posterior)],
+    rows: &NewRows<'_>,
+) -> CoreResult<Vec<(String, Adapted)>> {
+    let run = |part: &[(String, mtgp_gp::Posterior)]| -> CoreResult<Vec<(String, Adapted)>> {
+        part.iter()
+            .map(|(name, post)| Ok((name.clone(), adapt_output(name, post, rows)?)))
+            .collect()
+    };
+    if outputs.len() < 2 {
+        return run(outputs);
+    }
+    let (first, second) = outputs.split_at(outputs.len() / 2);
+    let (a, b) = std::thread::scope(|scope| {
+        let other = scope.spawn(|| run(first));
+        let mine = run(second);
+        (other.join(), mine)
+    });
+    let mut adapted =
+        a.map_err(|_| CoreError::Internal(anyhow::anyhow!("an adaptation thread panicked")))??;
+    adapted.extend(b?);
+    Ok(adapted)
+}
+
+#[cfg(test)]
+mod tests;

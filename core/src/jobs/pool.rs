@@ -1,0 +1,159 @@
+//! The worker threads of a process: `n` threads looping over [`Worker::run_one`], woken when a job
+//! is queued, sweeping abandoned jobs back into the queue as they go, and stopped on shutdown
+//! with their jobs handed back.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use mtgp_store::{Store, StoreError};
+
+use super::owner;
+use super::recovery::requeue_abandoned;
+use super::worker::{Outcome, Worker, WorkerSettings};
+
+/// Starts `n` worker threads on `store` for this process: a fresh owner id, then the jobs of
+/// exited processes handed back (so a restart after `kill -9` resumes at once), then the threads.
+pub async fn start_pool(
+    store: &Store,
+    settings: WorkerSettings,
+    n: usize,
+) -> Result<WorkerPool, StoreError> {
+    let me = owner::new_owner();
+    let requeued = requeue_abandoned(store, &me).await?;
+    if requeued > 0 {
+        tracing::info!(jobs = requeued, "re-queued jobs of exited processes");
+    }
+    tracing::debug!(owner = me, "worker identity");
+    let worker = Worker::new(
+        store.clone(),
+        tokio::runtime::Handle::current(),
+        settings,
+        me,
+    );
+    Ok(WorkerPool::start(worker, n))
+}
+
+/// A wake-up call for idle workers.
+#[derive(Default)]
+struct Wakeup {
+    pending: Mutex<bool>,
+    signal: Condvar,
+}
+
+/// `n` worker threads looping over [`Worker::run_one`].
+pub struct WorkerPool {
+    worker: Worker,
+    wakeup: Arc<Wakeup>,
+    threads: Mutex<Vec<JoinHandle<()>>>,
+    size: usize,
+    alive: Arc<AtomicUsize>,
+}
+
+impl WorkerPool {
+    /// Starts `n` threads (none for `n == 0`: tests then drive [`Worker::run_one`] themselves).
+    pub fn start(worker: Worker, n: usize) -> Self {
+        let wakeup = Arc::new(Wakeup::default());
+        let alive = Arc::new(AtomicUsize::new(0));
+        let threads = (0..n)
+            .map(|i| {
+                let worker = worker.clone();
+                let wakeup = wakeup.clone();
+                let alive = alive.clone();
+                alive.fetch_add(1, Ordering::SeqCst);
+                std::thread::Builder::new()
+                    .name(format!("mtgp-worker-{i}"))
+                    .spawn(move || {
+                        run_loop(&worker, &wakeup);
+                        alive.fetch_sub(1, Ordering::SeqCst);
+                    })
+                    .expect("spawning a worker thread")
+            })
+            .collect();
+        Self {
+            worker,
+            wakeup,
+            threads: Mutex::new(threads),
+            size: n,
+            alive,
+        }
+    }
+
+    /// Tells idle workers a job was queued.
+    pub fn notify(&self) {
+        if let Ok(mut pending) = self.wakeup.pending.lock() {
+            *pending = true;
+            self.wakeup.signal.notify_all();
+        }
+    }
+
+    /// Threads configured.
+    pub fn size(&self) -> usize {
+        self.size
+    }
+
+    /// Threads still running.
+    pub fn alive(&self) -> usize {
+        self.alive.load(Ordering::SeqCst)
+    }
+
+    /// The worker the threads run (tests call its `run_one`).
+    pub fn worker(&self) -> &Worker {
+        &self.worker
+    }
+
+    /// Stops the threads: running fits are cancelled and their jobs handed back to the queue.
+    /// Blocking.
+    pub fn shutdown(&self) {
+        self.worker.shutdown.store(true, Ordering::SeqCst);
+        self.notify();
+        let threads = std::mem::take(&mut *self.threads.lock().unwrap_or_else(|p| p.into_inner()));
+        for t in threads {
+            let _ = t.join();
+        }
+    }
+}
+
+fn run_loop(worker: &Worker, wakeup: &Wakeup) {
+    // The runtime can only vanish under the loop when its owner forgot to shut the pool down
+    // (a test that failed early); end the thread quietly then.
+    let _ = catch_unwind(AssertUnwindSafe(|| loop_steps(worker, wakeup)));
+}
+
+fn loop_steps(worker: &Worker, wakeup: &Wakeup) {
+    let mut last_requeue: Option<Instant> = None;
+    while !worker.shutdown.load(Ordering::SeqCst) {
+        if last_requeue.is_none_or(|t| t.elapsed() >= worker.settings.heartbeat) {
+            last_requeue = Some(Instant::now());
+            match worker
+                .runtime
+                .block_on(requeue_abandoned(&worker.store, &worker.owner))
+            {
+                Ok(n) if n > 0 => tracing::info!(jobs = n, "re-queued abandoned jobs"),
+                Ok(_) => {}
+                Err(e) => tracing::warn!(error = %e, "re-queueing abandoned jobs failed"),
+            }
+        }
+        match worker.run_one() {
+            Ok(Outcome::Idle) => {
+                let Ok(pending) = wakeup.pending.lock() else {
+                    return;
+                };
+                if let Ok((mut pending, _)) =
+                    wakeup
+                        .signal
+                        .wait_timeout_while(pending, worker.settings.poll, |p| !*p)
+                {
+                    *pending = false;
+                }
+            }
+            Ok(_) => {}
+            Err(e) => {
+                tracing::error!(error = %format!("{e:#}"), "worker step failed");
+                std::thread::sleep(worker.settings.poll);
+            }
+        }
+    }
+}

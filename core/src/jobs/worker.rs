@@ -1,0 +1,258 @@
+//! One worker step: claim a job, fit it outside the async runtime with a heartbeat beside it, and
+//! record the result.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use mtgp_gp::{GpError, Progress};
+use tokio::runtime::Handle;
+
+use mtgp_store::jobs::{ClaimedJob, Completion};
+use mtgp_store::{Store, now_millis};
+
+use super::snapshot::TrainingSnapshot;
+use crate::report::output_report;
+
+/// Lease and polling settings.
+#[derive(Debug, Clone)]
+pub struct WorkerSettings {
+    /// How long a claim lasts without a heartbeat.
+    pub lease: Duration,
+    /// How often a running job writes progress and extends its lease (also how fast a cancel is seen).
+    pub heartbeat: Duration,
+    /// How long an idle worker waits before looking for work again (unless woken).
+    pub poll: Duration,
+}
+
+impl Default for WorkerSettings {
+    fn default() -> Self {
+        Self {
+            lease: Duration::from_secs(30),
+            heartbeat: Duration::from_millis(500),
+            poll: Duration::from_secs(1),
+        }
+    }
+}
+
+/// What one [`Worker::run_one`] step did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// No job was queued.
+    Idle,
+    /// The output was fitted; `ready` when it was the model's last.
+    Succeeded {
+        /// The model.
+        model_id: String,
+        /// The output.
+        output: String,
+        /// Whether the model became ready.
+        ready: bool,
+    },
+    /// The fit failed; the model records the error.
+    Failed {
+        /// The model.
+        model_id: String,
+        /// The error recorded.
+        error: String,
+    },
+    /// The model was cancelled (or deleted) while the job ran.
+    Cancelled {
+        /// The model.
+        model_id: String,
+    },
+    /// Shutdown interrupted the fit; the job is back in the queue.
+    Released {
+        /// The model.
+        model_id: String,
+    },
+}
+
+/// Runs jobs one at a time. Blocking: call it from a worker thread or `spawn_blocking`, never from
+/// an async task.
+#[derive(Clone)]
+pub struct Worker {
+    pub(super) store: Store,
+    pub(super) runtime: Handle,
+    pub(super) settings: WorkerSettings,
+    pub(super) owner: String,
+    pub(super) shutdown: Arc<AtomicBool>,
+}
+
+/// What a running job shares with its heartbeat.
+#[derive(Default)]
+struct Running {
+    /// The fit's latest progress, written with the next heartbeat.
+    progress: Mutex<Option<Progress>>,
+    /// Raised to stop the fit: its model was cancelled, or the process shuts down.
+    cancel: AtomicBool,
+    /// Set with `cancel` when the model was cancelled (or deleted), not the process stopped.
+    stopped_by_user: AtomicBool,
+}
+
+impl Worker {
+    /// A worker on `store`, using `runtime` for database calls and heartbeats.
+    pub fn new(store: Store, runtime: Handle, settings: WorkerSettings, owner: String) -> Self {
+        Self {
+            store,
+            runtime,
+            settings,
+            owner,
+            shutdown: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    fn lease_until(&self) -> i64 {
+        now_millis() + self.settings.lease.as_millis() as i64
+    }
+
+    /// Claims the oldest queued job, fits it and records the outcome.
+    pub fn run_one(&self) -> anyhow::Result<Outcome> {
+        let store = self.store.clone();
+        let claimed = self
+            .runtime
+            .block_on(store.claim_job(&self.owner, self.lease_until()))?;
+        let Some(job) = claimed else {
+            return Ok(Outcome::Idle);
+        };
+        let span = tracing::info_span!("job", job_id = job.id, model_id = %job.model_id, output = %job.output);
+        let _entered = span.enter();
+        tracing::info!(attempt = job.attempts, "training");
+        match self.fit(&job) {
+            Ok(outcome) => Ok(outcome),
+            Err(e) => {
+                // Not the fit's fault (e.g. the snapshot does not decode): fail the model so it
+                // does not come back forever.
+                let error = format!("{e:#}");
+                tracing::error!(error, "job failed");
+                self.runtime
+                    .block_on(self.store.fail_job(&job, "internal error"))?;
+                Ok(Outcome::Failed {
+                    model_id: job.model_id.clone(),
+                    error: "internal error".into(),
+                })
+            }
+        }
+    }
+
+    fn fit(&self, job: &ClaimedJob) -> anyhow::Result<Outcome> {
+        let snapshot: TrainingSnapshot = serde_json::from_str(
+            &self
+                .runtime
+                .block_on(self.store.model_snapshot(&job.model_id))?,
+        )
+        .context("decoding the training snapshot")?;
+        let problem = snapshot
+            .outputs
+            .get(&job.output)
+            .with_context(|| format!("no snapshot for output {}", job.output))?
+            .clone();
+
+        let running = Arc::new(Running::default());
+        let beat = self
+            .runtime
+            .spawn(heartbeat(self.clone(), job.id, running.clone()));
+
+        let started = Instant::now();
+        let fitted = catch_unwind(AssertUnwindSafe(|| {
+            mtgp_gp::fit(
+                problem.data,
+                &problem.spec,
+                &mut |p: &Progress| {
+                    if let Ok(mut slot) = running.progress.lock() {
+                        *slot = Some(p.clone());
+                    }
+                },
+                &running.cancel,
+            )
+        }));
+        let seconds = started.elapsed().as_secs_f64();
+        beat.abort();
+
+        let model_id = job.model_id.clone();
+        match fitted {
+            Ok(Ok(fit)) => {
+                metrics::histogram!("mtgp_training_duration_seconds").record(seconds);
+                let jittered = fit
+                    .report
+                    .restarts
+                    .iter()
+                    .filter(|r| r.jitter > 0.0)
+                    .count();
+                metrics::counter!("mtgp_cholesky_jitter_retries_total").increment(jittered as u64);
+                let report = output_report(&fit.model, &fit.report, seconds);
+                let fitted = serde_json::to_string(&fit.model)?;
+                let completion = self.runtime.block_on(self.store.complete_job(
+                    job,
+                    &fitted,
+                    &report.to_string(),
+                ))?;
+                tracing::info!(seconds, ?completion, "fitted");
+                Ok(match completion {
+                    Completion::Dropped => Outcome::Cancelled { model_id },
+                    c => Outcome::Succeeded {
+                        model_id,
+                        output: job.output.clone(),
+                        ready: c == Completion::Ready,
+                    },
+                })
+            }
+            Ok(Err(GpError::Cancelled)) if !running.stopped_by_user.load(Ordering::SeqCst) => {
+                self.runtime
+                    .block_on(self.store.release_job(job.id, &self.owner))?;
+                tracing::info!("handed back to the queue");
+                Ok(Outcome::Released { model_id })
+            }
+            Ok(Err(GpError::Cancelled)) => {
+                self.runtime
+                    .block_on(self.store.cancel_job(job.id, &self.owner))?;
+                tracing::info!("cancelled");
+                Ok(Outcome::Cancelled { model_id })
+            }
+            Ok(Err(e)) => {
+                let error = e.to_string();
+                tracing::warn!(error, "fit failed");
+                self.runtime.block_on(self.store.fail_job(job, &error))?;
+                Ok(Outcome::Failed { model_id, error })
+            }
+            Err(_) => {
+                let error = "internal error in the fit".to_string();
+                tracing::error!("the fit panicked");
+                self.runtime.block_on(self.store.fail_job(job, &error))?;
+                Ok(Outcome::Failed { model_id, error })
+            }
+        }
+    }
+}
+
+/// Every `settings.heartbeat`: extend the lease and write the latest progress; raise `cancel` when
+/// the model was cancelled (`stopped_by_user`) or the process shuts down.
+async fn heartbeat(worker: Worker, job_id: i64, running: Arc<Running>) {
+    let settings = &worker.settings;
+    let mut tick = tokio::time::interval(settings.heartbeat);
+    loop {
+        tick.tick().await;
+        if worker.shutdown.load(Ordering::SeqCst) {
+            running.cancel.store(true, Ordering::SeqCst);
+        }
+        let latest = running.progress.lock().ok().and_then(|p| {
+            p.as_ref()
+                .map(|p| serde_json::to_string(p).unwrap_or_default())
+        });
+        let lease_until = now_millis() + settings.lease.as_millis() as i64;
+        match worker
+            .store
+            .heartbeat(job_id, &worker.owner, lease_until, latest.as_deref())
+            .await
+        {
+            Ok(true) => {}
+            Ok(false) => {
+                running.stopped_by_user.store(true, Ordering::SeqCst);
+                running.cancel.store(true, Ordering::SeqCst);
+            }
+            Err(e) => tracing::warn!(error = %e, "heartbeat failed"),
+        }
+    }
+}

@@ -1,0 +1,170 @@
+//! mtgp's use cases, between the HTTP edge and the database and GP engine. Nothing here knows
+//! about HTTP: a handler extracts its request, calls one method of one service and answers.
+//!
+//! * [`Datasets`]: datasets, tasks and all-or-nothing uploads of their rows;
+//! * [`Models`]: model configs validated into training jobs, status and progress, cancel, delete;
+//! * [`Predictor`]: the one prediction pipeline (v1, the Open Inference Protocol, the dashboard):
+//!   the task resolved once, concurrent small predictions batched, numerics off the runtime;
+//! * [`Adapter`]: a new load from a few rows, against the parent's cached factor;
+//! * [`Tokens`]: issuing, listing, revoking and verifying API tokens;
+//! * [`Plots`]: the dashboard's SVG plots of a ready model, drawn by `mtgp-plot`;
+//! * [`jobs`]: the durable queue's workers;
+//! * [`Core`] assembles them over one database and one pool of training workers.
+//!
+//! The math these use cases call is `mtgp-gp`'s (`docs/design.md` §1); the tables they read and
+//! write are `mtgp-store`'s (§2).
+
+pub mod adapt;
+mod blocking;
+pub mod datasets;
+mod error;
+mod health;
+pub mod jobs;
+pub mod json;
+mod limits;
+pub mod loaded;
+pub mod models;
+mod names;
+pub mod plots;
+pub mod predict;
+mod report;
+pub mod tokens;
+
+use std::sync::Arc;
+
+use anyhow::Context;
+use mtgp_store::Store;
+
+pub use adapt::Adapter;
+pub use blocking::blocking;
+pub use datasets::Datasets;
+pub use error::{CoreError, CoreResult, FieldError};
+pub use health::Health;
+pub use limits::Limits;
+pub use loaded::LoadedModels;
+pub use models::Models;
+pub use plots::Plots;
+pub use predict::Predictor;
+pub use tokens::Tokens;
+
+use jobs::{WorkerPool, WorkerSettings};
+
+/// What the use cases are started with.
+#[derive(Debug, Clone)]
+pub struct CoreSettings {
+    /// The database (`sqlite://…`).
+    pub database_url: String,
+    /// Training worker threads (0: none; tests then drive `Worker::run_one`).
+    pub workers: usize,
+    /// Bytes of cached model factors.
+    pub model_cache_bytes: usize,
+    /// Lease, heartbeat and polling of the workers.
+    pub worker: WorkerSettings,
+    /// What one request may ask for.
+    pub limits: Limits,
+}
+
+impl CoreSettings {
+    /// Defaults for a database URL: one worker per CPU, 512 MiB of cached factors.
+    pub fn new(database_url: impl Into<String>) -> Self {
+        Self {
+            database_url: database_url.into(),
+            workers: default_workers(),
+            model_cache_bytes: 512 << 20,
+            worker: WorkerSettings::default(),
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// Training worker threads by default: one per CPU.
+pub fn default_workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Every use case over one database and one worker pool; cheap to clone.
+#[derive(Clone)]
+pub struct Core {
+    datasets: Datasets,
+    models: Models,
+    predictor: Predictor,
+    adapter: Adapter,
+    tokens: Tokens,
+    plots: Plots,
+    health: Health,
+    store: Store,
+    workers: Arc<WorkerPool>,
+}
+
+impl Core {
+    /// Opens the database (creating it, running migrations), hands the jobs of exited processes
+    /// back to the queue, and starts the worker threads.
+    pub async fn start(settings: CoreSettings) -> anyhow::Result<Self> {
+        let store = Store::connect(&settings.database_url)
+            .await
+            .with_context(|| format!("opening {}", settings.database_url))?;
+        let workers =
+            Arc::new(jobs::start_pool(&store, settings.worker.clone(), settings.workers).await?);
+        Ok(Self::assemble(store, workers, &settings))
+    }
+
+    fn assemble(store: Store, workers: Arc<WorkerPool>, settings: &CoreSettings) -> Self {
+        let limits = &settings.limits;
+        let loaded = LoadedModels::new(store.clone(), settings.model_cache_bytes);
+        let models = Models::new(store.clone(), workers.clone(), loaded.clone(), limits);
+        let predictor = Predictor::new(store.clone(), loaded.clone(), limits);
+        Self {
+            datasets: Datasets::new(store.clone(), limits),
+            plots: Plots::new(predictor.clone(), models.clone()),
+            predictor,
+            adapter: Adapter::new(store.clone(), loaded.clone(), models.clone(), limits),
+            tokens: Tokens::new(store.clone()),
+            health: Health::new(store.clone(), workers.clone(), loaded),
+            models,
+            store,
+            workers,
+        }
+    }
+
+    /// Datasets, tasks and uploads.
+    pub fn datasets(&self) -> &Datasets {
+        &self.datasets
+    }
+    /// Models and their training.
+    pub fn models(&self) -> &Models {
+        &self.models
+    }
+    /// Predictions and evaluations.
+    pub fn predictor(&self) -> &Predictor {
+        &self.predictor
+    }
+    /// Adaptation to a new load.
+    pub fn adapter(&self) -> &Adapter {
+        &self.adapter
+    }
+    /// API tokens.
+    pub fn tokens(&self) -> &Tokens {
+        &self.tokens
+    }
+    /// The dashboard's plots.
+    pub fn plots(&self) -> &Plots {
+        &self.plots
+    }
+    /// Readiness and the gauges of `/metrics`.
+    pub fn health(&self) -> &Health {
+        &self.health
+    }
+    /// The training workers (tests step them with `workers().worker().run_one()`).
+    pub fn workers(&self) -> &Arc<WorkerPool> {
+        &self.workers
+    }
+
+    /// Stops the workers (running fits hand their jobs back to the queue) and closes the
+    /// database.
+    pub async fn shutdown(&self) -> anyhow::Result<()> {
+        let pool = self.workers.clone();
+        tokio::task::spawn_blocking(move || pool.shutdown()).await?;
+        self.store.close().await;
+        Ok(())
+    }
+}

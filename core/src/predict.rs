@@ -1,0 +1,329 @@
+//! The one prediction pipeline, for `/v1` predict and evaluate, the Open Inference Protocol and
+//! the dashboard: a ready model from memory (no database call when cached), the task resolved
+//! once for every output, and the points predicted off the runtime. Concurrent small predictions
+//! of one model share a solve (`batch`); a large one, or one with the full covariance, is solved
+//! on its own.
+
+mod batch;
+mod compute;
+pub mod views;
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+pub use mtgp_gp::{PredictOptions, Prediction};
+use mtgp_store::Store;
+
+use crate::datasets::ingest::read_values;
+use crate::loaded::LoadedModel;
+use crate::{CoreError, CoreResult, FieldError, Limits, LoadedModels, blocking};
+use batch::Batcher;
+use views::{
+    EvaluateRequest, EvaluateResponse, OutputMetrics, OutputPrediction, PredictRequest,
+    PredictResponse,
+};
+
+/// Most points with `full_covariance` (the answer holds `p²` numbers).
+pub const MAX_COVARIANCE_POINTS: usize = 2_000;
+
+/// Predictions of every output, by output name, in the model's output order.
+pub type Predictions = Vec<(String, Prediction)>;
+
+/// What a prediction's task is to the model.
+enum TaskRef {
+    /// One of its tasks, by index (the same in every output).
+    Known(usize),
+    /// A task it has no rows of, predicted from its attributes (`descriptors` models).
+    Unseen(Vec<f64>),
+}
+
+/// The prediction use cases.
+#[derive(Clone)]
+pub struct Predictor {
+    store: Store,
+    loaded: LoadedModels,
+    batcher: Arc<Batcher>,
+    limits: Limits,
+}
+
+/// Checks the points' shape and finiteness, into a row-major vector.
+fn flatten_points(inputs: &[Vec<f64>], dim: usize) -> CoreResult<Vec<f64>> {
+    if inputs.is_empty() {
+        return Err(CoreError::invalid(
+            "inputs",
+            "must contain at least one point",
+        ));
+    }
+    let mut errors = Vec::new();
+    let mut flat = Vec::with_capacity(inputs.len() * dim);
+    for (i, row) in inputs.iter().enumerate() {
+        if row.len() != dim {
+            errors.push(FieldError::new(
+                format!("inputs[{i}]"),
+                format!("expected {dim} values, got {}", row.len()),
+            ));
+        } else if row.iter().any(|x| !x.is_finite()) {
+            errors.push(FieldError::new(
+                format!("inputs[{i}]"),
+                "must be finite numbers",
+            ));
+        }
+        flat.extend_from_slice(row);
+        if errors.len() >= 20 {
+            break;
+        }
+    }
+    if errors.is_empty() {
+        Ok(flat)
+    } else {
+        Err(CoreError::Invalid(errors))
+    }
+}
+
+impl Predictor {
+    pub(crate) fn new(store: Store, loaded: LoadedModels, limits: &Limits) -> Self {
+        Self {
+            store,
+            loaded,
+            batcher: Arc::default(),
+            limits: limits.clone(),
+        }
+    }
+
+    /// `POST /v1/models/{id}/predict`.
+    pub async fn predict(&self, id: &str, req: PredictRequest) -> CoreResult<PredictResponse> {
+        self.limits.check_points("inputs", req.inputs.len())?;
+        let model = self.loaded.get(id).await?;
+        let points = flatten_points(&req.inputs, model.inputs().len())?;
+        if req.full_covariance && req.inputs.len() > MAX_COVARIANCE_POINTS {
+            return Err(CoreError::invalid(
+                "full_covariance",
+                format!("at most {MAX_COVARIANCE_POINTS} points with the full covariance"),
+            ));
+        }
+        let options = PredictOptions {
+            full_covariance: req.full_covariance,
+            ..PredictOptions::default()
+        };
+        let p = req.inputs.len();
+        let predictions = self
+            .predict_task(model, &req.task, "task", points, options)
+            .await?;
+        let outputs = predictions
+            .into_iter()
+            .map(|(name, pr)| {
+                let variance = if req.include_noise {
+                    pr.noisy_variance
+                } else {
+                    pr.latent_variance
+                };
+                let covariance = pr
+                    .covariance
+                    .map(|c| c.chunks(p).map(<[f64]>::to_vec).collect());
+                (
+                    name,
+                    OutputPrediction {
+                        mean: pr.mean,
+                        variance,
+                        covariance,
+                    },
+                )
+            })
+            .collect();
+        Ok(PredictResponse {
+            task: req.task,
+            outputs,
+        })
+    }
+
+    /// Predictions (latent and noisy variances) of task `task` at `points` (row-major, `width`
+    /// values per point, which must be the model's input count): the Open Inference Protocol's
+    /// view. `shape_field` names the tensor shape in errors.
+    pub async fn infer(
+        &self,
+        id: &str,
+        task: &str,
+        points: Vec<f64>,
+        width: i64,
+        shape_field: &str,
+    ) -> CoreResult<Predictions> {
+        let rows = if width > 0 {
+            points.len() / width as usize
+        } else {
+            0
+        };
+        self.limits.check_points(shape_field, rows)?;
+        let model = self.loaded.get(id).await?;
+        let d = model.inputs().len();
+        if width != d as i64 || points.is_empty() || points.len() % d != 0 {
+            return Err(CoreError::invalid(
+                "inputs",
+                format!("expected n × {d} values"),
+            ));
+        }
+        if points.iter().any(|x| !x.is_finite()) {
+            return Err(CoreError::invalid("inputs", "must be finite numbers"));
+        }
+        self.predict_task(
+            model,
+            task,
+            "parameters.task",
+            points,
+            PredictOptions::default(),
+        )
+        .await
+    }
+
+    /// The one pipeline: task `task` (named in errors as `field`) of a loaded model at `points`
+    /// (row-major, the model's input width, already checked), every output.
+    pub async fn predict_task(
+        &self,
+        model: Arc<LoadedModel>,
+        task: &str,
+        field: &str,
+        points: Vec<f64>,
+        options: PredictOptions,
+    ) -> CoreResult<Predictions> {
+        let task = self.resolve(&model, task, field).await?;
+        self.run(model, task, points, options).await
+    }
+
+    async fn run(
+        &self,
+        model: Arc<LoadedModel>,
+        task: TaskRef,
+        points: Vec<f64>,
+        options: PredictOptions,
+    ) -> CoreResult<Predictions> {
+        match task {
+            TaskRef::Known(t) if batch::fits(&model, &points, options) => {
+                self.batcher.predict(model, t, points).await
+            }
+            TaskRef::Known(t) => {
+                blocking(move || compute::known(&model, t, &points, options)).await?
+            }
+            TaskRef::Unseen(attributes) => {
+                blocking(move || compute::unseen(&model, &attributes, &points, options)).await?
+            }
+        }
+    }
+
+    /// A task the model knows, or (for a `descriptors` model) one of its dataset's tasks with the
+    /// model's attributes; anything else is a 422 naming `field`.
+    async fn resolve(&self, model: &LoadedModel, task: &str, field: &str) -> CoreResult<TaskRef> {
+        if let Some(t) = model.task(task) {
+            return Ok(TaskRef::Known(t));
+        }
+        let (Some(names), Some(dataset)) = (model.descriptors(), model.dataset_id()) else {
+            return Err(unknown_task(field, task));
+        };
+        let Some(stored) = self
+            .store
+            .tasks(dataset)
+            .await?
+            .into_iter()
+            .find(|t| t.name == task)
+        else {
+            return Err(unknown_task(field, task));
+        };
+        let attributes: Option<Vec<f64>> = names
+            .iter()
+            .map(|a| stored.attributes.get(a).and_then(serde_json::Value::as_f64))
+            .collect();
+        match attributes {
+            Some(a) => Ok(TaskRef::Unseen(a)),
+            None => Err(CoreError::invalid(
+                field,
+                format!(
+                    "the model does not know task {task:?}, and the dataset gives it no numeric \
+                     {} to predict it from",
+                    names.join(", ")
+                ),
+            )),
+        }
+    }
+
+    /// `POST /v1/models/{id}/evaluate`: held-out nLL and RMSE per output.
+    pub async fn evaluate(&self, id: &str, req: EvaluateRequest) -> CoreResult<EvaluateResponse> {
+        self.limits
+            .check_points("observations", req.observations.len())?;
+        let model = self.loaded.get(id).await?;
+        if req.observations.is_empty() {
+            return Err(CoreError::invalid("observations", "must not be empty"));
+        }
+        let task = model
+            .task(&req.task)
+            .ok_or_else(|| unknown_task("task", &req.task))?;
+        let mut columns = model.inputs().to_vec();
+        columns.extend(model.output_names());
+        let mut errors = Vec::new();
+        let rows: Vec<Vec<f64>> = req
+            .observations
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                read_values(
+                    &format!("observations[{i}].values"),
+                    &o.values,
+                    &columns,
+                    &mut errors,
+                )
+            })
+            .collect();
+        if !errors.is_empty() {
+            errors.truncate(20);
+            return Err(CoreError::Invalid(errors));
+        }
+        let d = model.inputs().len();
+        let points: Vec<f64> = rows.iter().flat_map(|r| r[..d].to_vec()).collect();
+        let n = rows.len();
+        // Prediction and metrics in one hop to the blocking pool.
+        let outputs = blocking(move || -> CoreResult<BTreeMap<String, OutputMetrics>> {
+            let predictions = compute::known(&model, task, &points, PredictOptions::default())?;
+            let mut outputs = BTreeMap::new();
+            for (k, (name, pr)) in predictions.into_iter().enumerate() {
+                let y: Vec<f64> = rows.iter().map(|r| r[d + k]).collect();
+                outputs.insert(
+                    name,
+                    OutputMetrics {
+                        nll: mtgp_gp::nll(&pr, &y),
+                        rmse: mtgp_gp::rmse(&pr, &y),
+                        n,
+                    },
+                );
+            }
+            Ok(outputs)
+        })
+        .await??;
+        Ok(EvaluateResponse {
+            task: req.task,
+            outputs,
+        })
+    }
+
+    /// The input columns and output names of a ready model.
+    pub async fn signature(&self, id: &str) -> CoreResult<(Vec<String>, Vec<String>)> {
+        let model = self.loaded.get(id).await?;
+        Ok((model.inputs().to_vec(), model.output_names()))
+    }
+
+    /// The ready model `id` (for callers that predict several tasks of it, like the dashboard).
+    pub async fn model(&self, id: &str) -> CoreResult<Arc<LoadedModel>> {
+        self.loaded.get(id).await
+    }
+
+    /// Holds every batch back until the guard drops (requests queue up meanwhile): lets a test
+    /// or a diagnosis hold predictions in flight.
+    pub fn pause(&self) -> std::sync::RwLockWriteGuard<'_, ()> {
+        self.batcher.pause()
+    }
+
+    /// Requests of model `id` waiting for a batch (not counting one being solved).
+    pub fn queued(&self, id: &str) -> usize {
+        self.batcher.queued(id)
+    }
+}
+
+fn unknown_task(field: &str, task: &str) -> CoreError {
+    CoreError::invalid(field, format!("the model does not know task {task:?}"))
+}

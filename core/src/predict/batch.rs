@@ -1,0 +1,239 @@
+//! Coalesces concurrent predictions of one model into one solve per task and output.
+//!
+//! A small prediction is bound by memory bandwidth: each reads every output's whole Cholesky
+//! factor for a handful of right-hand sides. Stacking the points of concurrent requests reads the
+//! factor once per batch instead of once per request. The math is per point (one column of
+//! `L⁻¹K*` each, DESIGN §1), so a point's mean and variances do not depend on its batch.
+//!
+//! Per model id, the first request finding no batch running becomes the leader: it runs on the
+//! blocking pool, detached from its request (a client hanging up never stalls the queue), and
+//! drains the queue batch by batch (at most [`MAX_BATCH_POINTS`] points each) until it is empty,
+//! then removes the queue. Later requests only push and wait for their answer.
+
+use std::collections::HashMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, RwLock};
+
+use mtgp_gp::{GpError, Posterior, PredictOptions, Prediction};
+use tokio::sync::oneshot;
+
+use super::Predictions;
+use crate::loaded::LoadedModel;
+use crate::{CoreError, CoreResult};
+
+/// Most points in one batch; a larger request is solved on its own.
+pub const MAX_BATCH_POINTS: usize = 256;
+
+type Answer = CoreResult<Predictions>;
+
+/// Whether a prediction joins a batch: not one with the full covariance (each request has its
+/// own), and not one larger than a batch.
+pub(super) fn fits(model: &LoadedModel, points: &[f64], options: PredictOptions) -> bool {
+    let dim = model.inputs().len().max(1);
+    !options.full_covariance && points.len() / dim <= MAX_BATCH_POINTS
+}
+
+/// One waiting request.
+struct Job {
+    model: Arc<LoadedModel>,
+    task: usize,
+    points: Vec<f64>,
+    reply: oneshot::Sender<Answer>,
+}
+
+/// The batching queues of every model with a batch running, and what they did.
+#[derive(Default)]
+pub struct Batcher {
+    /// A model id is present exactly while its leader runs.
+    queues: Mutex<HashMap<String, Vec<Job>>>,
+    /// Held for writing, keeps leaders from draining (lets a test queue requests first).
+    gate: RwLock<()>,
+    batches: AtomicUsize,
+    largest: AtomicUsize,
+}
+
+impl Batcher {
+    /// Predicts `points` (row-major) of task `task` for every output of `model`, batched with
+    /// concurrent requests of the same model (the request must [`fits`] a batch).
+    pub(super) async fn predict(
+        self: &Arc<Self>,
+        model: Arc<LoadedModel>,
+        task: usize,
+        points: Vec<f64>,
+    ) -> Answer {
+        let (reply, answer) = oneshot::channel();
+        let id = model.id().to_owned();
+        let job = Job {
+            model,
+            task,
+            points,
+            reply,
+        };
+        let leader = {
+            let mut queues = self.queues.lock().unwrap_or_else(|p| p.into_inner());
+            match queues.get_mut(&id) {
+                Some(queue) => {
+                    queue.push(job);
+                    false
+                }
+                None => {
+                    queues.insert(id.clone(), vec![job]);
+                    true
+                }
+            }
+        };
+        if leader {
+            let this = self.clone();
+            let span = tracing::Span::current();
+            tokio::task::spawn_blocking(move || span.in_scope(|| this.drain(&id)));
+        }
+        answer
+            .await
+            .map_err(|_| CoreError::Internal(anyhow::anyhow!("the prediction batch was dropped")))?
+    }
+
+    /// Solves batches of model `id` until its queue is empty, then removes the queue.
+    fn drain(&self, id: &str) {
+        loop {
+            let batch = {
+                let _open = self.gate.read().unwrap_or_else(|p| p.into_inner());
+                let mut queues = self.queues.lock().unwrap_or_else(|p| p.into_inner());
+                let Some(queue) = queues.get_mut(id) else {
+                    return;
+                };
+                if queue.is_empty() {
+                    queues.remove(id);
+                    return;
+                }
+                take_batch(queue)
+            };
+            self.batches.fetch_add(1, Ordering::Relaxed);
+            self.largest.fetch_max(batch.len(), Ordering::Relaxed);
+            metrics::histogram!("mtgp_predict_batch_size").record(batch.len() as f64);
+            solve(batch);
+        }
+    }
+
+    /// Batches solved so far.
+    #[cfg(test)]
+    pub fn batches(&self) -> usize {
+        self.batches.load(Ordering::Relaxed)
+    }
+
+    /// Most requests solved in one batch so far.
+    #[cfg(test)]
+    pub fn largest_batch(&self) -> usize {
+        self.largest.load(Ordering::Relaxed)
+    }
+
+    /// Requests waiting for model `id` (not counting a batch being solved).
+    pub fn queued(&self, id: &str) -> usize {
+        let queues = self.queues.lock().unwrap_or_else(|p| p.into_inner());
+        queues.get(id).map_or(0, Vec::len)
+    }
+
+    /// Holds every leader back until the guard drops.
+    pub fn pause(&self) -> std::sync::RwLockWriteGuard<'_, ()> {
+        self.gate.write().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// The oldest jobs of `queue` holding at most [`MAX_BATCH_POINTS`] points (at least one job).
+fn take_batch(queue: &mut Vec<Job>) -> Vec<Job> {
+    let mut points = 0;
+    let mut take = 0;
+    for job in queue.iter() {
+        let p = job.points.len() / job.model.inputs().len().max(1);
+        if take > 0 && points + p > MAX_BATCH_POINTS {
+            break;
+        }
+        points += p;
+        take += 1;
+    }
+    queue.drain(..take).collect()
+}
+
+/// Answers every job of `batch`: one `Posterior::predict` per (model, task) group and output.
+fn solve(batch: Vec<Job>) {
+    let mut groups: Vec<Vec<Job>> = Vec::new();
+    for job in batch {
+        match groups
+            .iter_mut()
+            .find(|g| Arc::ptr_eq(&g[0].model, &job.model) && g[0].task == job.task)
+        {
+            Some(group) => group.push(job),
+            None => groups.push(vec![job]),
+        }
+    }
+    for group in groups {
+        // A panic answers the group with errors rather than leaving it waiting forever.
+        let answers = catch_unwind(AssertUnwindSafe(|| solve_group(&group))).unwrap_or_default();
+        let mut answers = answers.into_iter();
+        for job in group {
+            // A receiver gone means the client hung up; nothing to do.
+            let _ = job.reply.send(answers.next().unwrap_or_else(|| {
+                Err(CoreError::Internal(anyhow::anyhow!(
+                    "a batched prediction failed"
+                )))
+            }));
+        }
+    }
+}
+
+/// The answers of a group of jobs sharing a model and task, in order.
+fn solve_group(group: &[Job]) -> Vec<Answer> {
+    let model = &group[0].model;
+    let stacked: Vec<f64> = group
+        .iter()
+        .flat_map(|j| j.points.iter().copied())
+        .collect();
+    let dim = model.inputs().len().max(1);
+    let task = group[0].task;
+    // Each output's solve reads its own factor: two threads read two factors at once.
+    let (first, second) = model.outputs().split_at(model.outputs().len() / 2);
+    let options = PredictOptions {
+        concurrent: !first.is_empty(),
+        ..PredictOptions::default()
+    };
+    let predict = |outputs: &[(String, Posterior)]| -> Vec<Result<Prediction, GpError>> {
+        outputs
+            .iter()
+            .map(|(_, post)| post.predict(task, &stacked, options))
+            .collect()
+    };
+    let results = std::thread::scope(|scope| {
+        let other = scope.spawn(|| predict(first));
+        let mine = predict(second);
+        let mut all = other
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        all.extend(mine);
+        all
+    });
+    let mut answers: Vec<Vec<(String, Prediction)>> = vec![Vec::new(); group.len()];
+    for ((name, _), result) in model.outputs().iter().zip(results) {
+        let all = match result {
+            Ok(all) => all,
+            Err(e) => return group.iter().map(|_| Err(e.clone().into())).collect(),
+        };
+        let mut start = 0;
+        for (job, answer) in group.iter().zip(&mut answers) {
+            let end = start + job.points.len() / dim;
+            answer.push((
+                name.clone(),
+                Prediction {
+                    mean: all.mean[start..end].to_vec(),
+                    latent_variance: all.latent_variance[start..end].to_vec(),
+                    noisy_variance: all.noisy_variance[start..end].to_vec(),
+                    covariance: None,
+                },
+            ));
+            start = end;
+        }
+    }
+    answers.into_iter().map(Ok).collect()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,41 @@
+//! The predictions of every output of a loaded model, on the calling thread (call it off the
+//! runtime).
+
+use mtgp_gp::PredictOptions;
+
+use super::Predictions;
+use crate::CoreResult;
+use crate::loaded::LoadedModel;
+
+/// Task `task` (an index every output shares) at row-major `points`.
+pub(super) fn known(
+    model: &LoadedModel,
+    task: usize,
+    points: &[f64],
+    options: PredictOptions,
+) -> CoreResult<Predictions> {
+    model
+        .outputs()
+        .iter()
+        .map(|(name, post)| Ok((name.clone(), post.predict(task, points, options)?)))
+        .collect()
+}
+
+/// A task of none of the outputs, from its attributes (`descriptors` models).
+pub(super) fn unseen(
+    model: &LoadedModel,
+    attributes: &[f64],
+    points: &[f64],
+    options: PredictOptions,
+) -> CoreResult<Predictions> {
+    model
+        .outputs()
+        .iter()
+        .map(|(name, post)| {
+            Ok((
+                name.clone(),
+                post.predict_attributes(attributes, points, options)?,
+            ))
+        })
+        .collect()
+}

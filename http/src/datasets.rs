@@ -1,0 +1,132 @@
+//! `/v1/datasets`: datasets, tasks, observations.
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+use mtgp_core::Datasets;
+use mtgp_core::datasets::Upload;
+use mtgp_core::datasets::views::{
+    CreateDataset, CreateTask, DatasetList, DatasetView, Inserted, ObservationPage,
+    ObservationQuery, ObservationsUpload, TaskList, TaskView, UploadQuery,
+};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use super::AppState;
+use super::error::{ApiResult, Problem};
+use super::extract::{Body, Json, Path, Query};
+
+/// The routes of this file.
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(create_dataset, list_datasets))
+        .routes(routes!(get_dataset, delete_dataset))
+        .routes(routes!(create_task, list_tasks))
+        .routes(routes!(upload_observations, list_observations))
+}
+
+/// Create a dataset.
+#[utoipa::path(post, path = "/v1/datasets", tag = "datasets", request_body = CreateDataset,
+    responses((status = 201, body = DatasetView), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem)))]
+async fn create_dataset(
+    State(s): State<Datasets>,
+    Json(req): Json<CreateDataset>,
+) -> ApiResult<impl IntoResponse> {
+    Ok((StatusCode::CREATED, axum::Json(s.create(req).await?)))
+}
+
+/// Every dataset.
+#[utoipa::path(get, path = "/v1/datasets", tag = "datasets", responses((status = 200, body = DatasetList)))]
+async fn list_datasets(State(s): State<Datasets>) -> ApiResult<axum::Json<DatasetList>> {
+    Ok(axum::Json(DatasetList {
+        datasets: s.list().await?,
+    }))
+}
+
+/// A dataset by id or name.
+#[utoipa::path(get, path = "/v1/datasets/{dataset}", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 200, body = DatasetView), (status = 404, body = Problem)))]
+async fn get_dataset(
+    State(s): State<Datasets>,
+    Path(key): Path<String>,
+) -> ApiResult<axum::Json<DatasetView>> {
+    Ok(axum::Json(s.get(&key).await?))
+}
+
+/// Delete a dataset with its tasks and rows (models keep their own copies).
+#[utoipa::path(delete, path = "/v1/datasets/{dataset}", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 204), (status = 404, body = Problem), (status = 409, body = Problem, description = "models are training on it")))]
+async fn delete_dataset(
+    State(s): State<Datasets>,
+    Path(key): Path<String>,
+) -> ApiResult<StatusCode> {
+    s.delete(&key).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// Create a task.
+#[utoipa::path(post, path = "/v1/datasets/{dataset}/tasks", tag = "datasets", request_body = CreateTask,
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 201, body = TaskView), (status = 404, body = Problem), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem)))]
+async fn create_task(
+    State(s): State<Datasets>,
+    Path(key): Path<String>,
+    Json(req): Json<CreateTask>,
+) -> ApiResult<impl IntoResponse> {
+    Ok((
+        StatusCode::CREATED,
+        axum::Json(s.create_task(&key, req).await?),
+    ))
+}
+
+/// The tasks of a dataset with their row counts.
+#[utoipa::path(get, path = "/v1/datasets/{dataset}/tasks", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name")),
+    responses((status = 200, body = TaskList), (status = 404, body = Problem)))]
+async fn list_tasks(
+    State(s): State<Datasets>,
+    Path(key): Path<String>,
+) -> ApiResult<axum::Json<TaskList>> {
+    Ok(axum::Json(TaskList {
+        tasks: s.tasks(&key).await?,
+    }))
+}
+
+/// Upload rows, all or nothing: JSON, or `text/csv` with header `task,<columns>`.
+#[utoipa::path(post, path = "/v1/datasets/{dataset}/observations", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name"), UploadQuery),
+    request_body(content(
+        (ObservationsUpload = "application/json"),
+        (String = "text/csv", example = json!("task,p1,c4\n0g,0.0,0.1213\n0g,0.03,0.1219\n"))
+    )),
+    responses((status = 201, body = Inserted), (status = 400, body = Problem), (status = 404, body = Problem),
+        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 415, body = Problem),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
+async fn upload_observations(
+    State(s): State<Datasets>,
+    Path(key): Path<String>,
+    Query(q): Query<UploadQuery>,
+    body: Body,
+) -> ApiResult<impl IntoResponse> {
+    let upload = Upload {
+        media_type: &body.media_type,
+        bytes: &body.bytes,
+    };
+    let inserted = s.upload(&key, upload, q.create_tasks).await?;
+    Ok((StatusCode::CREATED, axum::Json(Inserted { inserted })))
+}
+
+/// A page of rows, oldest first.
+#[utoipa::path(get, path = "/v1/datasets/{dataset}/observations", tag = "datasets",
+    params(("dataset" = String, Path, description = "Dataset id or name"), ObservationQuery),
+    responses((status = 200, body = ObservationPage), (status = 404, body = Problem), (status = 422, body = Problem)))]
+async fn list_observations(
+    State(s): State<Datasets>,
+    Path(key): Path<String>,
+    Query(q): Query<ObservationQuery>,
+) -> ApiResult<axum::Json<ObservationPage>> {
+    Ok(axum::Json(s.observations(&key, q).await?))
+}

@@ -1,0 +1,129 @@
+//! Extractors that own their rejections: malformed input gets our problem+json (or, under `/v2`,
+//! `{"error"}`) naming the field, never axum's plain-text default.
+
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::{StatusCode, header, request::Parts};
+use mtgp_core::datasets::is_json;
+use mtgp_core::{CoreError, json};
+use serde::de::DeserializeOwned;
+
+use super::error::{ApiError, OipError};
+
+/// 413 for a body over the limit, 400 for one that could not be read.
+fn bytes_rejection(r: BytesRejection) -> ApiError {
+    if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        ApiError::TooLarge
+    } else {
+        ApiError::Core(CoreError::Malformed {
+            detail: r.body_text(),
+            field: None,
+        })
+    }
+}
+
+/// The media type of a request, lower-cased, without parameters.
+fn media_type(headers: &axum::http::HeaderMap) -> String {
+    headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .map(|v| v.trim().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+/// A body of any media type, for the use cases that read several (uploads take CSV too).
+pub struct Body {
+    /// Lower-cased, without parameters (empty when the request names none).
+    pub media_type: String,
+    /// The body.
+    pub bytes: Bytes,
+}
+
+impl<S: Send + Sync> FromRequest<S> for Body {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+        let media_type = media_type(req.headers());
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(bytes_rejection)?;
+        Ok(Body { media_type, bytes })
+    }
+}
+
+/// A JSON body.
+pub struct Json<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Json<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+        let media = media_type(req.headers());
+        if !is_json(&media) {
+            return Err(ApiError::Core(CoreError::UnsupportedMediaType(media)));
+        }
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(bytes_rejection)?;
+        Ok(Json(json::parse(&bytes)?))
+    }
+}
+
+/// A JSON body of an Open Inference Protocol request: read whatever its media type (inference
+/// clients do not all send one), refused as `{"error"}`.
+pub struct OipJson<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for OipJson<T> {
+    type Rejection = OipError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, OipError> {
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(bytes_rejection)?;
+        Ok(OipJson(json::parse(&bytes)?))
+    }
+}
+
+/// A query string.
+pub struct Query<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for Query<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, ApiError> {
+        let query = parts.uri.query().unwrap_or_default();
+        let de = serde_urlencoded::Deserializer::new(form_urlencoded::parse(query.as_bytes()));
+        serde_path_to_error::deserialize(de)
+            .map(Query)
+            .map_err(|e| {
+                let path = e.path().to_string();
+                let field = if path == "." {
+                    "query".to_owned()
+                } else {
+                    path
+                };
+                ApiError::Core(CoreError::invalid(field, e.into_inner().to_string()))
+            })
+    }
+}
+
+/// Path parameters.
+pub struct Path<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for Path<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ApiError> {
+        axum::extract::Path::<T>::from_request_parts(parts, state)
+            .await
+            .map(|p| Path(p.0))
+            .map_err(|r| {
+                ApiError::Core(CoreError::Malformed {
+                    detail: r.body_text(),
+                    field: Some("path".into()),
+                })
+            })
+    }
+}

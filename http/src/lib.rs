@@ -1,0 +1,109 @@
+//! The HTTP API of mtgp: axum routers, the tower layers around them (request id, tracing,
+//! metrics, authentication, timeout, body limit, prediction shedding, connection guard), the
+//! errors and extractors, the OpenAPI document, the Open Inference Protocol view and the
+//! dashboard. Handlers are thin: extract, call one use case of `mtgp-core`, respond.
+
+mod auth;
+mod connection;
+mod dashboard;
+mod datasets;
+mod error;
+mod extract;
+mod health;
+mod limits;
+mod metrics;
+mod models;
+mod oip;
+pub mod openapi;
+mod state;
+mod timeout;
+
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::http::{HeaderName, header};
+use axum::middleware;
+use axum::routing::get;
+use metrics_exporter_prometheus::PrometheusHandle;
+use mtgp_core::Core;
+use tower::ServiceBuilder;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::trace::TraceLayer;
+
+pub use auth::{
+    AuthMode, AuthSettings, DEFAULT_CACHE_TTL, DEFAULT_OPEN_PATHS, check_exposure, parse_open_paths,
+};
+pub use dashboard::page::index_html;
+pub use state::AppState;
+
+/// Settings of the HTTP layer.
+#[derive(Debug, Clone)]
+pub struct HttpSettings {
+    /// Largest request body in bytes.
+    pub body_limit: usize,
+    /// Longest a request may take.
+    pub timeout: Duration,
+    /// Who may do what.
+    pub auth: AuthSettings,
+    /// Predictions (predict, evaluate, OIP infer) admitted at once; more are shed with a 503.
+    pub max_concurrent_predictions: usize,
+    /// The `Retry-After` of a shed prediction, in seconds.
+    pub retry_after_secs: u64,
+}
+
+impl Default for HttpSettings {
+    fn default() -> Self {
+        Self {
+            body_limit: 16 << 20,
+            timeout: Duration::from_secs(60),
+            auth: AuthSettings::default(),
+            max_concurrent_predictions: 256,
+            retry_after_secs: 1,
+        }
+    }
+}
+
+const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
+
+/// The whole application over `core`; `metrics` renders `GET /metrics`.
+pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> Router {
+    let (router, mut doc) = openapi::routes().split_for_parts();
+    auth::openapi::describe(&mut doc);
+    let guard = auth::Guard::shared(core.tokens(), &settings.auth);
+    let doc_json = doc.to_pretty_json().unwrap_or_default();
+    router
+        .route(
+            "/openapi.json",
+            get(move || async move { ([(header::CONTENT_TYPE, "application/json")], doc_json) }),
+        )
+        .fallback(error::not_found)
+        .method_not_allowed_fallback(error::method_not_allowed)
+        .with_state(AppState::new(core.clone(), metrics))
+        .layer(
+            ServiceBuilder::new()
+                .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
+                .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
+                    let id = req
+                        .headers()
+                        .get(REQUEST_ID)
+                        .and_then(|v| v.to_str().ok())
+                        .unwrap_or_default();
+                    tracing::info_span!("request", request_id = %id, method = %req.method(), uri = %req.uri())
+                }))
+                .layer(PropagateRequestIdLayer::new(REQUEST_ID))
+                .layer(middleware::from_fn(connection::close_when_body_unread))
+                .layer(middleware::from_fn(metrics::record))
+                .layer(middleware::from_fn_with_state(guard, auth::authenticate))
+                .layer(middleware::from_fn_with_state(settings.timeout, timeout::request_timeout))
+                .layer(middleware::from_fn_with_state(settings.body_limit, limits::body_limit))
+                .layer(middleware::from_fn_with_state(
+                    limits::PredictionGate::new(
+                        settings.max_concurrent_predictions,
+                        settings.retry_after_secs,
+                    ),
+                    limits::shed_predictions,
+                ))
+                .layer(DefaultBodyLimit::max(settings.body_limit)),
+        )
+}

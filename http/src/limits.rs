@@ -1,0 +1,201 @@
+//! Limits of the HTTP layer: the request body size (413) and the number of predictions admitted
+//! at once (503 with `Retry-After`), both answered as problem+json on `/v1` and as the Open
+//! Inference Protocol's `{"error": ...}` on `/v2`.
+//!
+//! The body limit itself is axum's `DefaultBodyLimit` (it stops reading a body, streamed or not,
+//! once it passes the limit); this layer answers a declared `Content-Length` over the limit before
+//! any byte is read, and names the limit in every 413.
+//!
+//! Predictions are shed rather than queued: a request past the limit is answered at once, so a
+//! burst cannot pile up an unbounded queue in front of the prediction batcher (`mtgp-core`'s
+//! `predict`). A permit is
+//! held from admission to the response; the batcher coalesces the admitted requests as before, so
+//! the limit costs one atomic operation per request.
+
+use std::sync::Arc;
+
+use axum::extract::{MatchedPath, Request, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::middleware::Next;
+use axum::response::Response;
+use mtgp_core::FieldError;
+use tokio::sync::Semaphore;
+
+use super::error::answer;
+
+/// The routes the prediction concurrency limit covers.
+const PREDICTION_ROUTES: [&str; 3] = [
+    "/v1/models/{id}/predict",
+    "/v1/models/{id}/evaluate",
+    "/v2/models/{id}/infer",
+];
+
+/// How many predictions run at once, and what a shed client is told.
+#[derive(Debug, Clone)]
+pub struct PredictionGate {
+    permits: Arc<Semaphore>,
+    limit: usize,
+    retry_after_secs: u64,
+}
+
+impl PredictionGate {
+    /// At most `limit` predictions at once (at least 1); shed ones retry after `retry_after_secs`.
+    pub fn new(limit: usize, retry_after_secs: u64) -> Self {
+        let limit = limit.max(1);
+        Self {
+            permits: Arc::new(Semaphore::new(limit)),
+            limit,
+            retry_after_secs,
+        }
+    }
+}
+
+/// A problem (on `/v1`) or an OIP error (on `/v2`) with `status`, naming `field`.
+fn limit_response(
+    path: &str,
+    status: StatusCode,
+    kind: &str,
+    title: &str,
+    detail: String,
+    field: &str,
+) -> Response {
+    let errors = vec![FieldError::new(field, detail.clone())];
+    answer(path, status, kind, title, detail, errors)
+}
+
+fn too_large(path: &str, limit: usize) -> Response {
+    limit_response(
+        path,
+        StatusCode::PAYLOAD_TOO_LARGE,
+        "too-large",
+        "Request body too large",
+        format!("the request body is larger than {limit} bytes (--body-limit-mb)"),
+        "body",
+    )
+}
+
+/// 413 for a body over `limit` bytes: at once when `Content-Length` says so, and in place of the
+/// extractor's answer when a body (streamed or not) turned out to be larger.
+pub async fn body_limit(State(limit): State<usize>, req: Request, next: Next) -> Response {
+    let path = req.uri().path().to_owned();
+    let declared = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return too_large(&path, limit);
+    }
+    let response = next.run(req).await;
+    if response.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        return too_large(&path, limit);
+    }
+    response
+}
+
+/// Admits a prediction when a permit is free; otherwise 503 with `Retry-After`.
+pub async fn shed_predictions(
+    State(gate): State<PredictionGate>,
+    req: Request,
+    next: Next,
+) -> Response {
+    let covered = req
+        .extensions()
+        .get::<MatchedPath>()
+        .is_some_and(|p| PREDICTION_ROUTES.contains(&p.as_str()));
+    if !covered {
+        return next.run(req).await;
+    }
+    let Ok(_permit) = gate.permits.clone().try_acquire_owned() else {
+        metrics::counter!("mtgp_predictions_shed_total").increment(1);
+        let mut response = limit_response(
+            req.uri().path(),
+            StatusCode::SERVICE_UNAVAILABLE,
+            "overloaded",
+            "Too many predictions at once",
+            format!(
+                "{} predictions are already running, the most allowed \
+                 (--max-concurrent-predictions); retry after {} s",
+                gate.limit, gate.retry_after_secs
+            ),
+            "max_concurrent_predictions",
+        );
+        response.headers_mut().insert(
+            header::RETRY_AFTER,
+            HeaderValue::from(gate.retry_after_secs),
+        );
+        return response;
+    };
+    next.run(req).await
+}
+
+#[cfg(test)]
+mod tests {
+    use axum::Router;
+    use axum::body::{Body, to_bytes};
+    use axum::middleware;
+    use axum::routing::post;
+    use tokio::sync::Notify;
+    use tower::ServiceExt;
+
+    use super::*;
+
+    /// A router whose predict route waits for `release`, behind a gate of one permit.
+    fn app(started: Arc<Notify>, release: Arc<Notify>) -> Router {
+        let held = move || {
+            let (started, release) = (started.clone(), release.clone());
+            async move {
+                started.notify_one();
+                release.notified().await;
+                "done"
+            }
+        };
+        Router::new()
+            .route("/v1/models/{id}/predict", post(held))
+            .route("/v1/models/{id}/cancel", post(|| async { "other" }))
+            .layer(middleware::from_fn_with_state(
+                PredictionGate::new(1, 7),
+                shed_predictions,
+            ))
+    }
+
+    fn post_to(path: &str) -> Request {
+        Request::post(path).body(Body::empty()).unwrap()
+    }
+
+    #[tokio::test]
+    async fn a_prediction_past_the_limit_is_shed_with_retry_after_and_others_pass() {
+        let (started, release) = (Arc::new(Notify::new()), Arc::new(Notify::new()));
+        let router = app(started.clone(), release.clone());
+        let first = tokio::spawn(router.clone().oneshot(post_to("/v1/models/a/predict")));
+        started.notified().await;
+
+        let shed = router
+            .clone()
+            .oneshot(post_to("/v1/models/b/predict"))
+            .await
+            .unwrap();
+        assert_eq!(shed.status(), StatusCode::SERVICE_UNAVAILABLE);
+        assert_eq!(shed.headers()[header::RETRY_AFTER], "7");
+        let body: serde_json::Value =
+            serde_json::from_slice(&to_bytes(shed.into_body(), usize::MAX).await.unwrap()).unwrap();
+        assert_eq!(body["status"], 503);
+        assert_eq!(body["errors"][0]["field"], "max_concurrent_predictions");
+
+        // Routes outside the limit are not counted.
+        let other = router
+            .clone()
+            .oneshot(post_to("/v1/models/a/cancel"))
+            .await
+            .unwrap();
+        assert_eq!(other.status(), StatusCode::OK);
+
+        release.notify_one();
+        assert_eq!(first.await.unwrap().unwrap().status(), StatusCode::OK);
+        // The permit is back.
+        let again = tokio::spawn(router.oneshot(post_to("/v1/models/c/predict")));
+        started.notified().await;
+        release.notify_one();
+        assert_eq!(again.await.unwrap().unwrap().status(), StatusCode::OK);
+    }
+}

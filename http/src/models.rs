@@ -1,0 +1,137 @@
+//! `/v1/models`: training, status, prediction, adaptation, evaluation.
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use mtgp_core::adapt::{AdaptOutcome, AdaptRequest};
+use mtgp_core::models::ModelConfig;
+use mtgp_core::models::views::{ModelList, ModelTasks, ModelView};
+use mtgp_core::predict::views::{
+    EvaluateRequest, EvaluateResponse, PredictRequest, PredictResponse,
+};
+use mtgp_core::{Adapter, Models, Predictor};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use super::AppState;
+use super::error::{ApiResult, Problem};
+use super::extract::{Json, Path};
+
+/// The routes of this file.
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(create_model, list_models))
+        .routes(routes!(get_model, delete_model))
+        .routes(routes!(cancel_model))
+        .routes(routes!(model_tasks))
+        .routes(routes!(predict))
+        .routes(routes!(adapt))
+        .routes(routes!(evaluate))
+}
+
+/// Queue a model for training: one MTGP per output.
+#[utoipa::path(post, path = "/v1/models", tag = "models", request_body = ModelConfig,
+    responses((status = 202, body = ModelView, description = "queued"), (status = 400, body = Problem),
+        (status = 404, body = Problem),
+        (status = 409, body = Problem, description = "the dataset has --max-training-per-dataset models queued or training"),
+        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem, description = "invalid, or restarts/max_iterations over --max-restarts/--max-iterations")))]
+async fn create_model(
+    State(s): State<Models>,
+    Json(cfg): Json<ModelConfig>,
+) -> ApiResult<impl IntoResponse> {
+    Ok((StatusCode::ACCEPTED, axum::Json(s.create(cfg).await?)))
+}
+
+/// Every model.
+#[utoipa::path(get, path = "/v1/models", tag = "models", responses((status = 200, body = ModelList)))]
+async fn list_models(State(s): State<Models>) -> ApiResult<axum::Json<ModelList>> {
+    Ok(axum::Json(ModelList {
+        models: s.list().await?,
+    }))
+}
+
+/// A model: status, progress, config, parent, error, training report.
+#[utoipa::path(get, path = "/v1/models/{id}", tag = "models", params(("id" = String, Path, description = "Model id")),
+    responses((status = 200, body = ModelView), (status = 404, body = Problem)))]
+async fn get_model(
+    State(s): State<Models>,
+    Path(id): Path<String>,
+) -> ApiResult<axum::Json<ModelView>> {
+    Ok(axum::Json(s.get(&id).await?))
+}
+
+/// Delete a model that is not training.
+#[utoipa::path(delete, path = "/v1/models/{id}", tag = "models", params(("id" = String, Path, description = "Model id")),
+    responses((status = 204), (status = 404, body = Problem), (status = 409, body = Problem)))]
+async fn delete_model(State(s): State<Models>, Path(id): Path<String>) -> ApiResult<StatusCode> {
+    s.delete(&id).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// Cancel a queued or training model (a running fit stops at its next heartbeat).
+#[utoipa::path(post, path = "/v1/models/{id}/cancel", tag = "models", params(("id" = String, Path, description = "Model id")),
+    responses((status = 200, body = ModelView), (status = 404, body = Problem), (status = 409, body = Problem)))]
+async fn cancel_model(
+    State(s): State<Models>,
+    Path(id): Path<String>,
+) -> ApiResult<axum::Json<ModelView>> {
+    Ok(axum::Json(s.cancel(&id).await?))
+}
+
+/// Per output: tasks, features, similarity matrix, rows per task.
+#[utoipa::path(get, path = "/v1/models/{id}/tasks", tag = "models", params(("id" = String, Path, description = "Model id")),
+    responses((status = 200, body = ModelTasks), (status = 404, body = Problem), (status = 409, body = Problem)))]
+async fn model_tasks(
+    State(s): State<Models>,
+    Path(id): Path<String>,
+) -> ApiResult<axum::Json<ModelTasks>> {
+    Ok(axum::Json(s.tasks(&id).await?))
+}
+
+/// Predict a task at points: mean and variance per output.
+#[utoipa::path(post, path = "/v1/models/{id}/predict", tag = "models", request_body = PredictRequest,
+    params(("id" = String, Path, description = "Model id")),
+    responses((status = 200, body = PredictResponse), (status = 400, body = Problem), (status = 404, body = Problem),
+        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more points than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
+async fn predict(
+    State(s): State<Predictor>,
+    Path(id): Path<String>,
+    Json(req): Json<PredictRequest>,
+) -> ApiResult<axum::Json<PredictResponse>> {
+    Ok(axum::Json(s.predict(&id, req).await?))
+}
+
+/// Adapt to a new load from a few rows: 201 with a ready child (`new_task`, `none`), 202 with a
+/// queued retrain (`all`). The rows are stored in the dataset.
+#[utoipa::path(post, path = "/v1/models/{id}/adapt", tag = "models", request_body = AdaptRequest,
+    params(("id" = String, Path, description = "Model id")),
+    responses((status = 201, body = ModelView, description = "ready child"), (status = 202, body = ModelView, description = "queued retrain"),
+        (status = 400, body = Problem), (status = 404, body = Problem),
+        (status = 409, body = Problem, description = "the parent is not ready, or (`all`) the dataset has --max-training-per-dataset models queued or training"),
+        (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
+async fn adapt(
+    State(s): State<Adapter>,
+    Path(id): Path<String>,
+    Json(req): Json<AdaptRequest>,
+) -> ApiResult<Response> {
+    Ok(match s.adapt(&id, req).await? {
+        AdaptOutcome::Ready(m) => (StatusCode::CREATED, axum::Json(m)).into_response(),
+        AdaptOutcome::Queued(m) => (StatusCode::ACCEPTED, axum::Json(m)).into_response(),
+    })
+}
+
+/// Held-out nLL and RMSE of a task's rows, per output.
+#[utoipa::path(post, path = "/v1/models/{id}/evaluate", tag = "models", request_body = EvaluateRequest,
+    params(("id" = String, Path, description = "Model id")),
+    responses((status = 200, body = EvaluateResponse), (status = 400, body = Problem), (status = 404, body = Problem),
+        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid, or more rows than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
+async fn evaluate(
+    State(s): State<Predictor>,
+    Path(id): Path<String>,
+    Json(req): Json<EvaluateRequest>,
+) -> ApiResult<axum::Json<EvaluateResponse>> {
+    Ok(axum::Json(s.evaluate(&id, req).await?))
+}

@@ -1,0 +1,43 @@
+//! What the handlers share: the use cases of `mtgp-core`, each a handler's `State` by `FromRef`,
+//! and the metrics recorder `/metrics` renders.
+
+use axum::extract::FromRef;
+use metrics_exporter_prometheus::PrometheusHandle;
+use mtgp_core::{Adapter, Core, Datasets, Health, Models, Plots, Predictor};
+
+/// The router's state; cheap to clone.
+#[derive(Clone)]
+pub struct AppState {
+    core: Core,
+    metrics: PrometheusHandle,
+}
+
+impl AppState {
+    /// The state of an app over `core`.
+    pub fn new(core: Core, metrics: PrometheusHandle) -> Self {
+        Self { core, metrics }
+    }
+}
+
+macro_rules! from_core {
+    ($ty:ty, $get:ident) => {
+        impl FromRef<AppState> for $ty {
+            fn from_ref(state: &AppState) -> Self {
+                state.core.$get().clone()
+            }
+        }
+    };
+}
+
+from_core!(Datasets, datasets);
+from_core!(Models, models);
+from_core!(Predictor, predictor);
+from_core!(Adapter, adapter);
+from_core!(Health, health);
+from_core!(Plots, plots);
+
+impl FromRef<AppState> for PrometheusHandle {
+    fn from_ref(state: &AppState) -> Self {
+        state.metrics.clone()
+    }
+}

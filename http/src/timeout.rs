@@ -1,0 +1,98 @@
+//! The request timeout: a request still unanswered after `--request-timeout-secs` gets a 408
+//! problem+json (tower-http's timeout layer answers with an empty body).
+
+use std::time::Duration;
+
+use axum::extract::{Request, State};
+use axum::http::StatusCode;
+use axum::middleware::Next;
+use axum::response::Response;
+
+use super::error::problem;
+
+/// Runs the rest of the stack for at most `limit`.
+pub async fn request_timeout(State(limit): State<Duration>, req: Request, next: Next) -> Response {
+    match tokio::time::timeout(limit, next.run(req)).await {
+        Ok(response) => response,
+        Err(_) => timed_out(limit),
+    }
+}
+
+fn timed_out(limit: Duration) -> Response {
+    problem(
+        StatusCode::REQUEST_TIMEOUT,
+        "timeout",
+        "Request timeout",
+        format!(
+            "the request took longer than {} s (--request-timeout-secs); \
+             send fewer points per request",
+            limit.as_secs_f64()
+        ),
+        vec![],
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use axum::Router;
+    use axum::body::{Body, to_bytes};
+    use axum::http::header;
+    use axum::middleware;
+    use axum::routing::get;
+    use tower::ServiceExt;
+
+    use super::*;
+
+    fn app(limit: Duration) -> Router {
+        Router::new()
+            .route(
+                "/slow",
+                get(|| async {
+                    tokio::time::sleep(Duration::from_secs(3600)).await;
+                    "never"
+                }),
+            )
+            .route("/fast", get(|| async { "ok" }))
+            .layer(middleware::from_fn_with_state(limit, request_timeout))
+    }
+
+    async fn call(app: Router, path: &str) -> (StatusCode, String, serde_json::Value) {
+        let response = app
+            .oneshot(Request::get(path).body(Body::empty()).unwrap())
+            .await
+            .unwrap();
+        let status = response.status();
+        let media = response
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .map(|v| v.to_str().unwrap().to_owned())
+            .unwrap_or_default();
+        let body = to_bytes(response.into_body(), usize::MAX).await.unwrap();
+        let json = serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null);
+        (status, media, json)
+    }
+
+    #[tokio::test]
+    async fn a_slow_request_gets_a_408_problem_with_a_detail() {
+        let (status, media, body) = call(app(Duration::from_millis(50)), "/slow").await;
+        assert_eq!(status, StatusCode::REQUEST_TIMEOUT);
+        assert_eq!(media, "application/problem+json");
+        assert_eq!(body["status"], 408);
+        assert_eq!(body["type"], "https://mtgp.dev/problems/timeout");
+        assert!(
+            body["detail"].as_str().unwrap().contains("0.05 s"),
+            "{body}"
+        );
+    }
+
+    #[tokio::test]
+    async fn a_quick_request_passes_through() {
+        let response = app(Duration::from_secs(1))
+            .oneshot(Request::get("/fast").body(Body::empty()).unwrap())
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::OK);
+        let body = to_bytes(response.into_body(), usize::MAX).await.unwrap();
+        assert_eq!(&body[..], b"ok");
+    }
+}

@@ -1,0 +1,263 @@
+//! Models: config, status, error, the training report, and one serialized fitted GP per output.
+
+use serde::Serialize;
+use sqlx::FromRow;
+
+use super::observations::{NewObservation, NewTaskRow, insert_rows};
+use super::{ModelStatus, Store, StoreError, now_text};
+
+/// A stored model (without its snapshot of training rows, which only training reads).
+#[derive(Debug, Clone, PartialEq, Serialize, FromRow)]
+pub struct ModelRecord {
+    /// Id.
+    pub id: String,
+    /// Optional name.
+    pub name: Option<String>,
+    /// The dataset it was trained on (None once that dataset is deleted).
+    pub dataset_id: Option<String>,
+    /// The model it was adapted from.
+    pub parent_id: Option<String>,
+    /// The config as posted (JSON text).
+    pub config: String,
+    /// Where the model is in its life.
+    pub status: ModelStatus,
+    /// Why it failed.
+    pub error: Option<String>,
+    /// The training report (JSON text), once ready.
+    pub training: Option<String>,
+    /// RFC 3339.
+    pub created_at: String,
+    /// RFC 3339.
+    pub updated_at: String,
+}
+
+/// One output's fitted GP.
+#[derive(Debug, Clone, PartialEq, FromRow)]
+pub struct ModelOutput {
+    /// The output column.
+    pub output: String,
+    /// The serialized fitted model (JSON text).
+    pub fitted: String,
+    /// This output's training report (JSON text).
+    pub report: String,
+}
+
+/// A model to queue: one training job per output is created with it.
+#[derive(Debug, Clone)]
+pub struct NewModel {
+    /// Id.
+    pub id: String,
+    /// Optional name.
+    pub name: Option<String>,
+    /// The dataset.
+    pub dataset_id: Option<String>,
+    /// The parent model, for adapted or retrained models.
+    pub parent_id: Option<String>,
+    /// Config (JSON text).
+    pub config: String,
+    /// The training rows (JSON text).
+    pub snapshot: String,
+    /// The output columns, one job each.
+    pub outputs: Vec<String>,
+}
+
+/// A ready model made without training (adaptation), stored with the rows it adds to its dataset.
+#[derive(Debug, Clone)]
+pub struct ReadyModel {
+    /// The model.
+    pub model: NewModel,
+    /// The training report (JSON text).
+    pub training: String,
+    /// One fitted GP per output.
+    pub outputs: Vec<ModelOutput>,
+}
+
+const COLUMNS: &str = "SELECT id, name, dataset_id, parent_id, config, status, error, training, \
+                       created_at, updated_at FROM models";
+
+async fn insert_model(
+    conn: &mut sqlx::SqliteConnection,
+    m: &NewModel,
+    status: ModelStatus,
+    training: Option<&str>,
+) -> Result<(), StoreError> {
+    let now = now_text();
+    sqlx::query(
+        "INSERT INTO models (id, name, dataset_id, parent_id, config, snapshot, status, training, \
+         created_at, updated_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $9)",
+    )
+    .bind(&m.id)
+    .bind(&m.name)
+    .bind(&m.dataset_id)
+    .bind(&m.parent_id)
+    .bind(&m.config)
+    .bind(&m.snapshot)
+    .bind(status)
+    .bind(training)
+    .bind(&now)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+impl Store {
+    /// Stores a queued model and its jobs, and optionally (for a retrain from adaptation) new rows
+    /// of its dataset, in one transaction.
+    #[tracing::instrument(skip_all, fields(model_id = %m.id))]
+    pub async fn create_model(
+        &self,
+        m: &NewModel,
+        new_tasks: &[NewTaskRow],
+        rows: &[NewObservation],
+    ) -> Result<(), StoreError> {
+        let mut tx = self.write_tx().await?;
+        if let Some(dataset_id) = &m.dataset_id
+            && !rows.is_empty()
+        {
+            insert_rows(&mut tx, dataset_id, new_tasks, rows).await?;
+        }
+        insert_model(&mut tx, m, ModelStatus::Queued, None).await?;
+        let now = now_text();
+        for output in &m.outputs {
+            sqlx::query(
+                "INSERT INTO jobs (model_id, output, state, attempts, created_at, updated_at) \
+                 VALUES ($1, $2, 'queued', 0, $3, $3)",
+            )
+            .bind(&m.id)
+            .bind(output)
+            .bind(&now)
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Stores a ready model with its fitted outputs and the new task and rows it adds to its
+    /// dataset, in one transaction.
+    #[tracing::instrument(skip_all, fields(model_id = %r.model.id))]
+    pub async fn create_ready_model(
+        &self,
+        r: &ReadyModel,
+        new_tasks: &[NewTaskRow],
+        rows: &[NewObservation],
+    ) -> Result<(), StoreError> {
+        let mut tx = self.write_tx().await?;
+        if let Some(dataset_id) = &r.model.dataset_id {
+            insert_rows(&mut tx, dataset_id, new_tasks, rows).await?;
+        }
+        insert_model(&mut tx, &r.model, ModelStatus::Ready, Some(&r.training)).await?;
+        for o in &r.outputs {
+            sqlx::query(
+                "INSERT INTO model_outputs (model_id, output, fitted, report) VALUES ($1, $2, $3, $4)",
+            )
+            .bind(&r.model.id)
+            .bind(&o.output)
+            .bind(&o.fitted)
+            .bind(&o.report)
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// The model `id`.
+    #[tracing::instrument(skip_all, fields(id))]
+    pub async fn model(&self, id: &str) -> Result<ModelRecord, StoreError> {
+        sqlx::query_as(sqlx::AssertSqlSafe(format!("{COLUMNS} WHERE id = $1")))
+            .bind(id)
+            .fetch_optional(self.pool())
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))
+    }
+
+    /// Every model, oldest first.
+    #[tracing::instrument(skip_all)]
+    pub async fn models(&self) -> Result<Vec<ModelRecord>, StoreError> {
+        Ok(sqlx::query_as(sqlx::AssertSqlSafe(format!(
+            "{COLUMNS} ORDER BY created_at, id"
+        )))
+        .fetch_all(self.pool())
+        .await?)
+    }
+
+    /// The training rows a model was created with (JSON text).
+    #[tracing::instrument(skip_all, fields(id))]
+    pub async fn model_snapshot(&self, id: &str) -> Result<String, StoreError> {
+        let row: Option<(String,)> = sqlx::query_as("SELECT snapshot FROM models WHERE id = $1")
+            .bind(id)
+            .fetch_optional(self.pool())
+            .await?;
+        Ok(row
+            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?
+            .0)
+    }
+
+    /// The fitted outputs of a model, by output name.
+    #[tracing::instrument(skip_all, fields(id))]
+    pub async fn model_outputs(&self, id: &str) -> Result<Vec<ModelOutput>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT output, fitted, report FROM model_outputs WHERE model_id = $1 ORDER BY output",
+        )
+        .bind(id)
+        .fetch_all(self.pool())
+        .await?)
+    }
+
+    /// Cancels a queued or training model and its unfinished jobs (a running job stops at its next
+    /// heartbeat). Cancelling a cancelled model is a no-op; a ready or failed one is a conflict.
+    #[tracing::instrument(skip_all, fields(id))]
+    pub async fn cancel_model(&self, id: &str) -> Result<(), StoreError> {
+        let mut tx = self.write_tx().await?;
+        let (status,): (ModelStatus,) = sqlx::query_as("SELECT status FROM models WHERE id = $1")
+            .bind(id)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?;
+        match status {
+            ModelStatus::Cancelled => return Ok(()),
+            ModelStatus::Queued | ModelStatus::Training => {}
+            other => return Err(StoreError::Conflict(format!("model is already {other}"))),
+        }
+        let now = now_text();
+        sqlx::query("UPDATE models SET status = 'cancelled', updated_at = $2 WHERE id = $1")
+            .bind(id)
+            .bind(&now)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(
+            "UPDATE jobs SET state = 'cancelled', updated_at = $2 \
+             WHERE model_id = $1 AND state = 'queued'",
+        )
+        .bind(id)
+        .bind(&now)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Deletes a model that is not queued or training (those are a conflict: cancel them first).
+    /// Its children keep their own rows and lose only the parent link.
+    #[tracing::instrument(skip_all, fields(id))]
+    pub async fn delete_model(&self, id: &str) -> Result<(), StoreError> {
+        let mut tx = self.write_tx().await?;
+        let (status,): (ModelStatus,) = sqlx::query_as("SELECT status FROM models WHERE id = $1")
+            .bind(id)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?;
+        if status.is_active() {
+            return Err(StoreError::Conflict(format!(
+                "model is {status}; cancel it before deleting"
+            )));
+        }
+        sqlx::query("DELETE FROM models WHERE id = $1")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+}

@@ -1,0 +1,385 @@
+//! Every query against a fresh in-memory database.
+
+use serde_json::Map;
+
+use super::jobs::{Completion, MAX_ATTEMPTS};
+use super::models::NewModel;
+use super::observations::{NewObservation, NewTaskRow};
+use super::{JobState, ModelStatus, Store, StoreError, now_millis};
+
+fn cols(names: &[&str]) -> Vec<String> {
+    names.iter().map(|s| s.to_string()).collect()
+}
+
+async fn dataset_with_rows(store: &Store, rows: usize) -> String {
+    let d = store
+        .create_dataset("bha", &cols(&["p1", "c4"]), None)
+        .await
+        .unwrap();
+    let tasks = [NewTaskRow {
+        name: "0g".into(),
+        attributes: Map::new(),
+    }];
+    let rows: Vec<NewObservation> = (0..rows)
+        .map(|i| NewObservation {
+            task: "0g".into(),
+            values: vec![i as f64, 2.0 * i as f64],
+        })
+        .collect();
+    store
+        .insert_observations(&d.id, &tasks, &rows)
+        .await
+        .unwrap();
+    d.id
+}
+
+fn model(id: &str, dataset_id: &str, outputs: &[&str]) -> NewModel {
+    NewModel {
+        id: id.into(),
+        name: None,
+        dataset_id: Some(dataset_id.into()),
+        parent_id: None,
+        config: "{}".into(),
+        snapshot: "{}".into(),
+        outputs: cols(outputs),
+    }
+}
+
+#[tokio::test]
+async fn datasets_are_found_by_id_or_name_and_names_are_unique() {
+    let store = Store::in_memory().await.unwrap();
+    let d = store
+        .create_dataset("bha", &cols(&["p1", "c4"]), Some("x"))
+        .await
+        .unwrap();
+    assert_eq!(store.dataset("bha").await.unwrap().id, d.id);
+    assert_eq!(store.dataset(&d.id).await.unwrap().name, "bha");
+    assert!(matches!(
+        store.create_dataset("bha", &cols(&["a"]), None).await,
+        Err(StoreError::Conflict(_))
+    ));
+    assert!(matches!(
+        store.dataset("nope").await,
+        Err(StoreError::NotFound(_))
+    ));
+    store.delete_dataset(&d.id).await.unwrap();
+    assert!(store.datasets().await.unwrap().is_empty());
+}
+
+#[tokio::test]
+async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor() {
+    let store = Store::in_memory().await.unwrap();
+    let id = dataset_with_rows(&store, 450).await;
+    let d = store.dataset(&id).await.unwrap();
+    assert_eq!((d.task_count, d.observation_count), (1, 450));
+    // The second row names a task that does not exist: nothing of the batch is stored.
+    let bad = [
+        NewObservation {
+            task: "0g".into(),
+            values: vec![1.0, 2.0],
+        },
+        NewObservation {
+            task: "999g".into(),
+            values: vec![1.0, 2.0],
+        },
+    ];
+    let tasks = [NewTaskRow {
+        name: "5g".into(),
+        attributes: Map::new(),
+    }];
+    assert!(store.insert_observations(&id, &tasks, &bad).await.is_err());
+    let d = store.dataset(&id).await.unwrap();
+    assert_eq!((d.task_count, d.observation_count), (1, 450));
+
+    let mut after = 0;
+    let mut seen = Vec::new();
+    loop {
+        let page = store
+            .observations_page(&id, Some("0g"), after, 200)
+            .await
+            .unwrap();
+        let Some(last) = page.last() else { break };
+        after = last.id;
+        seen.extend(page.into_iter().map(|o| o.values[0]));
+    }
+    assert_eq!(seen, (0..450).map(|i| i as f64).collect::<Vec<_>>());
+}
+
+#[tokio::test]
+async fn a_model_becomes_ready_when_its_last_output_is_fitted() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[])
+        .await
+        .unwrap();
+    let lease = now_millis() + 60_000;
+    let a = store.claim_job("w", lease).await.unwrap().unwrap();
+    let b = store.claim_job("w", lease).await.unwrap().unwrap();
+    assert!(store.claim_job("w", lease).await.unwrap().is_none());
+    assert_eq!(
+        store.model("m").await.unwrap().status,
+        ModelStatus::Training
+    );
+    assert!(
+        store
+            .heartbeat(a.id, "w", lease, Some("{\"iteration\":3}"))
+            .await
+            .unwrap()
+    );
+    assert!(!store.heartbeat(a.id, "other", lease, None).await.unwrap());
+    assert_eq!(
+        store.complete_job(&a, "{}", "{\"n\":3}").await.unwrap(),
+        Completion::Partial
+    );
+    assert_eq!(
+        store.complete_job(&b, "{}", "{\"n\":3}").await.unwrap(),
+        Completion::Ready
+    );
+    let m = store.model("m").await.unwrap();
+    assert_eq!(m.status, ModelStatus::Ready);
+    let training: serde_json::Value = serde_json::from_str(&m.training.unwrap()).unwrap();
+    assert_eq!(training["outputs"]["c4"]["n"], 3);
+    assert_eq!(store.model_outputs("m").await.unwrap().len(), 2);
+    // Training models block deleting their dataset; ready ones do not.
+    store.delete_dataset(&ds).await.unwrap();
+    assert_eq!(store.model("m").await.unwrap().dataset_id, None);
+}
+
+#[tokio::test]
+async fn expired_leases_are_requeued_until_the_attempts_run_out() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .await
+        .unwrap();
+    for attempt in 1..=MAX_ATTEMPTS {
+        let job = store.claim_job("w", 1000).await.unwrap().unwrap();
+        assert_eq!(job.attempts, attempt);
+        assert!(matches!(
+            store.delete_dataset(&ds).await,
+            Err(StoreError::Conflict(_))
+        ));
+        store.requeue_expired(2000).await.unwrap();
+    }
+    assert!(store.claim_job("w", 1000).await.unwrap().is_none());
+    let m = store.model("m").await.unwrap();
+    assert_eq!(m.status, ModelStatus::Failed);
+    assert!(m.error.unwrap().contains("interrupted"));
+}
+
+#[tokio::test]
+async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .await
+        .unwrap();
+    let job = store
+        .claim_job("w", now_millis() + 60_000)
+        .await
+        .unwrap()
+        .unwrap();
+    store.release_job(job.id, "someone else").await.unwrap();
+    assert!(
+        store
+            .claim_job("w", now_millis() + 60_000)
+            .await
+            .unwrap()
+            .is_none()
+    );
+    store.release_job(job.id, "w").await.unwrap();
+    let again = store
+        .claim_job("w", now_millis() + 60_000)
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!((again.id, again.attempts), (job.id, 1));
+    store.cancel_model("m").await.unwrap();
+    assert!(
+        !store
+            .heartbeat(job.id, "w", now_millis() + 60_000, None)
+            .await
+            .unwrap()
+    );
+    assert_eq!(
+        store.complete_job(&again, "{}", "{}").await.unwrap(),
+        Completion::Dropped
+    );
+    assert!(matches!(
+        store.model_outputs("m").await.unwrap().as_slice(),
+        []
+    ));
+    store.delete_model("m").await.unwrap();
+    assert!(matches!(
+        store.model("m").await,
+        Err(StoreError::NotFound(_))
+    ));
+}
+
+#[tokio::test]
+async fn a_failed_job_fails_its_model_and_cancels_its_siblings() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[])
+        .await
+        .unwrap();
+    let job = store
+        .claim_job("w", now_millis() + 60_000)
+        .await
+        .unwrap()
+        .unwrap();
+    store.fail_job(&job, "boom").await.unwrap();
+    let m = store.model("m").await.unwrap();
+    assert_eq!(m.status, ModelStatus::Failed);
+    assert_eq!(
+        m.error.as_deref(),
+        Some(format!("output {}: boom", job.output).as_str())
+    );
+    let states: Vec<JobState> = store
+        .jobs_of("m")
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|j| j.state)
+        .collect();
+    assert_eq!(states, [JobState::Failed, JobState::Cancelled]);
+}
+
+#[tokio::test]
+async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .await
+        .unwrap();
+    store.claim_job("w", 1000).await.unwrap().unwrap();
+    store.cancel_model("m").await.unwrap();
+    assert_eq!(store.requeue_expired(2000).await.unwrap(), 0);
+    let states: Vec<JobState> = store
+        .jobs_of("m")
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|j| j.state)
+        .collect();
+    assert_eq!(states, [JobState::Cancelled]);
+}
+
+#[tokio::test]
+async fn a_dead_owners_jobs_are_requeued_whatever_their_lease() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[])
+        .await
+        .unwrap();
+    let far = now_millis() + 3_600_000;
+    let old = store.claim_job("old", far).await.unwrap().unwrap();
+    let mine = store.claim_job("me", far).await.unwrap().unwrap();
+    // Neither lease has run out: the expiry sweep leaves both alone.
+    assert_eq!(store.requeue_expired(now_millis()).await.unwrap(), 0);
+    assert_eq!(store.running_owners().await.unwrap(), ["me", "old"]);
+    assert_eq!(store.requeue_owner("old").await.unwrap(), 1);
+    assert_eq!(store.running_owners().await.unwrap(), ["me"]);
+    let jobs = store.jobs_of("m").await.unwrap();
+    let state = |output: &str| {
+        let j = jobs.iter().find(|j| j.output == output).unwrap();
+        (j.state, j.attempts)
+    };
+    assert_eq!(state(&old.output), (JobState::Queued, 1));
+    assert_eq!(state(&mine.output), (JobState::Running, 1));
+    // The interrupted claim counts: the job comes back as its second attempt.
+    let again = store.claim_job("me", far).await.unwrap().unwrap();
+    assert_eq!((again.id, again.attempts), (old.id, 2));
+    assert!(store.heartbeat(mine.id, "me", far, None).await.unwrap());
+}
+
+#[tokio::test]
+async fn dead_owners_jobs_fail_once_their_attempts_run_out() {
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .await
+        .unwrap();
+    let far = now_millis() + 3_600_000;
+    for attempt in 1..=MAX_ATTEMPTS {
+        let job = store
+            .claim_job(&format!("run{attempt}"), far)
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(job.attempts, attempt);
+        let requeued = store.requeue_owner(&format!("run{attempt}")).await.unwrap();
+        assert_eq!(requeued, u64::from(attempt < MAX_ATTEMPTS));
+    }
+    let m = store.model("m").await.unwrap();
+    assert_eq!(m.status, ModelStatus::Failed);
+    assert!(m.error.unwrap().contains("interrupted"));
+}
+
+/// Switching a fresh file to WAL fails at once, without waiting, for every opener but one; before
+/// `connect` retried that, three runs of these 100 rounds in four lost an opener to "database is locked".
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn processes_opening_a_fresh_file_at_once_all_find_it_migrated() {
+    for _round in 0..100 {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("fresh.db").display());
+        let opening: Vec<_> = (0..4)
+            .map(|_| {
+                let url = url.clone();
+                tokio::spawn(async move { Store::connect(&url).await })
+            })
+            .collect();
+        for o in opening {
+            let store = o
+                .await
+                .unwrap()
+                .expect("every opener migrates or finds it migrated");
+            assert!(store.datasets().await.unwrap().is_empty());
+            store.close().await;
+        }
+    }
+}
+
+#[tokio::test]
+async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task() {
+    let store = Store::in_memory().await.unwrap();
+    let id = dataset_with_rows(&store, 2).await;
+    let new_task = [NewTaskRow {
+        name: "430g".into(),
+        attributes: Map::new(),
+    }];
+    let rows = |v: f64| {
+        vec![NewObservation {
+            task: "430g".into(),
+            values: vec![v, v],
+        }]
+    };
+    // Each upload found the task missing before its transaction began.
+    for v in [1.0, 2.0] {
+        assert_eq!(
+            store
+                .insert_observations(&id, &new_task, &rows(v))
+                .await
+                .unwrap(),
+            1
+        );
+    }
+    let tasks = store.tasks(&id).await.unwrap();
+    let names: Vec<(&str, i64)> = tasks
+        .iter()
+        .map(|t| (t.name.as_str(), t.observation_count))
+        .collect();
+    assert_eq!(names, [("0g", 2), ("430g", 2)]);
+    // Creating it by name is still a conflict.
+    assert!(matches!(
+        store.create_task(&id, "430g", &Map::new()).await,
+        Err(StoreError::Conflict(_))
+    ));
+}
