@@ -4,26 +4,29 @@
 //!
 //! Besides `fit` itself, the same restarts are replayed through `optimize::maximize_restarts`
 //! with a counting objective: evaluations per iteration and time per evaluation show where a
-//! fit's time goes. `cargo bench -p mtgp-gp --bench fit_timing`.
+//! fit's time goes. `cargo bench -p mtgp-gp --bench fit_timing`. Both with the thread settings
+//! tuned for two cores.
 
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use mtgp_gp::normalize::Normalization;
-use mtgp_gp::objective::{Workspace, evaluate_in};
-use mtgp_gp::optimize::{Settings, Tracker, maximize_restarts, starts};
-use mtgp_gp::params::Layout;
-use mtgp_gp::spec::Objective;
-use mtgp_gp::{TrainingData, fit};
-
-mod common;
-
-use common::{spec, synthetic};
+use mtgp_gp::testkit::objective::{Workspace, evaluate_in};
+use mtgp_gp::testkit::optimize::{Settings, Tracker, maximize_restarts, starts};
+use mtgp_gp::testkit::synthetic::{bench_data as synthetic, bench_spec as spec};
+use mtgp_gp::testkit::{Layout, two_cores};
+use mtgp_gp::{Normalization, Objective, Progress, TrainingData, fit};
 
 fn time_fit(label: &str, data: &TrainingData) {
     let s = spec(Objective::MarginalLikelihood);
     let started = Instant::now();
-    let f = fit(data.clone(), &s, &mut |_| {}, &AtomicBool::new(false)).unwrap();
+    let f = fit(
+        data.clone(),
+        &s,
+        two_cores(),
+        &mut |_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
     let seconds = started.elapsed().as_secs_f64();
     let r = &f.report.restarts;
     let iterations: Vec<usize> = r.iter().map(|r| r.iterations).collect();
@@ -44,7 +47,7 @@ fn time_fit(label: &str, data: &TrainingData) {
     let theta0 = layout.to_theta(&layout.default_hyperparameters()).unwrap();
     let bounds = layout.bounds();
     let all = starts(&theta0, &bounds, s.options.restarts, s.options.seed);
-    let mut workspace = Workspace::default();
+    let mut workspace = Workspace::new(two_cores());
     let mut count = 0usize;
     let mut evaluate = |theta: &[f64]| {
         count += 1;
@@ -54,7 +57,7 @@ fn time_fit(label: &str, data: &TrainingData) {
         max_iterations: s.options.max_iterations,
         scale: normalized.len() as f64,
     };
-    let mut progress = |_: &mtgp_gp::Progress| {};
+    let mut progress = |_: &Progress| {};
     let cancel = AtomicBool::new(false);
     let mut tracker = Tracker {
         done: 0,

@@ -1,22 +1,21 @@
 //! Model benchmarks: a full fit (10 restarts) at n = 306, adaptation with k = 2 and 8 new rows
 //! against n_old = 1080, and prediction of 1 and 1,000 points at n = 1296 and 1 point at n = 306.
 //!
-//! `MTGP_BENCH_BIG_FIT=1` also times one full fit at n = 1296 (printed, not sampled).
+//! `MTGP_BENCH_BIG_FIT=1` also times one full fit at n = 1296 (printed, not sampled). Everything
+//! runs with the thread settings tuned for two cores; a single caller's few-point predictions
+//! split with a helper thread.
 
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mtgp_gp::spec::Objective;
+use mtgp_gp::testkit::synthetic::{Lcg, bench_data as synthetic, bench_spec as spec};
+use mtgp_gp::testkit::{helper_split, two_cores};
 use mtgp_gp::{
-    AdaptOptions, FittedModel, Hyperparameters, ModelHyperparameters, NewTask, PredictOptions,
-    TrainingData, fit,
+    AdaptOptions, FittedModel, HelperThread, Hyperparameters, ModelHyperparameters, NewTask,
+    Objective, Posterior, PredictOptions, TrainingData, fit,
 };
-
-mod common;
-
-use common::{Lcg, spec, synthetic};
 
 fn hyper(tasks: usize, dim: usize) -> Hyperparameters {
     Hyperparameters {
@@ -32,7 +31,8 @@ fn hyper(tasks: usize, dim: usize) -> Hyperparameters {
     }
 }
 
-fn model(data: TrainingData, tasks: usize) -> FittedModel {
+/// A model at given hyperparameters, factored as a fit would.
+fn posterior(data: TrainingData, tasks: usize) -> Posterior {
     let dim = data.dim();
     FittedModel::new(
         spec(Objective::MarginalLikelihood),
@@ -40,6 +40,17 @@ fn model(data: TrainingData, tasks: usize) -> FittedModel {
         ModelHyperparameters::Shared(hyper(tasks, dim)),
     )
     .unwrap()
+    .posterior_with(two_cores())
+    .unwrap()
+}
+
+/// A prediction at one point of task 0, which makes the kept `L⁻¹`.
+fn warm_up(post: &Posterior, helper: &HelperThread) {
+    let options = PredictOptions {
+        split: helper_split(helper),
+        ..PredictOptions::default()
+    };
+    post.predict(0, &[1.0, 1.0, 1.0], options).unwrap();
 }
 
 fn bench_fit(c: &mut Criterion) {
@@ -52,7 +63,10 @@ fn bench_fit(c: &mut Criterion) {
     ] {
         let s = spec(objective);
         group.bench_function(name, |b| {
-            b.iter(|| fit(data.clone(), &s, &mut |_| {}, &AtomicBool::new(false)).unwrap())
+            b.iter(|| {
+                let cancel = AtomicBool::new(false);
+                fit(data.clone(), &s, two_cores(), &mut |_| {}, &cancel).unwrap()
+            })
         });
     }
     group.finish();
@@ -60,7 +74,7 @@ fn bench_fit(c: &mut Criterion) {
         let data = synthetic(6, 216, 3);
         let s = spec(Objective::MarginalLikelihood);
         let start = Instant::now();
-        let f = fit(data, &s, &mut |_| {}, &AtomicBool::new(false)).unwrap();
+        let f = fit(data, &s, two_cores(), &mut |_| {}, &AtomicBool::new(false)).unwrap();
         let iterations: usize = f.report.restarts.iter().map(|r| r.iterations).sum();
         println!(
             "fit_n1296_10_restarts (marginal_likelihood): {:.2} s, {iterations} iterations",
@@ -81,7 +95,8 @@ fn bench_adapt(c: &mut Criterion) {
         vec![],
     )
     .unwrap();
-    let posterior = model(parent, 5).posterior().unwrap();
+    let posterior = posterior(parent, 5);
+    let helper = HelperThread::start().unwrap();
     let mut group = c.benchmark_group("adapt_n_old1080");
     for k in [2, 8] {
         let rows: Vec<usize> = (0..all.len())
@@ -103,8 +118,7 @@ fn bench_adapt(c: &mut Criterion) {
         });
         // A parent that has predicted: the child also extends the parent's `L⁻¹`.
         let warm = posterior.clone();
-        warm.predict(0, &[1.0, 1.0, 1.0], PredictOptions::default())
-            .unwrap();
+        warm_up(&warm, &helper);
         group.bench_function(format!("k{k}_parent_inverse"), |b| {
             b.iter(|| warm.adapt(task.clone(), AdaptOptions::default()).unwrap())
         });
@@ -117,6 +131,7 @@ fn bench_adapt(c: &mut Criterion) {
 /// output after the other, and split over two threads as the service does.
 fn bench_adapt_outputs(c: &mut Criterion) {
     let all = synthetic(6, 216, 3);
+    let helper = HelperThread::start().unwrap();
     let outputs: Vec<_> = (0..6)
         .map(|o| {
             let y: Vec<f64> = all
@@ -133,14 +148,13 @@ fn bench_adapt_outputs(c: &mut Criterion) {
                 vec![],
             )
             .unwrap();
-            let post = model(data, 6).posterior().unwrap();
-            post.predict(0, &[1.0, 1.0, 1.0], PredictOptions::default())
-                .unwrap();
+            let post = posterior(data, 6);
+            warm_up(&post, &helper);
             post
         })
         .collect();
     let mut rng = Lcg(11);
-    let inputs: Vec<f64> = (0..24).map(|_| 3.0 * rng.next()).collect();
+    let inputs: Vec<f64> = (0..24).map(|_| 3.0 * rng.unit()).collect();
     let task = |o: usize| NewTask {
         name: "new".into(),
         attributes: vec![],
@@ -168,17 +182,23 @@ fn bench_adapt_outputs(c: &mut Criterion) {
 }
 
 fn bench_predict(c: &mut Criterion) {
-    let big = model(synthetic(6, 216, 3), 6).posterior().unwrap();
-    let small = model(synthetic(6, 51, 1), 6).posterior().unwrap();
+    let big = posterior(synthetic(6, 216, 3), 6);
+    let small = posterior(synthetic(6, 51, 1), 6);
     let one3 = [1.1, 0.4, 2.0];
     let many: Vec<f64> = (0..3000).map(|i| (i as f64 * 0.37) % 3.0).collect();
-    let opts = PredictOptions::default();
+    // One caller predicting alone: its few-point predictions split with a kept helper.
+    let helper = HelperThread::start().unwrap();
+    let opts = PredictOptions {
+        split: helper_split(&helper),
+        ..PredictOptions::default()
+    };
+    let (big_task, small_task) = (2, 2);
     let mut group = c.benchmark_group("predict");
     group.bench_function("n1296_1_point", |b| {
-        b.iter(|| big.predict(2, black_box(&one3), opts).unwrap())
+        b.iter(|| big.predict(big_task, black_box(&one3), opts).unwrap())
     });
     group.bench_function("n1296_1000_points", |b| {
-        b.iter(|| big.predict(2, black_box(&many), opts).unwrap())
+        b.iter(|| big.predict(big_task, black_box(&many), opts).unwrap())
     });
     // The floor: one triangular solve against the cached n = 1296 factor (a faer trsv).
     let l = big.factors()[0];
@@ -210,7 +230,7 @@ fn bench_predict(c: &mut Criterion) {
         });
     }
     group.bench_function("n306_1_point", |b| {
-        b.iter(|| small.predict(2, black_box(&[1.1]), opts).unwrap())
+        b.iter(|| small.predict(small_task, black_box(&[1.1]), opts).unwrap())
     });
     group.finish();
 }

@@ -1,6 +1,6 @@
 //! Objective + gradient for each objective and each task similarity, beside one faer Cholesky of
 //! the same size, on two synthetic sets: 6 tasks × 51 rows in 1-D (n = 306) and 6 × 216 rows in
-//! 3-D (n = 1296).
+//! 3-D (n = 1296); the evaluations with the thread settings tuned for two cores.
 
 use std::hint::black_box;
 
@@ -8,73 +8,34 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::{Mat, Par};
-use mtgp_gp::covariance::train_covariance;
-use mtgp_gp::objective::{Workspace, evaluate, evaluate_in};
-use mtgp_gp::params::Layout;
-use mtgp_gp::spec::{FreeFormParametrization, ModelKind, Objective, TaskSimilarity};
-use mtgp_gp::{ModelSpec, TrainingData};
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
+use mtgp_gp::testkit::covariance::train_covariance;
+use mtgp_gp::testkit::objective::{Workspace, evaluate_in};
+use mtgp_gp::testkit::synthetic::{objective_bench_data, similarities_with};
+use mtgp_gp::testkit::{Layout, two_cores};
+use mtgp_gp::{ModelKind, ModelSpec, Objective, TaskSimilarity, TrainingData};
 
-const TASKS: usize = 6;
-
-fn synthetic(rows: usize, dim: usize) -> TrainingData {
-    let mut rng = StdRng::seed_from_u64(7);
-    let (mut x, mut t, mut y) = (Vec::new(), Vec::new(), Vec::new());
-    for task in 0..TASKS {
-        for _ in 0..rows {
-            let p: Vec<f64> = (0..dim).map(|_| rng.random_range(-1.5..1.5)).collect();
-            let v = (2.0 * p[0] + 0.4 * task as f64).sin()
-                + 0.2 * p.iter().sum::<f64>()
-                + 0.05 * rng.random_range(-1.0..1.0);
-            x.extend(p);
-            t.push(task);
-            y.push(v);
-        }
-    }
-    let names = (0..TASKS).map(|i| format!("{}g", 100 * i)).collect();
-    let attrs = (0..TASKS).map(|i| vec![100.0 * i as f64]).collect();
-    TrainingData::new(x, dim, t, y, names, attrs).expect("valid data")
-}
-
+/// The battery's task similarities under the names these benchmarks report them by, with the
+/// frozen features of `fixed_features` for six tasks.
 fn similarities() -> Vec<(&'static str, ModelKind, TaskSimilarity)> {
-    let fixed = (0..TASKS).map(|p| vec![0.3 * p as f64, 0.1]).collect();
-    vec![
-        (
-            "features",
-            ModelKind::Multitask,
-            TaskSimilarity::Features { dim: 2 },
-        ),
-        (
-            "cholesky",
-            ModelKind::Multitask,
-            TaskSimilarity::FreeForm {
-                parametrization: FreeFormParametrization::Cholesky { rank: None },
-            },
-        ),
-        (
-            "nearest_spd",
-            ModelKind::Multitask,
-            TaskSimilarity::FreeForm {
-                parametrization: FreeFormParametrization::NearestSpd,
-            },
-        ),
-        (
-            "descriptors",
-            ModelKind::Multitask,
-            TaskSimilarity::Descriptors { extra_features: 1 },
-        ),
-        (
-            "fixed_features",
-            ModelKind::Multitask,
-            TaskSimilarity::FixedFeatures { features: fixed },
-        ),
-        (
-            "pooled",
-            ModelKind::Pooled,
-            TaskSimilarity::Features { dim: 2 },
-        ),
+    let fixed = (0..6).map(|p| vec![0.3 * p as f64, 0.1]).collect();
+    let all = similarities_with(fixed);
+    [
+        ("features", "features"),
+        ("cholesky", "cholesky_full"),
+        ("nearest_spd", "nearest_spd"),
+        ("descriptors", "descriptors_extra"),
+        ("fixed_features", "fixed_features"),
+        ("pooled", "pooled"),
     ]
+    .into_iter()
+    .map(|(label, name)| {
+        let (_, kind, similarity) = all
+            .iter()
+            .find(|(n, ..)| *n == name)
+            .expect("a battery similarity");
+        (label, *kind, similarity.clone())
+    })
+    .collect()
 }
 
 fn bench_set(c: &mut Criterion, label: &str, data: &TrainingData) {
@@ -101,7 +62,7 @@ fn bench_set(c: &mut Criterion, label: &str, data: &TrainingData) {
                 .to_theta(&layout.default_hyperparameters())
                 .expect("theta");
             // As a fit evaluates: one workspace for all evaluations.
-            let mut workspace = Workspace::default();
+            let mut workspace = Workspace::new(two_cores());
             group.bench_function(format!("{tag}_{name}"), |b| {
                 b.iter(|| {
                     black_box(
@@ -114,7 +75,11 @@ fn bench_set(c: &mut Criterion, label: &str, data: &TrainingData) {
                 // Buffers allocated per evaluation, for comparison.
                 group.bench_function(format!("{tag}_{name}_allocating"), |b| {
                     b.iter(|| {
-                        black_box(evaluate(&spec, &layout, data, None, &theta, true).unwrap())
+                        let mut fresh = Workspace::new(two_cores());
+                        black_box(
+                            evaluate_in(&mut fresh, &spec, &layout, data, None, &theta, true)
+                                .unwrap(),
+                        )
                     })
                 });
             }
@@ -145,8 +110,8 @@ fn bench_set(c: &mut Criterion, label: &str, data: &TrainingData) {
 }
 
 fn objectives(c: &mut Criterion) {
-    bench_set(c, "1d", &synthetic(51, 1));
-    bench_set(c, "3d", &synthetic(216, 3));
+    bench_set(c, "1d", &objective_bench_data(51, 1));
+    bench_set(c, "3d", &objective_bench_data(216, 3));
 }
 
 criterion_group!(benches, objectives);

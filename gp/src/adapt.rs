@@ -1,30 +1,33 @@
-//! Adaptation to a new task from a few rows against the cached factor (Schur complement), and
-//! plain conditioning on appended rows. (Owner: model work.)
+//! Adaptation to a new task from a few rows against the cached factor, and plain conditioning on
+//! appended rows (docs/design.md §1.8).
 //!
-//! DESIGN §1 "Adaptation to a new load": the data kernel and every known task's features stay
-//! fixed; only the new task's `D_φ` features are optimized on `log p(y_new | y_old)` in the parent's
-//! normalized units (the Schur complement of `schur.rs` makes each evaluation independent of the
-//! old row count, and stays accurate for nearly identical tasks), from
-//! a start at each known task's features and seeded random starts. The child's factor is the
-//! parent's extended by the new rows (no refactorization); its description holds the new task and
-//! rows, so [`FittedModel::posterior`] rebuilds the same factor.
+//! The data kernel and every known task's features stay fixed; only the new task's `D_φ` features
+//! are optimized on `log p(y_new | y_old)` in the parent's normalized units (the Schur complement
+//! of [`schur`] makes each evaluation independent of the old row count, and stays accurate for
+//! nearly identical tasks), from a start at each known task's features and seeded random starts
+//! ([`features`]). The child's factor is the parent's extended by the new rows (no
+//! refactorization; [`child`]); its description holds the new task and rows, so
+//! [`FittedModel::posterior`] rebuilds the same factor.
 //!
 //! With `optimize: false` the new task takes the features of the known task under which its rows
 //! are most likely (the best of the known tasks' features by `log p(y_new | y_old)`).
 
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
+mod child;
+mod features;
+mod schur;
 
-use crate::extend::{Extension, NewTaskParts, child};
-use crate::factored::task_noise;
+use crate::covariance::task_noise_variance;
+use crate::error::GpError;
+use crate::factor::{Border, FactoredGp};
+use crate::model::FittedModel;
 use crate::objective::Evaluation;
-use crate::optimize::{Settings, maximize};
-use crate::predict::unseen_task_row;
-use crate::schur::{SchurEvaluation, SchurPieces};
-use crate::{FittedModel, GpError, ModelKind, Posterior, TaskSimilarity};
+use crate::predict::{Posterior, unseen_task_row};
+use crate::spec::{ModelKind, TaskSimilarity};
+use crate::training_data::check_finite;
 
-/// How far (per feature dimension) the new task's features may go beyond the known ones.
-const FEATURE_MARGIN: f64 = 3.0;
+use child::{Extension, NewTaskParts, child, child_model};
+use features::choose_features;
+use schur::SchurPieces;
 
 /// The rows of a task to add, original units.
 #[derive(Debug, Clone, PartialEq)]
@@ -113,39 +116,23 @@ impl Posterior {
                 ),
             });
         }
-        let (x, y) = self.checked_rows(&task.name, &task.inputs, &task.outputs)?;
-        let gp = &self.parts()[0];
-        let attributes = self.new_task_attributes(&task.attributes)?;
-        let pieces = SchurPieces::new(gp, &x, &y, &vec![gp.h.noise_variance; y.len()]);
-        let known = gp.h.task_features.clone().unwrap_or_default();
-        let dim = known.first().map_or(0, Vec::len);
-        let evaluate = |phi: &[f64]| -> Result<(SchurEvaluation, Vec<f64>, f64), GpError> {
-            let (c, c_self) = unseen_task_row(gp, &attributes, (dim > 0).then_some(phi))?;
-            let e = pieces.evaluate(&c, c_self)?;
-            Ok((e, c, c_self))
-        };
-        let (phi, starts) = if dim == 0 {
+        let objective = NewTaskObjective::new(self, &task)?;
+        let (phi, starts) = if objective.dim() == 0 {
             (Vec::new(), 0)
         } else {
-            choose_features(&known, &options, &|phi: &[f64]| {
-                let (e, c, _) = evaluate(phi)?;
-                // ∂c_m/∂φ = −c_m (φ − φ_m): the task kernel is a product with exp(−½‖φ − φ_m‖²).
-                let gradient = (0..dim)
-                    .map(|d| {
-                        (0..known.len())
-                            .map(|m| -e.gradient[m] * c[m] * (phi[d] - known[m][d]))
-                            .sum()
-                    })
-                    .collect();
+            choose_features(&objective.known, &options, &|phi: &[f64]| {
+                let (value, gradient) = objective.evaluate(phi)?;
                 Ok(Evaluation {
-                    value: e.value,
+                    value,
                     gradient,
                     jitter: 0.0,
                 })
             })?
         };
-        let (e, c, c_self) = evaluate(&phi)?;
-        let (v, l22) = pieces.extension(&c, c_self)?;
+        let (c, c_self) = objective.row(&phi)?;
+        let e = objective.pieces.evaluate(&c, c_self)?;
+        let (v, l22) = objective.pieces.extension(&c, c_self)?;
+        let features = (objective.dim() > 0).then_some(phi);
         let (model, posterior) = child(
             self,
             Extension {
@@ -153,15 +140,16 @@ impl Posterior {
                 task: self.model().data().task_count(),
                 new_task: Some(NewTaskParts {
                     name: task.name,
-                    attributes,
-                    features: (dim > 0).then_some(phi),
+                    attributes: objective.attributes,
+                    features,
                 }),
                 inputs: &task.inputs,
                 outputs: &task.outputs,
-                c,
-                c_self,
-                v,
-                l22,
+                border: Border {
+                    v,
+                    l22,
+                    new_task: Some((c, c_self)),
+                },
             },
         )?;
         Ok(Adapted {
@@ -174,37 +162,15 @@ impl Posterior {
         })
     }
 
-    /// `log p(y_new | y_old)` (normalized units) of `task`'s rows were it a new task with features
-    /// `features`, and its gradient with respect to them: the objective [`Posterior::adapt`]
-    /// maximizes.
-    pub fn adapt_objective(
-        &self,
-        task: &NewTask,
-        features: &[f64],
-    ) -> Result<(f64, Vec<f64>), GpError> {
-        let (x, y) = self.checked_rows(&task.name, &task.inputs, &task.outputs)?;
-        let gp = &self.parts()[0];
-        let attributes = self.new_task_attributes(&task.attributes)?;
-        let pieces = SchurPieces::new(gp, &x, &y, &vec![gp.h.noise_variance; y.len()]);
-        let known = gp.h.task_features.clone().unwrap_or_default();
-        let with_features = !known.is_empty();
-        let (c, c_self) = unseen_task_row(gp, &attributes, with_features.then_some(features))?;
-        let e = pieces.evaluate(&c, c_self)?;
-        let gradient = (0..features.len())
-            .map(|d| {
-                (0..known.len())
-                    .map(|m| -e.gradient[m] * c[m] * (features[d] - known[m][d]))
-                    .sum()
-            })
-            .collect();
-        Ok((e.value, gradient))
-    }
-
     /// Appends rows to a known task without re-optimizing anything.
     ///
     /// The factor is extended by the rows, except in one case: under per-task noise, when the rows
     /// bring the task to [`crate::spec::PER_TASK_NOISE_MIN_ROWS`] rows, its old rows switch from
-    /// the shared to the task's own noise, so the child is refactored from its description.
+    /// the shared to the task's own noise, so the child is refactored from its description (with
+    /// the threads this posterior was factored with).
+    ///
+    /// Errors: an unknown task, rows of the wrong dimension, non-finite values, no rows, a Schur
+    /// complement that is not positive definite.
     pub fn condition(
         &self,
         task: usize,
@@ -216,7 +182,7 @@ impl Posterior {
         let (x, y) = self.checked_rows(&name, inputs, outputs)?;
         let gp = &self.parts()[part];
         let before = gp.counts[local];
-        let noise = task_noise(&gp.spec, &gp.h, local, before + y.len());
+        let noise = task_noise_variance(&gp.spec, &gp.h, local, before + y.len());
         let (c, c_self) = gp.task_row(local);
         let pieces = SchurPieces::new(gp, &x, &y, &vec![noise; y.len()]);
         let e = pieces.evaluate(&c, c_self)?;
@@ -227,18 +193,19 @@ impl Posterior {
             new_task: None,
             inputs,
             outputs,
-            v,
-            c,
-            c_self,
-            l22,
+            border: Border {
+                v,
+                l22,
+                new_task: None,
+            },
         };
         let report = AdaptReport {
             objective: e.value,
             starts: 0,
         };
-        if before > 0 && noise != task_noise(&gp.spec, &gp.h, local, before) {
-            let model = crate::extend::child_model(self.model(), &ext)?;
-            let posterior = model.posterior()?;
+        if before > 0 && noise != task_noise_variance(&gp.spec, &gp.h, local, before) {
+            let model = child_model(self.model(), &ext)?;
+            let posterior = model.posterior_with(self.parallelism())?;
             return Ok(Adapted {
                 model,
                 posterior,
@@ -271,7 +238,7 @@ impl Posterior {
                 got: inputs.len(),
             });
         }
-        crate::data::check_finite("outputs", outputs)?;
+        check_finite("outputs", outputs)?;
         let x = self.normalized_inputs(inputs)?;
         Ok((x, self.model().normalization().outputs(outputs)))
     }
@@ -297,71 +264,63 @@ impl Posterior {
                 got: given.len(),
             });
         }
-        crate::data::check_finite("attributes", given)?;
+        check_finite("attributes", given)?;
         Ok(given.to_vec())
     }
 }
 
-/// The new task's features: the best of the known tasks' features, then (when optimizing) L-BFGS
-/// from each known task's features and from seeded random starts in the box the known features
-/// span, widened by [`FEATURE_MARGIN`]. Returns the features and the number of starts.
-fn choose_features(
-    known: &[Vec<f64>],
-    options: &AdaptOptions,
-    objective: &dyn Fn(&[f64]) -> Result<Evaluation, GpError>,
-) -> Result<(Vec<f64>, usize), GpError> {
-    let dim = known[0].len();
-    let mut best: Option<(Vec<f64>, f64)> = None;
-    let mut last_error = None;
-    let mut consider = |phi: Vec<f64>, value: f64| {
-        if best.as_ref().is_none_or(|(_, v)| value > *v) {
-            best = Some((phi, value));
-        }
-    };
-    for phi in known {
-        match objective(phi) {
-            Ok(e) => consider(phi.clone(), e.value),
-            Err(e) => last_error = Some(e),
-        }
+/// `log p(y_new | y_old)` of a new task's rows as a function of its features (normalized units),
+/// with its gradient: the objective [`Posterior::adapt`] maximizes.
+pub(crate) struct NewTaskObjective<'a> {
+    gp: &'a FactoredGp,
+    pieces: SchurPieces,
+    /// The new task's attributes as the child stores them.
+    attributes: Vec<f64>,
+    /// The known tasks' features (empty when the kernel has none).
+    known: Vec<Vec<f64>>,
+}
+
+impl<'a> NewTaskObjective<'a> {
+    /// The objective of `task`'s rows against `posterior`'s factor. Errors on rows or attributes
+    /// that do not fit the model.
+    pub(crate) fn new(posterior: &'a Posterior, task: &NewTask) -> Result<Self, GpError> {
+        let (x, y) = posterior.checked_rows(&task.name, &task.inputs, &task.outputs)?;
+        let gp = &posterior.parts()[0];
+        let attributes = posterior.new_task_attributes(&task.attributes)?;
+        // The new task borrows the shared noise (its few rows cannot estimate their own).
+        let pieces = SchurPieces::new(gp, &x, &y, &vec![gp.h.noise_variance; y.len()]);
+        let known = gp.h.task_features.clone().unwrap_or_default();
+        Ok(Self {
+            gp,
+            pieces,
+            attributes,
+            known,
+        })
     }
-    let mut count = known.len();
-    if options.optimize {
-        let bounds: Vec<(f64, f64)> = (0..dim)
+
+    /// The dimension `D_φ` of the task features (0 when the kernel has none).
+    fn dim(&self) -> usize {
+        self.known.first().map_or(0, Vec::len)
+    }
+
+    /// The new task's task-kernel row and self-similarity with features `phi` (ignored when the
+    /// kernel has no features).
+    fn row(&self, phi: &[f64]) -> Result<(Vec<f64>, f64), GpError> {
+        unseen_task_row(self.gp, &self.attributes, (self.dim() > 0).then_some(phi))
+    }
+
+    /// `log p(y_new | y_old)` at features `phi` and its gradient with respect to them, through
+    /// `∂c_m/∂φ = −c_m (φ − φ_m)` (the task kernel is a product with `exp(−½‖φ − φ_m‖²)`).
+    pub(crate) fn evaluate(&self, phi: &[f64]) -> Result<(f64, Vec<f64>), GpError> {
+        let (c, c_self) = self.row(phi)?;
+        let e = self.pieces.evaluate(&c, c_self)?;
+        let gradient = (0..phi.len())
             .map(|d| {
-                let lo = known.iter().map(|f| f[d]).fold(f64::INFINITY, f64::min);
-                let hi = known.iter().map(|f| f[d]).fold(f64::NEG_INFINITY, f64::max);
-                (lo - FEATURE_MARGIN, hi + FEATURE_MARGIN)
+                (0..self.known.len())
+                    .map(|m| -e.gradient[m] * c[m] * (phi[d] - self.known[m][d]))
+                    .sum()
             })
             .collect();
-        let mut rng = StdRng::seed_from_u64(options.seed);
-        let restarts = options.restarts.max(1);
-        let starts: Vec<Vec<f64>> = (0..restarts)
-            .map(|i| match known.get(i) {
-                Some(f) => f.clone(),
-                None => bounds
-                    .iter()
-                    .map(|&(lo, hi)| rng.random_range(lo..hi))
-                    .collect(),
-            })
-            .collect();
-        let settings = Settings {
-            max_iterations: options.max_iterations.max(1),
-            scale: 1.0,
-        };
-        for start in &starts {
-            let mut f = |phi: &[f64]| objective(phi);
-            match maximize(&mut f, start, &bounds, settings, &mut |_, _| Ok(())) {
-                Ok(o) => consider(o.theta, o.value),
-                Err(e) => last_error = Some(e),
-            }
-        }
-        count = starts.len();
-    }
-    match best {
-        Some((phi, _)) => Ok((phi, count)),
-        None => Err(last_error.unwrap_or(GpError::AllRestartsFailed {
-            restarts: count,
-            last: "no start".into(),
-        })),
+        Ok((e.value, gradient))
     }
 }

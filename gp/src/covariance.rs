@@ -1,5 +1,5 @@
-//! `K = K_t[t,t] ⊙ K_x(X,X) + noise` (DESIGN §1, thesis eq. 2.6/2.7), cross-covariances for
-//! prediction, and Cholesky with a jitter ladder. (Owner: objective work.)
+//! `K = K_t[t,t] ⊙ K_x(X,X) + noise` (docs/design.md §1.2, thesis eq. 2.6/2.7), the noise of each
+//! task, cross-covariances for prediction, and Cholesky with a jitter ladder.
 //!
 //! `h` must be complete for the spec, as [`crate::params::Layout::from_theta`] returns it; a
 //! missing part counts as neutral (features all equal, `B = I`, unit descriptor length scales).
@@ -8,24 +8,20 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::{Mat, Par};
 
-use crate::kernel::data::{cross, gram_lower, scale_inputs};
+use crate::error::GpError;
+use crate::hyperparameters::Hyperparameters;
+use crate::kernel::input::{cross, gram_lower, scale_inputs};
 use crate::kernel::task::{descriptors_matrix, features_matrix};
-use crate::spec::{ModelKind, NoiseModel, PER_TASK_NOISE_MIN_ROWS, TaskSimilarity};
-use crate::{GpError, Hyperparameters, ModelSpec, TrainingData};
+use crate::spec::{ModelKind, ModelSpec, NoiseModel, PER_TASK_NOISE_MIN_ROWS, TaskSimilarity};
+use crate::training_data::TrainingData;
 
 /// The lower Cholesky factor of a covariance and the jitter that was needed (0 if none).
 #[derive(Debug, Clone)]
-pub struct Factor {
+pub struct Cholesky {
     /// Lower triangular `L` with `L Lᵀ = K + jitter·I` (the strict upper triangle is zero).
     pub l: Mat<f64>,
     /// The jitter added to the diagonal.
     pub jitter: f64,
-}
-
-/// Parallelism for dense `n × n` work: two threads pay off only for large matrices (measured at
-/// n = 1296 vs 306 on two cores, `notes/stack.md` gotcha 1).
-pub fn parallelism(n: usize) -> Par {
-    if n >= 700 { Par::rayon(2) } else { Par::Seq }
 }
 
 /// The task covariance `K_t` (`M × M`) of `h`; all ones for `pooled` and `independent` (each of
@@ -57,15 +53,21 @@ pub fn task_matrix(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -
     }
 }
 
-/// The noise variance of each task's rows: under `per_task`, `σ²_t` for tasks with at least
-/// [`PER_TASK_NOISE_MIN_ROWS`] rows in `data`, the shared `σ_n²` for the others.
+/// The noise variance of task `t` with `rows` rows (docs/design.md §1.2, "Noise"): under
+/// `per_task`, its own `σ²_t` from [`PER_TASK_NOISE_MIN_ROWS`] rows on; the shared `σ_n²` for a
+/// task with fewer rows, and under `shared`.
+pub fn task_noise_variance(spec: &ModelSpec, h: &Hyperparameters, t: usize, rows: usize) -> f64 {
+    match (spec.noise, &h.task_noise_variances) {
+        (NoiseModel::PerTask, Some(v)) if rows >= PER_TASK_NOISE_MIN_ROWS && t < v.len() => v[t],
+        _ => h.noise_variance,
+    }
+}
+
+/// The noise variance of each task's rows in `data` ([`task_noise_variance`]).
 pub fn task_noise(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Vec<f64> {
     let rows = data.rows_per_task();
     (0..data.task_count())
-        .map(|t| match (spec.noise, &h.task_noise_variances) {
-            (NoiseModel::PerTask, Some(v)) if rows[t] >= PER_TASK_NOISE_MIN_ROWS => v[t],
-            _ => h.noise_variance,
-        })
+        .map(|t| task_noise_variance(spec, h, t, rows[t]))
         .collect()
 }
 
@@ -79,6 +81,7 @@ pub fn train_covariance(spec: &ModelSpec, data: &TrainingData, h: &Hyperparamete
     assemble(&kx, data.tasks(), &kt, h.signal_variance, &row_noise)
 }
 
+#[cfg(feature = "testkit")]
 /// The diagonal of the noise-free training covariance, `σ_f² K_t[t_i,t_i] k_x(x_i,x_i)`, without
 /// forming `K` (every data kernel has `k_x(x,x) = 1`): the prior latent variance of each row.
 pub fn diagonal(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Vec<f64> {
@@ -167,18 +170,16 @@ pub const JITTER_START: f64 = 1e-10;
 pub const JITTER_MAX: f64 = 1e-2;
 
 /// Cholesky of `k` (its lower triangle is read) with the jitter ladder (1e-10·mean diag, ×10 up
-/// to 1e-2·mean diag).
-pub fn factor(k: &Mat<f64>) -> Result<Factor, GpError> {
+/// to 1e-2·mean diag; docs/design.md §1.2), faer's kernels on `par`.
+pub fn cholesky(k: &Mat<f64>, par: Par) -> Result<Cholesky, GpError> {
     let mut l = k.clone();
-    let jitter = factor_in_place(&mut l, parallelism(k.nrows()), &mut |dst| {
-        copy_lower(dst, k)
-    })?;
+    let jitter = factor_in_place(&mut l, par, &mut |dst| copy_lower(dst, k))?;
     for j in 0..l.ncols() {
         for i in 0..j {
             l[(i, j)] = 0.0;
         }
     }
-    Ok(Factor { l, jitter })
+    Ok(Cholesky { l, jitter })
 }
 
 /// Copies the lower triangle (with diagonal) of `src` into `dst`.

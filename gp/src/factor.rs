@@ -1,34 +1,43 @@
-//! One GP in normalized units with its training covariance factored: `L Lᵀ = K (+ jitter·I)`,
-//! `α = K⁻¹ y`, the task matrix `K_t` and the per-task noise. Prediction (DESIGN §1 "Prediction
-//! for task l"), the log marginal likelihood and the block extension by new rows live here; the
-//! public wrappers are in `predict.rs` and `adapt.rs`. (Owner: model work.)
+//! One GP in normalized units with its training covariance factored (docs/design.md §1.2):
+//! `L Lᵀ = K + jitter·I`, `α = K⁻¹ y`, the task matrix `K_t` and the per-task noise; the
+//! prediction of docs/design.md §1.3 against it and its log marginal likelihood.
+//!
+//! * [`lower`]: `L`, dense, or a parent's factor bordered by a child's new rows;
+//! * [`inverse`]: the kept `L⁻¹` of predictions of a few points, and its pending extension;
+//! * [`extend`]: the factor extended by new rows without refactoring.
+
+mod extend;
+mod inverse;
+mod lower;
 
 use std::sync::{Arc, OnceLock};
 
 use faer::{Mat, Par};
 
-use crate::lower::LowerFactor;
-use crate::predict::PredictOptions;
-use crate::predict::inverse::{InverseFactor, PendingExtension};
+use crate::covariance;
+use crate::error::GpError;
+use crate::hyperparameters::Hyperparameters;
+use crate::kernel::input::{correlation, scale_inputs, sq_dist};
+use crate::parallelism::{InverseSplit, Parallelism};
+use crate::spec::{ModelKind, ModelSpec, TaskSimilarity};
+use crate::training_data::TrainingData;
 
-use crate::kernel::data::{correlation, scale_inputs, sq_dist};
-use crate::spec::PER_TASK_NOISE_MIN_ROWS;
-use crate::{
-    GpError, Hyperparameters, ModelKind, ModelSpec, NoiseModel, TaskSimilarity, TrainingData,
-    covariance,
-};
+pub(crate) use extend::Border;
+use inverse::{BLOCK_ROWS, InverseFactor, PendingExtension};
+use lower::LowerFactor;
 
-/// Up to this many points a prediction multiplies by the kept `L⁻¹` (see [`Factored::solve_lower`]).
-pub(crate) const INVERSE_MAX_POINTS: usize = 32;
+/// Up to this many points a prediction multiplies by the kept `L⁻¹` (see
+/// [`FactoredGp::solve_lower`]).
+const INVERSE_MAX_POINTS: usize = 32;
 
 /// A factored GP (one part of a model: the whole model, or one task under `independent`).
 #[derive(Debug, Clone)]
-pub(crate) struct Factored {
+pub(crate) struct FactoredGp {
     /// The spec of this GP (for `independent`, the per-task spec).
     pub spec: ModelSpec,
     /// Training rows in normalized units.
     pub data: TrainingData,
-    /// Hyperparameters in normalized units.
+    /// Hyperparameters in normalized units, frozen features filled in.
     pub h: Hyperparameters,
     /// Rows per task.
     pub counts: Vec<usize>,
@@ -39,14 +48,14 @@ pub(crate) struct Factored {
     /// `K⁻¹ y`.
     pub alpha: Vec<f64>,
     /// Training inputs divided by their length scales, row-major (for cheap cross covariances).
-    pub scaled: Vec<f64>,
+    scaled: Vec<f64>,
     /// The jitter the factorization needed.
     pub jitter: f64,
     /// `L⁻¹`, made on the first prediction of a few points.
-    pub inverse: OnceLock<InverseFactor>,
+    inverse: OnceLock<InverseFactor>,
     /// For an extended factor whose parent had its inverse: that inverse and the new rows, from
-    /// which [`Factored::inverse`] extends instead of inverting.
-    pub pending: Option<Arc<PendingExtension>>,
+    /// which [`FactoredGp::inverse`] extends instead of inverting.
+    pending: Option<Arc<PendingExtension>>,
 }
 
 /// Normalized predictions of one GP.
@@ -57,29 +66,9 @@ pub(crate) struct RawPrediction {
     pub covariance: Option<Mat<f64>>,
 }
 
-/// The task matrix of a spec: all ones for `pooled`, the identity for `independent`, the task
-/// kernel otherwise.
-pub(crate) fn task_matrix(spec: &ModelSpec, data: &TrainingData, h: &Hyperparameters) -> Mat<f64> {
-    let m = data.task_count();
-    match spec.kind {
-        ModelKind::Pooled => Mat::from_fn(m, m, |_, _| 1.0),
-        ModelKind::Independent => Mat::identity(m, m),
-        ModelKind::Multitask => covariance::task_matrix(spec, data, h),
-    }
-}
-
-/// The noise variance of task `t` with `rows` rows (DESIGN §1: per-task noise, a task with fewer
-/// than [`PER_TASK_NOISE_MIN_ROWS`] rows borrows the shared estimate).
-pub(crate) fn task_noise(spec: &ModelSpec, h: &Hyperparameters, t: usize, rows: usize) -> f64 {
-    match (spec.noise, &h.task_noise_variances) {
-        (NoiseModel::PerTask, Some(v)) if rows >= PER_TASK_NOISE_MIN_ROWS && t < v.len() => v[t],
-        _ => h.noise_variance,
-    }
-}
-
 /// `h` with the frozen features of a `fixed_features` spec filled in: they live in the spec, and
 /// adaptation reads every known task's features from `h`.
-pub(crate) fn with_frozen_features(spec: &ModelSpec, mut h: Hyperparameters) -> Hyperparameters {
+fn with_frozen_features(spec: &ModelSpec, mut h: Hyperparameters) -> Hyperparameters {
     if let TaskSimilarity::FixedFeatures { features } = &spec.task_similarity
         && spec.kind == ModelKind::Multitask
         && h.task_features.is_none()
@@ -89,18 +78,46 @@ pub(crate) fn with_frozen_features(spec: &ModelSpec, mut h: Hyperparameters) -> 
     h
 }
 
-impl Factored {
-    /// Factors `K` of `spec` on normalized `data` at normalized `h`.
-    pub fn new(spec: ModelSpec, data: TrainingData, h: Hyperparameters) -> Result<Self, GpError> {
-        let h = with_frozen_features(&spec, h);
+impl FactoredGp {
+    /// Factors `K` of `spec` on normalized `data` at normalized `h`, the Cholesky factorization
+    /// on `parallelism`'s threads.
+    pub fn factor(
+        spec: ModelSpec,
+        data: TrainingData,
+        h: Hyperparameters,
+        parallelism: Parallelism,
+    ) -> Result<Self, GpError> {
         let k = covariance::train_covariance(&spec, &data, &h);
-        let factor = covariance::factor(&k)?;
-        let l = LowerFactor::from_dense(factor.l);
+        let cholesky = covariance::cholesky(&k, parallelism.for_rows(k.nrows()))?;
+        let task_matrix = covariance::task_matrix(&spec, &data, &h);
+        let l = LowerFactor::from_dense(cholesky.l);
+        Ok(Self::new(
+            spec,
+            data,
+            h,
+            task_matrix,
+            l,
+            cholesky.jitter,
+            None,
+        ))
+    }
+
+    /// The one constructor: `α`, the rows per task and the scaled inputs follow from `l`, `data`
+    /// and `h`.
+    fn new(
+        spec: ModelSpec,
+        data: TrainingData,
+        h: Hyperparameters,
+        task_matrix: Mat<f64>,
+        l: Arc<LowerFactor>,
+        jitter: f64,
+        pending: Option<Arc<PendingExtension>>,
+    ) -> Self {
+        let h = with_frozen_features(&spec, h);
         let alpha = l.solve_k(data.outputs());
-        let task_matrix = task_matrix(&spec, &data, &h);
         let counts = data.rows_per_task();
         let scaled = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
-        Ok(Self {
+        Self {
             spec,
             data,
             h,
@@ -109,15 +126,15 @@ impl Factored {
             l,
             alpha,
             scaled,
-            jitter: factor.jitter,
+            jitter,
             inverse: OnceLock::new(),
-            pending: None,
-        })
+            pending,
+        }
     }
 
     /// `L⁻¹`, made on first use: extended from the parent's at `O(n²k)` when there is a pending
     /// extension, inverted (`n³/3` flops) otherwise.
-    pub fn inverse(&self) -> &InverseFactor {
+    fn inverse(&self) -> &InverseFactor {
         self.inverse.get_or_init(|| match &self.pending {
             Some(p) => p.parent.extend(p.v.as_ref(), p.l22.as_ref()),
             None => InverseFactor::new(self.l.dense()),
@@ -125,16 +142,16 @@ impl Factored {
     }
 
     /// `L⁻¹ b` for `b` of `n × p`: through the kept inverse for a few points (independent row
-    /// blocks, two threads), a triangular solve in place otherwise (a matrix right-hand side keeps
-    /// the solve busy enough that the inverse gains nothing, and the solve needs no inversion).
-    pub fn solve_lower(&self, b: Mat<f64>, concurrent: bool) -> Mat<f64> {
+    /// blocks, read as `split` says), a triangular solve in place otherwise (a matrix right-hand
+    /// side keeps the solve busy enough that the inverse gains nothing, and the solve needs no
+    /// inversion).
+    fn solve_lower(&self, b: Mat<f64>, split: InverseSplit<'_>) -> Mat<f64> {
         if b.ncols() <= INVERSE_MAX_POINTS {
             let mut out = Mat::<f64>::zeros(b.nrows(), b.ncols());
-            self.inverse().apply(b.as_ref(), out.as_mut(), concurrent);
+            self.inverse().apply(b.as_ref(), out.as_mut(), split);
             out
         } else {
-            // One thread: two were slower at 1,000 points on the shared two cores (bench
-            // `predict/n1296_trsm_1000_*`), and the service runs outputs on two threads anyway.
+            // On this thread: a caller with cores to spare predicts its outputs on them.
             let mut b = b;
             self.l.solve_lower_in_place(b.as_mut());
             b
@@ -148,7 +165,7 @@ impl Factored {
 
     /// The noise variance of known task `t`.
     pub fn noise(&self, t: usize) -> f64 {
-        task_noise(
+        covariance::task_noise_variance(
             &self.spec,
             &self.h,
             t,
@@ -179,9 +196,20 @@ impl Factored {
         -0.5 * fit - log_det - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln()
     }
 
+    /// Bytes held: the factor `L`, and `L⁻¹` (row blocks) whether made yet or not. An adapted
+    /// child borders its parent's `L` (until it needs a dense one) and shares its `L⁻¹` blocks;
+    /// each counts both in full, an upper bound.
+    pub fn memory_bytes(&self) -> usize {
+        let f = std::mem::size_of::<f64>();
+        let n = self.len();
+        let m = self.task_matrix.nrows();
+        let inverse = n * (n + BLOCK_ROWS) / 2;
+        (n * n + inverse) * f + n * f + m * m * f + self.data.memory_bytes()
+    }
+
     /// `K_on`: the cross covariance of the training rows and the row-major normalized points `x`
     /// of a task whose task-kernel row is `c`: `c[t_i] · σ_f² k_x(x_i, x*_j)`, `n × p`.
-    pub fn cross(&self, c: &[f64], x: &[f64]) -> Mat<f64> {
+    fn cross(&self, c: &[f64], x: &[f64]) -> Mat<f64> {
         let dim = self.data.dim();
         let kernel = self.spec.kernel;
         let star = scale_inputs(kernel, &self.h.lengthscales, x, dim);
@@ -200,15 +228,18 @@ impl Factored {
     }
 
     /// Predicts at normalized points `x` for a task with task-kernel row `c`, self-similarity
-    /// `c_self` and noise `noise` (DESIGN §1): mean `k*ᵀα`, latent variance `c_self σ_f² − ‖L⁻¹k*‖²`
-    /// clamped at 0, noisy variance adding `noise`. One triangular solve against the cached factor.
+    /// `c_self` and noise `noise` (docs/design.md §1.3): mean `k*ᵀα`, latent variance
+    /// `c_self σ_f² − ‖L⁻¹k*‖²` clamped at 0, noisy variance adding `noise`, and the full latent
+    /// covariance when asked for. One triangular solve (or kept-inverse product) against the
+    /// cached factor.
     pub fn predict(
         &self,
         c: &[f64],
         c_self: f64,
         noise: f64,
         x: &[f64],
-        options: PredictOptions,
+        full_covariance: bool,
+        split: InverseSplit<'_>,
     ) -> RawPrediction {
         let dim = self.data.dim();
         let p = x.len() / dim;
@@ -219,13 +250,13 @@ impl Factored {
                 col.iter().zip(&self.alpha).map(|(k, a)| k * a).sum()
             })
             .collect();
-        let v = self.solve_lower(v, options.concurrent);
+        let v = self.solve_lower(v, split);
         let prior = c_self * self.h.signal_variance;
         let latent: Vec<f64> = (0..p)
             .map(|j| (prior - v.col(j).squared_norm_l2()).max(0.0))
             .collect();
         let noisy = latent.iter().map(|s| s + noise).collect();
-        let covariance = options.full_covariance.then(|| {
+        let covariance = full_covariance.then(|| {
             let mut cov = covariance::data_cross(&self.spec, &self.h, x, x, dim);
             for j in 0..p {
                 for i in 0..p {

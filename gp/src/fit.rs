@@ -1,18 +1,82 @@
 //! `fit`: normalize, split the model into its GPs, optimize each from seeded restarts, report
-//! every restart, and return the description in original units. (Owner: model work.)
+//! every restart, and return the description in original units (docs/design.md §1.6, §1.7).
+
+pub(crate) mod restarts;
 
 use std::sync::atomic::AtomicBool;
 
-use crate::model::{Part, split, validate};
-use crate::optimize::{self, Settings, Tracker};
-use crate::params::Layout;
-use crate::{
-    Fit, FitReport, FittedModel, GpError, Hyperparameters, ModelHyperparameters, ModelKind,
-    ModelSpec, Normalization, Objective, Progress, RestartReport, TrainingData, folds, objective,
-};
+use serde::{Deserialize, Serialize};
 
-/// Fits `spec` to `data`. `progress` is called at least once per L-BFGS iteration; `cancel` is
-/// polled between iterations and ends the fit with [`GpError::Cancelled`].
+use crate::error::GpError;
+use crate::folds;
+use crate::hyperparameters::{Hyperparameters, ModelHyperparameters};
+use crate::layout::Layout;
+use crate::model::{FittedModel, Part, split, validate};
+use crate::normalize::Normalization;
+use crate::objective::{self, Workspace};
+use crate::optimize::Settings;
+use crate::parallelism::Parallelism;
+use crate::spec::{ModelKind, ModelSpec, Objective};
+use crate::training_data::TrainingData;
+
+use restarts::{Tracker, best, maximize_restarts, starts};
+
+/// Where a fit is, for progress reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// The restart running, 1-based.
+    pub restart: usize,
+    /// Restarts in all (for `independent`, summed over tasks).
+    pub restarts: usize,
+    /// L-BFGS iteration within the restart.
+    pub iteration: usize,
+    /// Best objective found so far over all restarts.
+    pub best_objective: Option<f64>,
+}
+
+/// What one restart did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RestartReport {
+    /// For `independent`, the task this restart belongs to.
+    pub task: Option<String>,
+    /// The start, in original units.
+    pub start: Hyperparameters,
+    /// The objective reached (None when the restart failed).
+    pub final_objective: Option<f64>,
+    /// L-BFGS iterations.
+    pub iterations: usize,
+    /// Whether a convergence criterion was met (not the iteration cap).
+    pub converged: bool,
+    /// The largest jitter a factorization needed.
+    pub jitter: f64,
+    /// Why the restart failed, if it did.
+    pub error: Option<String>,
+}
+
+/// The outcome of a fit besides the model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitReport {
+    /// The best objective (in normalized units, as optimized).
+    pub objective: f64,
+    /// `log p(y | X)` of the raw outputs at the chosen hyperparameters (with the Jacobian of the
+    /// output normalization).
+    pub log_marginal_likelihood: f64,
+    /// Every restart.
+    pub restarts: Vec<RestartReport>,
+}
+
+/// A fitted model and its report.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    /// The model.
+    pub model: FittedModel,
+    /// How it was found.
+    pub report: FitReport,
+}
+
+/// Fits `spec` to `data`, the dense work on `parallelism`'s threads. `progress` is called at
+/// least once per L-BFGS iteration; `cancel` is polled between iterations and ends the fit with
+/// [`GpError::Cancelled`].
 ///
 /// Restarts run one after another (no parallel reduction), so the same seed gives bit-identical
 /// results. Under `independent` every task is its own GP with `restarts` restarts of its own (the
@@ -22,6 +86,7 @@ use crate::{
 pub fn fit(
     data: TrainingData,
     spec: &ModelSpec,
+    parallelism: Parallelism,
     progress: &mut dyn FnMut(&Progress),
     cancel: &AtomicBool,
 ) -> Result<Fit, GpError> {
@@ -44,19 +109,16 @@ pub fn fit(
     let mut objective_total = 0.0;
     let mut reports = Vec::new();
     let mut found = Vec::with_capacity(parts.len());
+    let shared = Shared {
+        data: &data,
+        normalization: &normalization,
+        parallelism,
+    };
     for (index, part) in parts.iter().enumerate() {
         let start = initial[index]
             .as_ref()
             .map(|h| normalization.hyperparameters_to_normalized(h));
-        let (h, value) = fit_part(
-            part,
-            index,
-            &data,
-            start,
-            &normalization,
-            &mut tracker,
-            &mut reports,
-        )?;
+        let (h, value) = fit_part(part, index, start, &shared, &mut tracker, &mut reports)?;
         objective_total += value;
         found.push(normalization.hyperparameters_to_original(&h));
     }
@@ -65,7 +127,7 @@ pub fn fit(
         _ => ModelHyperparameters::Shared(found.remove(0)),
     };
     let model = FittedModel::from_parts(spec.clone(), data, normalization, hyperparameters);
-    let log_marginal_likelihood = model.log_marginal_likelihood()?;
+    let log_marginal_likelihood = model.posterior_with(parallelism)?.log_marginal_likelihood();
     Ok(Fit {
         model,
         report: FitReport {
@@ -119,16 +181,28 @@ fn initial_per_part(
     }
 }
 
+/// What the GPs of one fit share.
+struct Shared<'a> {
+    /// The model's rows, original units.
+    data: &'a TrainingData,
+    normalization: &'a Normalization,
+    parallelism: Parallelism,
+}
+
 /// Optimizes one GP; returns its hyperparameters (normalized units) and objective.
 fn fit_part(
     part: &Part,
     index: usize,
-    data: &TrainingData,
     start: Option<Hyperparameters>,
-    normalization: &Normalization,
+    shared: &Shared<'_>,
     tracker: &mut Tracker<'_>,
     reports: &mut Vec<RestartReport>,
 ) -> Result<(Hyperparameters, f64), GpError> {
+    let Shared {
+        data,
+        normalization,
+        parallelism,
+    } = *shared;
     let spec = &part.spec;
     let layout = Layout::new(spec, &part.data)?;
     let h0 = start.unwrap_or_else(|| layout.default_hyperparameters());
@@ -145,7 +219,7 @@ fn fit_part(
         )),
         Objective::MarginalLikelihood => None,
     };
-    let mut workspace = objective::Workspace::default();
+    let mut workspace = Workspace::new(parallelism);
     let mut evaluate = |theta: &[f64]| {
         objective::evaluate_in(
             &mut workspace,
@@ -157,20 +231,25 @@ fn fit_part(
             true,
         )
     };
-    let task_name = part.task.map(|t| data.task_names()[t].clone());
-    if spec.options.optimize && !layout.is_empty() && constant(part.data.outputs()) {
-        // Constant outputs carry no information on the hyperparameters: every objective grows
-        // without bound as the signal and noise variances shrink, so an optimizer only runs them
-        // into their bounds and leaves a covariance singular to rounding (and every later
-        // adaptation with it). The start stands, and the report says why.
-        let e = objective::evaluate(
+    // The start alone, without gradient, in buffers of its own.
+    let evaluate_start = || {
+        objective::evaluate_in(
+            &mut Workspace::new(parallelism),
             spec,
             &layout,
             &part.data,
             fold_index.as_deref(),
             &theta0,
             false,
-        )?;
+        )
+    };
+    let task_name = part.task.map(|t| data.task_names()[t].clone());
+    if spec.options.optimize && !layout.is_empty() && constant(part.data.outputs()) {
+        // Constant outputs carry no information on the hyperparameters: every objective grows
+        // without bound as the signal and noise variances shrink, so an optimizer only runs them
+        // into their bounds and leaves a covariance singular to rounding (and every later
+        // adaptation with it). The start stands, and the report says why.
+        let e = evaluate_start()?;
         tracker.done += spec.options.restarts;
         reports.push(RestartReport {
             task: task_name,
@@ -190,14 +269,7 @@ fn fit_part(
             iteration: 0,
             best_objective: None,
         });
-        let e = objective::evaluate(
-            spec,
-            &layout,
-            &part.data,
-            fold_index.as_deref(),
-            &theta0,
-            false,
-        )?;
+        let e = evaluate_start()?;
         // "As given": the start itself, not its round trip through θ (which clamps and rounds).
         return Ok((h0, e.value));
     }
@@ -207,12 +279,12 @@ fn fit_part(
     } else {
         spec.options.restarts
     };
-    let starts = optimize::starts(&theta0, &bounds, count, part_seed);
+    let starts = starts(&theta0, &bounds, count, part_seed);
     let settings = Settings {
         max_iterations: spec.options.max_iterations,
         scale: part.data.len() as f64,
     };
-    let runs = optimize::maximize_restarts(&mut evaluate, &starts, &bounds, settings, tracker)?;
+    let runs = maximize_restarts(&mut evaluate, &starts, &bounds, settings, tracker)?;
     for run in &runs {
         let start = normalization.hyperparameters_to_original(&layout.from_theta(&run.start));
         reports.push(match &run.result {
@@ -236,7 +308,7 @@ fn fit_part(
             },
         });
     }
-    match optimize::best(&runs) {
+    match best(&runs) {
         Some(b) => {
             let outcome = runs[b].result.as_ref().expect("best is a success");
             Ok((layout.from_theta(&outcome.theta), outcome.value))

@@ -1,4 +1,4 @@
-//! Deterministic cross-validation folds from a seed, stratified by task. (Owner: objective work.)
+//! Deterministic cross-validation folds from a seed, stratified by task (docs/design.md §1.4).
 
 use rand::SeedableRng;
 use rand::rngs::StdRng;

@@ -1,5 +1,5 @@
 //! Named hyperparameters <-> the optimizer's flat vector `θ` (log space for positive values),
-//! with bounds, and fixed-or-free per parameter. (Owner: objective work.)
+//! with bounds, and fixed-or-free per parameter (docs/design.md §1.6).
 //!
 //! Every parameter of a layout is an *entry* with a name, bounds and a base value. `θ` holds the
 //! free entries in layout order; fixed entries take their base value (`fixed_features` fixes all
@@ -23,8 +23,10 @@
 mod build;
 mod convert;
 
-use crate::spec::DataKernel;
-use crate::{GpError, Hyperparameters, ModelSpec, TrainingData};
+use crate::error::GpError;
+use crate::hyperparameters::Hyperparameters;
+use crate::spec::{DataKernel, ModelSpec};
+use crate::training_data::TrainingData;
 
 pub(crate) use convert::Values;
 
@@ -57,22 +59,6 @@ pub(crate) enum Role {
     Diagonal(usize),
     Raw(usize, usize),
     Descriptor(usize),
-}
-
-impl Role {
-    fn name(self) -> String {
-        match self {
-            Role::Signal => "log_signal_variance".into(),
-            Role::Lengthscale(d) => format!("log_lengthscale[{d}]"),
-            Role::Noise => "log_noise_variance".into(),
-            Role::TaskNoise(t) => format!("log_task_noise_variance[{t}]"),
-            Role::Feature(p, k) => format!("task_feature[{p}][{k}]"),
-            Role::Factor(p, k) => format!("task_factor[{p}][{k}]"),
-            Role::Diagonal(p) => format!("log_task_diagonal[{p}]"),
-            Role::Raw(p, q) => format!("task_covariance_raw[{p}][{q}]"),
-            Role::Descriptor(a) => format!("log_descriptor_lengthscale[{a}]"),
-        }
-    }
 }
 
 /// The task kernel as the layout parametrizes it.
@@ -129,14 +115,6 @@ impl Layout {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// A name per entry of `θ`, e.g. `log_lengthscale[0]`, `task_feature[2][1]`.
-    pub fn names(&self) -> Vec<String> {
-        self.free_entries().map(|e| e.role.name()).collect()
-    }
-    /// The names of all entries, free and fixed.
-    pub fn all_names(&self) -> Vec<String> {
-        self.entries.iter().map(|e| e.role.name()).collect()
-    }
     /// `(lower, upper)` per entry of `θ`.
     pub fn bounds(&self) -> Vec<(f64, f64)> {
         self.free_entries().map(|e| e.bounds).collect()
@@ -153,8 +131,10 @@ impl Layout {
             .map(|(e, v)| v.clamp(e.bounds.0, e.bounds.1))
             .collect())
     }
-    /// The hyperparameters at `θ` (fixed parameters filled in).
+    /// The hyperparameters at `θ` (fixed parameters filled in): the inverse of
+    /// [`Layout::to_theta`], after which it is named.
     #[track_caller]
+    #[allow(clippy::wrong_self_convention)]
     pub fn from_theta(&self, theta: &[f64]) -> Hyperparameters {
         self.values(&self.full(theta)).hyperparameters(self)
     }
@@ -168,23 +148,6 @@ impl Layout {
             .map(|e| if e.free { e.default } else { e.base })
             .collect();
         self.values(&full).hyperparameters(self)
-    }
-    /// Fixes every entry called `name` or inside the group `name` (e.g. `task_feature` or
-    /// `task_feature[3]` fixes those features) at its base value; returns how many it fixed.
-    pub fn fix(&mut self, name: &str) -> Result<usize, GpError> {
-        self.set_free(name, false)
-    }
-    /// Frees entries as [`Layout::fix`] fixes them.
-    pub fn free(&mut self, name: &str) -> Result<usize, GpError> {
-        self.set_free(name, true)
-    }
-    /// Sets the base values (used by fixed entries) from `h`.
-    pub fn set_values(&mut self, h: &Hyperparameters) -> Result<(), GpError> {
-        let full = convert::full_from_hyperparameters(self, h)?;
-        for (e, v) in self.entries.iter_mut().zip(full) {
-            e.base = v.clamp(e.bounds.0, e.bounds.1);
-        }
-        Ok(())
     }
     /// Every entry's θ-space value (free ones from `theta`, fixed ones from their base).
     #[track_caller]
@@ -206,6 +169,36 @@ impl Layout {
     fn free_entries(&self) -> impl Iterator<Item = &Entry> {
         self.entries.iter().filter(|e| e.free)
     }
+}
+
+/// Entries by name (the names of the module docs' table), for fixing and freeing them.
+#[cfg(feature = "testkit")]
+impl Layout {
+    /// A name per entry of `θ`, e.g. `log_lengthscale[0]`, `task_feature[2][1]`.
+    pub fn names(&self) -> Vec<String> {
+        self.free_entries().map(|e| e.role.name()).collect()
+    }
+    /// The names of all entries, free and fixed.
+    pub fn all_names(&self) -> Vec<String> {
+        self.entries.iter().map(|e| e.role.name()).collect()
+    }
+    /// Fixes every entry called `name` or inside the group `name` (e.g. `task_feature` or
+    /// `task_feature[3]` fixes those features) at its base value; returns how many it fixed.
+    pub fn fix(&mut self, name: &str) -> Result<usize, GpError> {
+        self.set_free(name, false)
+    }
+    /// Frees entries as [`Layout::fix`] fixes them.
+    pub fn free(&mut self, name: &str) -> Result<usize, GpError> {
+        self.set_free(name, true)
+    }
+    /// Sets the base values (used by fixed entries) from `h`.
+    pub fn set_values(&mut self, h: &Hyperparameters) -> Result<(), GpError> {
+        let full = convert::full_from_hyperparameters(self, h)?;
+        for (e, v) in self.entries.iter_mut().zip(full) {
+            e.base = v.clamp(e.bounds.0, e.bounds.1);
+        }
+        Ok(())
+    }
     fn set_free(&mut self, name: &str, free: bool) -> Result<usize, GpError> {
         let group = format!("{name}[");
         let mut count = 0;
@@ -223,5 +216,22 @@ impl Layout {
             });
         }
         Ok(count)
+    }
+}
+
+#[cfg(feature = "testkit")]
+impl Role {
+    fn name(self) -> String {
+        match self {
+            Role::Signal => "log_signal_variance".into(),
+            Role::Lengthscale(d) => format!("log_lengthscale[{d}]"),
+            Role::Noise => "log_noise_variance".into(),
+            Role::TaskNoise(t) => format!("log_task_noise_variance[{t}]"),
+            Role::Feature(p, k) => format!("task_feature[{p}][{k}]"),
+            Role::Factor(p, k) => format!("task_factor[{p}][{k}]"),
+            Role::Diagonal(p) => format!("log_task_diagonal[{p}]"),
+            Role::Raw(p, q) => format!("task_covariance_raw[{p}][{q}]"),
+            Role::Descriptor(a) => format!("log_descriptor_lengthscale[{a}]"),
+        }
     }
 }

@@ -1,7 +1,8 @@
 //! Multi-task Gaussian processes (Bonilla et al. 2007) for learning one model of a compliant robot
-//! across the loads it lifts: every load is a task.
+//! across the loads it lifts: every load is a task. The equations are in docs/design.md §1.
 //!
-//! The crate is pure: no I/O, no async, no global state. Its API is concrete `f64`.
+//! The crate is pure: no I/O, no async, no global state, and no thread it was not handed. Its API
+//! is concrete `f64`.
 //!
 //! * [`TrainingData`] holds the rows of one output: inputs, task index, output value.
 //! * [`ModelSpec`] says what to fit: kind, data kernel, task similarity, noise, objective.
@@ -9,43 +10,47 @@
 //!   a serializable description from which [`FittedModel::posterior`] rebuilds the factor exactly.
 //! * [`Posterior`] predicts (mean, latent and noisy variance, full covariance), adapts to a new task
 //!   from a few rows against the cached factor, and conditions on appended rows.
+//! * [`Parallelism`], [`InverseSplit`] and [`HelperThread`]: the threads the caller lends to the
+//!   dense work of fitting and factoring, and to a prediction of a few points.
 //! * [`nll`] and [`rmse`] score held-out rows.
 //!
 //! Units: a [`FittedModel`] stores rows and hyperparameters in original units and the
-//! [`Normalization`] constants; the GP itself works in normalized units (see `normalize.rs`), and
+//! [`Normalization`] constants; the GP itself works in normalized units (docs/design.md §1.7), and
 //! every prediction and reported hyperparameter is mapped back.
 #![warn(missing_docs)]
 
-pub mod adapt;
-pub mod covariance;
-pub mod data;
-pub mod error;
-mod extend;
-mod factored;
+mod adapt;
+mod covariance;
+mod error;
+mod factor;
 mod fit;
-pub mod folds;
-pub mod hyper;
-pub mod kernel;
-mod lower;
-pub mod metrics;
-pub mod model;
-pub mod normalize;
-pub mod objective;
-pub mod optimize;
-pub mod params;
-pub mod predict;
-mod schur;
+mod folds;
+mod hyperparameters;
+mod kernel;
+mod layout;
+mod metrics;
+mod model;
+mod normalize;
+mod objective;
+mod optimize;
+mod parallelism;
+mod predict;
 pub mod spec;
+#[cfg(feature = "testkit")]
+pub mod testkit;
+mod training_data;
 
 pub use adapt::{AdaptOptions, AdaptReport, Adapted, NewTask};
-pub use data::TrainingData;
 pub use error::GpError;
-pub use hyper::{Hyperparameters, ModelHyperparameters};
+pub use fit::{Fit, FitReport, Progress, RestartReport, fit};
+pub use hyperparameters::{Hyperparameters, ModelHyperparameters};
 pub use metrics::{nll, rmse};
-pub use model::{Fit, FitReport, FittedModel, Progress, RestartReport, fit};
+pub use model::FittedModel;
 pub use normalize::Normalization;
+pub use parallelism::{HelperThread, InverseSplit, Parallelism};
 pub use predict::{Posterior, PredictOptions, Prediction};
 pub use spec::{
     DataKernel, FitOptions, FreeFormParametrization, ModelKind, ModelSpec, NoiseModel, Objective,
     TaskSimilarity,
 };
+pub use training_data::TrainingData;

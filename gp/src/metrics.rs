@@ -1,9 +1,9 @@
-//! Held-out metrics. (Owner: model work.)
+//! Held-out metrics (docs/design.md §1.9).
 
-use crate::Prediction;
+use crate::predict::Prediction;
 
 /// Mean negative log predictive density of `y` under the noisy predictive variance:
-/// `1/n Σ_i [½ log(2π σ_i²) + (y_i − μ_i)² / (2σ_i²)]` (DESIGN §1 "Metrics").
+/// `1/n Σ_i [½ log(2π σ_i²) + (y_i − μ_i)² / (2σ_i²)]`.
 ///
 /// `prediction` must be of the same rows as `y` (a wrong length is a bug of the caller).
 #[track_caller]

@@ -1,69 +1,16 @@
 //! The serializable fitted-model description, the split of a model into the GPs it consists of,
-//! and the checks both `fit` and [`FittedModel::new`] apply. (Owner: model work.)
+//! and the checks both `fit` and [`FittedModel::new`] apply. Its factorization into a posterior
+//! is in `predict.rs`.
 
 use serde::{Deserialize, Serialize};
 
-use crate::factored::Factored;
-use crate::params::Layout;
-use crate::{
-    GpError, Hyperparameters, ModelHyperparameters, ModelKind, ModelSpec, NoiseModel,
-    Normalization, Posterior, TaskSimilarity, TrainingData,
-};
-
-pub use crate::fit::fit;
-
-/// Where a fit is, for progress reports.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Progress {
-    /// The restart running, 1-based.
-    pub restart: usize,
-    /// Restarts in all (for `independent`, summed over tasks).
-    pub restarts: usize,
-    /// L-BFGS iteration within the restart.
-    pub iteration: usize,
-    /// Best objective found so far over all restarts.
-    pub best_objective: Option<f64>,
-}
-
-/// What one restart did.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RestartReport {
-    /// For `independent`, the task this restart belongs to.
-    pub task: Option<String>,
-    /// The start, in original units.
-    pub start: crate::Hyperparameters,
-    /// The objective reached (None when the restart failed).
-    pub final_objective: Option<f64>,
-    /// L-BFGS iterations.
-    pub iterations: usize,
-    /// Whether a convergence criterion was met (not the iteration cap).
-    pub converged: bool,
-    /// The largest jitter a factorization needed.
-    pub jitter: f64,
-    /// Why the restart failed, if it did.
-    pub error: Option<String>,
-}
-
-/// The outcome of a fit besides the model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FitReport {
-    /// The best objective (in normalized units, as optimized).
-    pub objective: f64,
-    /// `log p(y | X)` of the raw outputs at the chosen hyperparameters (with the Jacobian of the
-    /// output normalization).
-    pub log_marginal_likelihood: f64,
-    /// Every restart.
-    pub restarts: Vec<RestartReport>,
-}
-
-/// A fitted model and its report.
-#[derive(Debug, Clone)]
-pub struct Fit {
-    /// The model.
-    pub model: FittedModel,
-    /// How it was found.
-    pub report: FitReport,
-}
+use crate::covariance;
+use crate::error::GpError;
+use crate::hyperparameters::{Hyperparameters, ModelHyperparameters};
+use crate::layout::Layout;
+use crate::normalize::Normalization;
+use crate::spec::{ModelKind, ModelSpec, NoiseModel, TaskSimilarity};
+use crate::training_data::{TrainingData, check_finite};
 
 /// A serializable description of a fitted model of one output, from which the factor is rebuilt
 /// exactly: spec, training rows (original units), normalization, hyperparameters (original units).
@@ -135,7 +82,7 @@ impl FittedModel {
         let k = match (&self.spec.kind, &self.hyperparameters) {
             (ModelKind::Multitask, ModelHyperparameters::Shared(h)) => {
                 let h = self.normalization.hyperparameters_to_normalized(h);
-                crate::factored::task_matrix(&self.spec, &self.data, &h)
+                covariance::task_matrix(&self.spec, &self.data, &h)
             }
             (ModelKind::Pooled, _) => faer::Mat::from_fn(m, m, |_, _| 1.0),
             _ => faer::Mat::identity(m, m),
@@ -162,23 +109,6 @@ impl FittedModel {
             _ => None,
         }
     }
-    /// `log p(y | X)` of the raw outputs: the normalized GP's log marginal likelihood with the
-    /// Jacobian `−n log s_y` of the output standardization (summed over tasks for `independent`).
-    pub fn log_marginal_likelihood(&self) -> Result<f64, GpError> {
-        let posterior = self.posterior()?;
-        Ok(posterior.log_marginal_likelihood())
-    }
-    /// Factor the covariance: the ready-to-predict posterior.
-    pub fn posterior(&self) -> Result<Posterior, GpError> {
-        let parts = self
-            .parts()?
-            .into_iter()
-            .zip(self.part_hyperparameters()?)
-            .map(|(part, h)| Factored::new(part.spec, part.data, h))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(Posterior::from_parts(self.clone(), parts))
-    }
-
     /// The GPs this model consists of, in normalized units.
     pub(crate) fn parts(&self) -> Result<Vec<Part>, GpError> {
         split(&self.spec, &self.normalization.apply(&self.data)?)
@@ -284,7 +214,7 @@ pub(crate) fn validate(spec: &ModelSpec, data: &TrainingData) -> Result<(), GpEr
                 });
             }
             for f in features {
-                crate::data::check_finite("task_similarity.features", f)?;
+                check_finite("task_similarity.features", f)?;
             }
         }
         TaskSimilarity::Descriptors { .. } if multitask && data.task_attributes().is_empty() => {
@@ -306,7 +236,7 @@ pub(crate) fn validate(spec: &ModelSpec, data: &TrainingData) -> Result<(), GpEr
 
 /// Finite values and positive variances.
 fn check_hyperparameters(h: &Hyperparameters) -> Result<(), GpError> {
-    let check = crate::data::check_finite;
+    let check = check_finite;
     check("hyperparameters.signal_variance", &[h.signal_variance])?;
     check("hyperparameters.lengthscales", &h.lengthscales)?;
     check("hyperparameters.noise_variance", &[h.noise_variance])?;

@@ -1,7 +1,7 @@
 //! Output standardization and per-column input scaling; predictions and reported hyperparameters
-//! are mapped back to original units. (Owner: model work.)
+//! are mapped back to original units.
 //!
-//! DESIGN §1 "Normalization": the GP is fitted to `ỹ = (y − μ_y)/s_y` on inputs
+//! docs/design.md §1.7: the GP is fitted to `ỹ = (y − μ_y)/s_y` on inputs
 //! `x̃_d = (x_d − o_d)/s_d`. A kernel on `x̃` with length scale `l̃_d` is the same kernel on `x` with
 //! `l_d = l̃_d·s_d`; a covariance `C̃` of `ỹ` is `C = s_y²·C̃` of `y` (signal and noise variances);
 //! task features, task covariances `B` (which multiply `σ_f² k_x`) and attribute length scales are
@@ -10,7 +10,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{DataKernel, GpError, Hyperparameters, TrainingData};
+use crate::error::GpError;
+use crate::hyperparameters::Hyperparameters;
+use crate::spec::DataKernel;
+use crate::training_data::TrainingData;
 
 /// The constants that map original units to the normalized units the GP is fitted in.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

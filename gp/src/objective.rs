@@ -1,25 +1,27 @@
-//! The objectives (marginal likelihood, closed-form block cross-validation) with analytic
-//! gradients through the adjoint `G = ∂L/∂K`. (Owner: objective work.)
+//! The objectives (marginal likelihood, closed-form block cross-validation; docs/design.md §1.4)
+//! with analytic gradients through the adjoint `G = ∂L/∂K` (docs/design.md §1.5).
 //!
 //! One evaluation: build `K_x` (unit variance, kept for the contractions) and `K`, factor once
 //! (jitter ladder), get the value and the lower triangle of `G` from [`mll`] or [`cv`], then one
-//! `O(n²)` pass over `G` gives `∂L/∂log σ_f² = ⟨G, K_f⟩`, `∂L/∂log l_d = ⟨G, K_f ⊙ w Δ_d²⟩`,
-//! `∂L/∂log σ² = σ² Σ G_ii` and the task-level `G_t`; the task kernel reduces `G_t` (`M × M`) to
-//! its own gradient (DESIGN §1 "Gradient recipe").
+//! `O(n²)` pass over `G` ([`gradient`]) gives the data-kernel and noise gradients and the
+//! task-level `G_t`, which each task kernel reduces to its own gradient.
 
 mod cv;
+mod gradient;
 mod mll;
 
-use faer::{Mat, Par};
+use faer::Mat;
 
-use crate::covariance::{assemble_lower, factor_in_place, parallelism, task_matrix};
-use crate::kernel::data::{
-    balanced_split, gram_lower_into, lengthscale_weight, scale_inputs, sq_dist,
-};
-use crate::kernel::task;
-use crate::params::{Role, Values};
-use crate::spec::{DataKernel, Objective};
-use crate::{GpError, ModelSpec, TrainingData, folds, params::Layout};
+use crate::covariance::{assemble_lower, factor_in_place, task_matrix};
+use crate::error::GpError;
+use crate::folds;
+use crate::kernel::input::{gram_lower_into, scale_inputs};
+use crate::layout::Layout;
+use crate::parallelism::Parallelism;
+use crate::spec::{ModelSpec, Objective};
+use crate::training_data::{TrainingData, check_finite};
+
+use gradient::{Inputs, contract, full_gradient, threads};
 
 /// Value (to be maximized) and gradient with respect to `θ`.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,11 +34,13 @@ pub struct Evaluation {
     pub jitter: f64,
 }
 
-/// The `n × n` buffers of an evaluation, kept from one evaluation to the next: allocating them
-/// anew costs a page fault per 4 KiB touched (a sizeable part of a cross-validation evaluation
-/// at n = 1296). Make one per fit and pass it to every [`evaluate_in`].
+/// What an evaluation computes with: the threads its caller allows it, and the `n × n` buffers,
+/// kept from one evaluation to the next (allocating them anew costs a page fault per 4 KiB
+/// touched, a sizeable part of a cross-validation evaluation at large `n`). Make one per fit and
+/// pass it to every [`evaluate_in`].
 #[derive(Debug)]
 pub struct Workspace {
+    parallelism: Parallelism,
     /// `K_x`, lower triangle.
     kx: Mat<f64>,
     /// `K`, then its factor, then `G` (marginal likelihood) or `K⁻¹` and `Q diag(d)` (CV).
@@ -49,17 +53,23 @@ pub struct Workspace {
 
 impl Default for Workspace {
     fn default() -> Self {
+        Self::new(Parallelism::SEQUENTIAL)
+    }
+}
+
+impl Workspace {
+    /// Empty buffers, and `parallelism` for the evaluations.
+    pub fn new(parallelism: Parallelism) -> Self {
         let empty = || Mat::zeros(0, 0);
         Self {
+            parallelism,
             kx: empty(),
             k: empty(),
             scratch: empty(),
             g: empty(),
         }
     }
-}
 
-impl Workspace {
     /// Sizes every buffer to `n × n` (contents are whatever they were).
     fn ensure(&mut self, n: usize, cross_validation: bool) {
         let fit = |m: &mut Mat<f64>| {
@@ -76,9 +86,11 @@ impl Workspace {
     }
 }
 
+#[cfg(feature = "testkit")]
 /// Evaluates `spec.objective` at `θ` on `data` (normalized units). `folds` is the fold index per row
 /// (cross-validation only; `None` assigns them with [`folds::assign`] from `spec.options.seed`).
-/// Allocates its buffers: repeated evaluations should use [`evaluate_in`].
+/// Allocates its buffers and runs on the calling thread: repeated evaluations should use
+/// [`evaluate_in`].
 pub fn evaluate(
     spec: &ModelSpec,
     layout: &Layout,
@@ -99,7 +111,7 @@ pub fn evaluate(
     )
 }
 
-/// [`evaluate`] with the `n × n` buffers of `workspace` (sized on first use).
+/// [`evaluate`] with the `n × n` buffers (sized on first use) and the parallelism of `workspace`.
 pub fn evaluate_in(
     workspace: &mut Workspace,
     spec: &ModelSpec,
@@ -117,7 +129,7 @@ pub fn evaluate_in(
     if theta.len() != layout.len() {
         return Err(mismatch("theta", layout.len(), theta.len()));
     }
-    crate::data::check_finite("theta", theta)?;
+    check_finite("theta", theta)?;
     if data.dim() != layout.dim || data.task_count() != layout.task_count {
         return Err(mismatch("data dimension", layout.dim, data.dim()));
     }
@@ -148,7 +160,7 @@ pub fn evaluate_in(
     let y: Vec<f64> = order.iter().map(|&i| data.outputs()[i]).collect();
 
     let s = scale_inputs(layout.kernel, &values.lengthscales, &x, dim);
-    let par = parallelism(n);
+    let par = workspace.parallelism.for_rows(n);
     let cross_validation = matches!(spec.objective, Objective::CrossValidation { .. });
     workspace.ensure(n, cross_validation);
     let Workspace {
@@ -156,6 +168,7 @@ pub fn evaluate_in(
         k,
         scratch,
         g: g_cv,
+        ..
     } = workspace;
     gram_lower_into(kx, layout.kernel, &s, dim, threads(par));
     let kx = &*kx;
@@ -224,140 +237,4 @@ fn fold_blocks(fold: &[usize]) -> (Vec<usize>, Vec<std::ops::Range<usize>>) {
         })
         .collect();
     (order, blocks)
-}
-
-/// The `O(n²)` contractions of `G` (lower triangle) with the derivatives of `K`.
-struct Contraction {
-    signal: f64,
-    /// Per scaled input dimension `d`: `⟨G, K_f ⊙ w Δ_d²⟩`.
-    lengthscale: Vec<f64>,
-    /// Per task: `Σ_{t_i = t} G_ii`.
-    diagonal: Vec<f64>,
-    /// `G_t`, symmetric `M × M`.
-    gt: Mat<f64>,
-}
-
-/// What [`contract`] reads.
-struct Inputs<'a> {
-    g: &'a Mat<f64>,
-    kx: &'a Mat<f64>,
-    s: &'a [f64],
-    dim: usize,
-    tasks: &'a [usize],
-    kt: &'a Mat<f64>,
-    signal_variance: f64,
-    kernel: DataKernel,
-}
-
-/// All contractions, on one or two threads (columns split where the lower triangle halves).
-fn contract(x: &Inputs<'_>, threads: usize) -> Contraction {
-    let n = x.tasks.len();
-    let mut c = if threads < 2 || n < 64 {
-        contract_columns(x, 0..n)
-    } else {
-        let split = balanced_split(n);
-        let (mut a, b) = std::thread::scope(|scope| {
-            let left = scope.spawn(|| contract_columns(x, 0..split));
-            let right = contract_columns(x, split..n);
-            (left.join().expect("contraction thread"), right)
-        });
-        a.signal += b.signal;
-        a.lengthscale
-            .iter_mut()
-            .zip(&b.lengthscale)
-            .for_each(|(p, q)| *p += q);
-        a.diagonal
-            .iter_mut()
-            .zip(&b.diagonal)
-            .for_each(|(p, q)| *p += q);
-        a.gt += &b.gt;
-        a
-    };
-    // The accumulated `T[t_i, t_j]` (i ≥ j) becomes the symmetric G_t = (T + Tᵀ)/2.
-    let m = c.gt.nrows();
-    c.gt = Mat::from_fn(m, m, |p, q| 0.5 * (c.gt[(p, q)] + c.gt[(q, p)]));
-    c
-}
-
-/// The contractions over columns `cols` of the lower triangle.
-fn contract_columns(x: &Inputs<'_>, cols: std::ops::Range<usize>) -> Contraction {
-    let (n, m, dim) = (x.tasks.len(), x.kt.nrows(), x.dim);
-    let sf2 = x.signal_variance;
-    let mut t_acc = Mat::<f64>::zeros(m, m);
-    let mut signal = 0.0;
-    let mut ls = vec![0.0; dim];
-    let mut diagonal = vec![0.0; m];
-    for j in cols {
-        let (gcol, kcol) = (x.g.col_as_slice(j), x.kx.col_as_slice(j));
-        let sj = &x.s[j * dim..(j + 1) * dim];
-        let tj = x.tasks[j];
-        diagonal[tj] += gcol[j];
-        let ktcol = x.kt.col_as_slice(tj);
-        for i in j..n {
-            // Off-diagonal entries stand for both (i,j) and (j,i).
-            let gij = if i == j { gcol[i] } else { 2.0 * gcol[i] };
-            let ti = x.tasks[i];
-            let gk = gij * sf2 * kcol[i];
-            t_acc[(ti, tj)] += gk;
-            let ktij = ktcol[ti];
-            signal += gk * ktij;
-            if i != j {
-                let si = &x.s[i * dim..(i + 1) * dim];
-                let w = match x.kernel {
-                    DataKernel::Matern52 => lengthscale_weight(x.kernel, sq_dist(si, sj), kcol[i]),
-                    _ => kcol[i],
-                };
-                let gw = gij * sf2 * ktij * w;
-                for d in 0..dim {
-                    let delta = si[d] - sj[d];
-                    ls[d] += gw * delta * delta;
-                }
-            }
-        }
-    }
-    Contraction {
-        signal,
-        lengthscale: ls,
-        diagonal,
-        gt: t_acc,
-    }
-}
-
-/// `∂L/∂θ` for every free entry.
-fn full_gradient(
-    layout: &Layout,
-    values: &Values,
-    data: &TrainingData,
-    kt: &Mat<f64>,
-    c: &Contraction,
-) -> Result<Vec<f64>, GpError> {
-    let task_part = task::gradient(layout, values, data.task_attributes(), kt, &c.gt)?;
-    let borrowed: f64 = (0..layout.task_count)
-        .filter(|&t| layout.borrows_shared_noise[t])
-        .map(|t| c.diagonal[t])
-        .sum();
-    Ok(layout
-        .entries
-        .iter()
-        .zip(task_part)
-        .filter(|(e, _)| e.free)
-        .map(|(e, tp)| match e.role {
-            Role::Signal => c.signal,
-            Role::Lengthscale(d) => match layout.kernel {
-                DataKernel::Se => c.lengthscale.iter().sum(),
-                _ => c.lengthscale[d],
-            },
-            Role::Noise => values.noise_variance * borrowed,
-            Role::TaskNoise(t) => values.task_noise[t] * c.diagonal[t],
-            _ => tp,
-        })
-        .collect())
-}
-
-/// Threads for the `O(n²)` passes: as many as faer gets for the `n³` ones.
-fn threads(par: Par) -> usize {
-    match par {
-        Par::Seq => 1,
-        Par::Rayon(t) => t.get(),
-    }
 }

@@ -1,17 +1,16 @@
-//! L-BFGS with a line search, seeded random restarts, progress and cancellation. (Owner: model work.)
+//! L-BFGS with a line search in a box (docs/design.md §1.6).
 //!
 //! The solver is argmin's `LBFGS` (memory 100) with the More–Thuente line search (strong
-//! Wolfe conditions), driven one iteration at a time by [`maximize`] so that progress is reported
-//! and the cancel flag is polled between iterations. The seeded restarts of it, their progress
-//! reports and the choice of the best are in `optimize/restarts.rs`.
+//! Wolfe conditions), driven one iteration at a time by [`maximize`] so that its caller reports
+//! progress and polls a cancel flag between iterations. The seeded restarts of a fit are in
+//! `fit/restarts.rs`.
 //!
 //! **Memory.** The history is long (100 pairs, i.e. full BFGS curvature for the usual 5–50
 //! parameters). Multi-task likelihoods have long curved valleys: strongly correlated tasks put the
 //! maximum at the end of a ridge in the task features, which are also free to rotate and translate
-//! together. With a 10-pair history the curvature across 15 parameters is forgotten and L-BFGS
-//! crawls along the ridge with a gradient norm still ~0.1 per row at the iteration cap; a long
-//! history converges (gradient or cost tolerance) in about half the iterations, to better maxima.
-//! Its cost, O(memory · parameters) per iteration, is nothing next to one O(n³) factorization.
+//! together. A short history forgets the curvature across the ridge and crawls along it to the
+//! iteration cap (docs/performance.md). Its cost, O(memory · parameters) per iteration, is nothing
+//! next to one O(n³) factorization.
 //!
 //! **Bounds.** L-BFGS is unconstrained, so every entry with finite bounds `(lo, hi)` is optimized
 //! through the smooth map `θ = c + h·tanh((z − c)/h)`, `c = (lo+hi)/2`, `h = (hi−lo)/2`: the
@@ -31,12 +30,8 @@ use argmin::core::{
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 
-use crate::GpError;
+use crate::error::GpError;
 use crate::objective::Evaluation;
-
-mod restarts;
-
-pub use restarts::{Restart, START_SPREAD, Tracker, best, maximize_restarts, starts};
 
 /// The objective to maximize: value, gradient and the jitter its factorization needed.
 pub type ObjectiveFn<'a> = dyn FnMut(&[f64]) -> Result<Evaluation, GpError> + 'a;

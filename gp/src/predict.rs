@@ -1,23 +1,22 @@
-//! The factored posterior: prediction for known tasks and for unseen tasks by their attributes.
-//! (Owner: model work.)
+//! A fitted model's posterior: its factorization, prediction for known tasks (docs/design.md §1.3)
+//! and for unseen tasks by their attributes.
 
-pub(crate) mod inverse;
-mod second_thread;
+use crate::covariance;
+use crate::error::GpError;
+use crate::factor::{FactoredGp, RawPrediction};
+use crate::model::FittedModel;
+use crate::parallelism::{InverseSplit, Parallelism};
+use crate::spec::{ModelKind, TaskSimilarity};
+use crate::training_data::{TrainingData, check_finite};
 
-use crate::factored::{Factored, RawPrediction};
-use crate::{FittedModel, GpError, ModelKind, TaskSimilarity, TrainingData, covariance};
-
-/// What to return besides mean and variances.
+/// What to return besides mean and variances, and on which threads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct PredictOptions {
+pub struct PredictOptions<'a> {
     /// Also the full latent covariance of the points.
     pub full_covariance: bool,
-    /// The caller runs other predictions at the same time (several outputs on several threads,
-    /// say). A prediction of a few points against a large factor (n ≥ 640) reads half of the
-    /// factor on a second thread: by default a kept one, which answers a prediction alone fastest
-    /// (it is awake: waking rayon's pool costs about 90 µs, as long as the half it saves); with
-    /// this set, rayon's pool, whose work stealing balances many concurrent predictions better.
-    pub concurrent: bool,
+    /// How a prediction of a few points (at most 32) against a large factor reads the kept `L⁻¹`
+    /// (by default on the calling thread).
+    pub split: InverseSplit<'a>,
 }
 
 /// Predictions at `p` points, original units.
@@ -33,21 +32,59 @@ pub struct Prediction {
     pub covariance: Option<Vec<f64>>,
 }
 
+impl FittedModel {
+    /// Factors the covariance on the calling thread: the ready-to-predict posterior.
+    pub fn posterior(&self) -> Result<Posterior, GpError> {
+        self.posterior_with(Parallelism::SEQUENTIAL)
+    }
+
+    /// [`FittedModel::posterior`] with the factorization on `parallelism`'s threads. The posterior
+    /// keeps `parallelism` for the children it refactors ([`Posterior::condition`]).
+    pub fn posterior_with(&self, parallelism: Parallelism) -> Result<Posterior, GpError> {
+        let parts = self
+            .parts()?
+            .into_iter()
+            .zip(self.part_hyperparameters()?)
+            .map(|(part, h)| FactoredGp::factor(part.spec, part.data, h, parallelism))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Posterior::from_parts(self.clone(), parts, parallelism))
+    }
+
+    /// `log p(y | X)` of the raw outputs: the normalized GP's log marginal likelihood with the
+    /// Jacobian `−n log s_y` of the output standardization (summed over tasks for `independent`).
+    pub fn log_marginal_likelihood(&self) -> Result<f64, GpError> {
+        Ok(self.posterior()?.log_marginal_likelihood())
+    }
+}
+
 /// A fitted model with its covariance factored: cheap to predict from, cheap to extend.
 /// `Send + Sync`, so a service can share it behind an `Arc`.
 #[derive(Debug, Clone)]
 pub struct Posterior {
     model: FittedModel,
     /// One GP (`multitask`, `pooled`) or one per task (`independent`).
-    parts: Vec<Factored>,
+    parts: Vec<FactoredGp>,
+    /// The threads its factorization had, for the children it refactors.
+    parallelism: Parallelism,
 }
 
 impl Posterior {
-    pub(crate) fn from_parts(model: FittedModel, parts: Vec<Factored>) -> Self {
-        Self { model, parts }
+    pub(crate) fn from_parts(
+        model: FittedModel,
+        parts: Vec<FactoredGp>,
+        parallelism: Parallelism,
+    ) -> Self {
+        Self {
+            model,
+            parts,
+            parallelism,
+        }
     }
-    pub(crate) fn parts(&self) -> &[Factored] {
+    pub(crate) fn parts(&self) -> &[FactoredGp] {
         &self.parts
+    }
+    pub(crate) fn parallelism(&self) -> Parallelism {
+        self.parallelism
     }
     /// The model description.
     pub fn model(&self) -> &FittedModel {
@@ -85,7 +122,7 @@ impl Posterior {
 
     /// Normalized, checked inputs.
     pub(crate) fn normalized_inputs(&self, inputs: &[f64]) -> Result<Vec<f64>, GpError> {
-        crate::data::check_finite("inputs", inputs)?;
+        check_finite("inputs", inputs)?;
         self.model.normalization().inputs(inputs)
     }
 
@@ -97,13 +134,20 @@ impl Posterior {
         &self,
         task: usize,
         inputs: &[f64],
-        options: PredictOptions,
+        options: PredictOptions<'_>,
     ) -> Result<Prediction, GpError> {
         let (part, local) = self.locate(task)?;
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[part];
         let (c, c_self) = gp.task_row(local);
-        let raw = gp.predict(&c, c_self, gp.noise(local), &x, options);
+        let raw = gp.predict(
+            &c,
+            c_self,
+            gp.noise(local),
+            &x,
+            options.full_covariance,
+            options.split,
+        );
         Ok(self.to_original(raw))
     }
 
@@ -115,7 +159,7 @@ impl Posterior {
         &self,
         attributes: &[f64],
         inputs: &[f64],
-        options: PredictOptions,
+        options: PredictOptions<'_>,
     ) -> Result<Prediction, GpError> {
         let spec = self.model.spec();
         if spec.kind != ModelKind::Multitask
@@ -126,11 +170,18 @@ impl Posterior {
                 message: "predicting from attributes needs a multitask descriptors model".into(),
             });
         }
-        crate::data::check_finite("attributes", attributes)?;
+        check_finite("attributes", attributes)?;
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[0];
         let (c, c_self) = unseen_task_row(gp, attributes, None)?;
-        let raw = gp.predict(&c, c_self, gp.h.noise_variance, &x, options);
+        let raw = gp.predict(
+            &c,
+            c_self,
+            gp.h.noise_variance,
+            &x,
+            options.full_covariance,
+            options.split,
+        );
         Ok(self.to_original(raw))
     }
 
@@ -159,22 +210,8 @@ impl Posterior {
 
     /// Bytes held (for a bounded cache).
     pub fn memory_bytes(&self) -> usize {
-        let f = std::mem::size_of::<f64>();
-        let data = |d: &TrainingData| d.len() * (d.dim() + 1) * f + d.len() * 8;
-        let parts: usize = self
-            .parts
-            .iter()
-            .map(|p| {
-                let n = p.len();
-                let m = p.task_matrix.nrows();
-                // The factor `L`, and `L⁻¹` (row blocks) whether made yet or not. An adapted
-                // child borders its parent's `L` (until it needs a dense one) and shares its
-                // `L⁻¹` blocks; each model counts both in full, an upper bound.
-                let inverse = n * (n + inverse::BLOCK_ROWS) / 2;
-                (n * n + inverse) * f + n * f + m * m * f + data(&p.data)
-            })
-            .sum();
-        std::mem::size_of::<Self>() + parts + data(self.model.data())
+        let parts: usize = self.parts.iter().map(FactoredGp::memory_bytes).sum();
+        std::mem::size_of::<Self>() + parts + self.model.data().memory_bytes()
     }
 }
 
@@ -182,7 +219,7 @@ impl Posterior {
 /// among `gp`'s tasks, with attributes `attributes` (empty when the model has none) and task
 /// features `features` (None: the centroid of the known features, when the kernel has features).
 pub(crate) fn unseen_task_row(
-    gp: &Factored,
+    gp: &FactoredGp,
     attributes: &[f64],
     features: Option<&[f64]>,
 ) -> Result<(Vec<f64>, f64), GpError> {

@@ -1,8 +1,10 @@
-//! What to fit: the model config of DESIGN.md §3, as checked types.
+//! What to fit: kind, data kernel, task similarity, noise and objective (docs/design.md §1.1,
+//! §1.2, §1.4) and the optimizer's settings, as checked types.
 
 use serde::{Deserialize, Serialize};
 
-use crate::{GpError, ModelHyperparameters};
+use crate::error::GpError;
+use crate::hyperparameters::ModelHyperparameters;
 
 /// How rows of different tasks relate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::GpError;
+use crate::error::GpError;
 
 /// The rows a model is fitted on, for one output. Checked on construction, so a value of this type
 /// always has consistent lengths, finite numbers and task indices in range.
@@ -137,6 +137,11 @@ impl TrainingData {
     /// The index of the task called `name`.
     pub fn task_index(&self, name: &str) -> Option<usize> {
         self.task_names.iter().position(|t| t == name)
+    }
+    /// Bytes held by the rows (for a bounded cache).
+    pub(crate) fn memory_bytes(&self) -> usize {
+        let f = std::mem::size_of::<f64>();
+        self.len() * (self.dim() + 1) * f + self.len() * 8
     }
     /// Rows per task, in task-index order.
     pub fn rows_per_task(&self) -> Vec<usize> {

@@ -1,19 +1,20 @@
 //! Adaptation and conditioning against full recomputations: the Schur-complement objective, its
 //! gradient, the extended factor, and the child's predictions.
 //! The same checks when the known tasks are nearly identical are in
-//! `adapt_nearly_identical_tasks.rs`; the parent-and-new-task fixtures in `support/adapt.rs`.
-
-mod support;
+//! `adapt_nearly_identical_tasks.rs`; the parent-and-new-task fixtures in `mtgp_gp::testkit::adapt`.
 
 use faer::Mat;
 use faer::linalg::solvers::DenseSolveCore;
+use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
+use mtgp_gp::testkit::adapt::parent_and_new;
+use mtgp_gp::testkit::adapt_objective;
+use mtgp_gp::testkit::dense::{max_diff, se_ard, task_kernel};
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
 use mtgp_gp::{
     AdaptOptions, FittedModel, GpError, Hyperparameters, ModelHyperparameters, NewTask,
     PredictOptions, TrainingData,
 };
-use support::adapt::parent_and_new;
-use support::{data, hyper, max_diff, se_ard, spec, task_kernel};
 
 /// `log N(y_n; K_no K_oo⁻¹ y_o, K_nn + σ² I − K_no K_oo⁻¹ K_on)` by explicit inverses, in the
 /// units of the raw numbers (normalize: false), with the new task's features `phi`.
@@ -53,7 +54,7 @@ fn the_schur_objective_and_its_gradient_equal_a_full_recomputation() {
     let post = model.posterior().unwrap();
     let h = hyper(3, 2);
     for phi in [[0.3, -0.2], [1.4, 0.9], [-0.5, 0.1]] {
-        let (value, grad) = post.adapt_objective(&task, &phi).unwrap();
+        let (value, grad) = adapt_objective(&post, &task, &phi).unwrap();
         assert!((value - dense_conditional(&old, &task, &h, &phi)).abs() < 1e-8);
         for d in 0..2 {
             let step = 1e-5;
@@ -61,8 +62,8 @@ fn the_schur_objective_and_its_gradient_equal_a_full_recomputation() {
             let mut b = phi;
             a[d] += step;
             b[d] -= step;
-            let fd = (post.adapt_objective(&task, &a).unwrap().0
-                - post.adapt_objective(&task, &b).unwrap().0)
+            let fd = (adapt_objective(&post, &task, &a).unwrap().0
+                - adapt_objective(&post, &task, &b).unwrap().0)
                 / (2.0 * step);
             assert!(
                 (grad[d] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
@@ -97,10 +98,11 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
         assert_eq!(features.len(), 4);
         // The chosen features are at least as likely as every known task's.
         for f in &features[..3] {
-            assert!(adapted.report.objective >= post.adapt_objective(&task, f).unwrap().0 - 1e-9);
+            assert!(adapted.report.objective >= adapt_objective(&post, &task, f).unwrap().0 - 1e-9);
         }
         assert!(
-            (adapted.report.objective - post.adapt_objective(&task, &features[3]).unwrap().0).abs()
+            (adapted.report.objective - adapt_objective(&post, &task, &features[3]).unwrap().0)
+                .abs()
                 < 1e-9
         );
         if !normalize {
@@ -123,7 +125,7 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
         let x: Vec<f64> = (0..10).map(|i| 0.3 * i as f64).collect();
         let opts = PredictOptions {
             full_covariance: true,
-            concurrent: false,
+            split: InverseSplit::Sequential,
         };
         for t in 0..4 {
             let p = adapted.posterior.predict(t, &x, opts).unwrap();
@@ -164,7 +166,7 @@ fn adapt_without_optimizing_takes_the_most_likely_known_features() {
     let known = &features[..3];
     let values: Vec<f64> = known
         .iter()
-        .map(|f| post.adapt_objective(&task, f).unwrap().0)
+        .map(|f| adapt_objective(&post, &task, f).unwrap().0)
         .collect();
     let best = (0..3)
         .max_by(|&a, &b| values[a].total_cmp(&values[b]))

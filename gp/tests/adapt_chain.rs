@@ -3,14 +3,13 @@
 //! every path through the border (solves for many points, the log-determinant, the inverse for a
 //! few points, a further adaptation) must give what a dense factor gives.
 
-mod support;
-
 use mtgp_gp::spec::ModelKind;
+use mtgp_gp::testkit::dense::max_diff;
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
 use mtgp_gp::{
     AdaptOptions, FittedModel, Hyperparameters, ModelHyperparameters, NewTask, Posterior,
     PredictOptions, TrainingData,
 };
-use support::{data, hyper, max_diff, spec};
 
 /// Rows of task `t` of `all`, from the `skip`-th, `take` of them: inputs and outputs.
 fn rows_of(all: &TrainingData, t: usize, skip: usize, take: usize) -> (Vec<f64>, Vec<f64>) {

@@ -2,14 +2,15 @@
 //! matrix is nearly singular: the Schur-complement objective and the child's predictions against
 //! models built from scratch on all rows.
 
-mod support;
-
+use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
+use mtgp_gp::testkit::adapt::{all_rows, parent_and_new_with};
+use mtgp_gp::testkit::adapt_objective;
+use mtgp_gp::testkit::dense::max_diff;
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
 use mtgp_gp::{
     AdaptOptions, FittedModel, Hyperparameters, ModelHyperparameters, PredictOptions, TrainingData,
 };
-use support::adapt::{all_rows, parent_and_new_with};
-use support::{data, hyper, max_diff, spec};
 
 /// Four tasks of 14 rows each, all drawn from one function (task 0's of [`data`]): a new task
 /// as alike to the known ones as they are to each other.
@@ -54,7 +55,7 @@ fn the_schur_objective_stays_exact_for_nearly_identical_tasks() {
         let (model, task, _) = parent_and_new_with(alike_tasks(), false, k, h.clone());
         let post = model.posterior().unwrap();
         for phi in [[0.2003, 0.1004], [0.2, 0.1], [0.25, 0.05]] {
-            let (value, _) = post.adapt_objective(&task, &phi).unwrap();
+            let (value, _) = adapt_objective(&post, &task, &phi).unwrap();
             // log p(y_n | y_o) = log p(all) − log p(old), each by a Cholesky factorization.
             let mut all_h = h.clone();
             all_h.task_features.as_mut().unwrap().push(phi.to_vec());
@@ -97,7 +98,7 @@ fn a_child_of_nearly_identical_tasks_predicts_as_a_model_built_with_all_rows() {
         x.extend((0..10).map(|i| 0.3 * i as f64));
         let opts = PredictOptions {
             full_covariance: true,
-            concurrent: false,
+            split: InverseSplit::Sequential,
         };
         for t in 0..4 {
             let p = adapted.posterior.predict(t, &x, opts).unwrap();

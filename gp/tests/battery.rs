@@ -2,14 +2,19 @@
 //! models. Central finite differences of the objective gradient, `K(X) == K(X, X)`,
 //! `diag == diag(K)`, and `K ⪰ 0`.
 
-mod common;
-
-use common::*;
 use faer::{Mat, Side};
-use mtgp_gp::covariance::{data_cross, diagonal, task_matrix, task_noise, train_covariance};
-use mtgp_gp::objective;
-use mtgp_gp::params::Layout;
+use mtgp_gp::Parallelism;
 use mtgp_gp::spec::{NoiseModel, Objective};
+use mtgp_gp::testkit::Layout;
+use mtgp_gp::testkit::covariance::{
+    data_cross, diagonal, task_matrix, task_noise, train_covariance,
+};
+use mtgp_gp::testkit::gradients::{assert_gradient, finite_differences, test_theta};
+use mtgp_gp::testkit::objective::{self, Workspace};
+use mtgp_gp::testkit::synthetic::{
+    KERNELS, NOISES, OBJECTIVES, battery_spec as spec, problem, similarities,
+};
+use mtgp_gp::testkit::two_cores;
 use mtgp_gp::{Hyperparameters, ModelSpec, TrainingData};
 
 /// 3 tasks; under per-task noise the last has 2 rows and borrows the shared noise.
@@ -59,7 +64,7 @@ fn gradients_match_central_finite_differences() {
         let theta = test_theta(layout, 5);
         let e = objective::evaluate(spec, layout, data, None, &theta, true).unwrap();
         assert!(e.value.is_finite(), "{label}");
-        let fd = finite_differences(spec, layout, data, None, &theta);
+        let fd = finite_differences(spec, layout, data, None, &theta, Parallelism::SEQUENTIAL);
         assert_gradient(label, &layout.names(), &e.gradient, &fd, 1e-5);
         cases += 1;
     });
@@ -161,8 +166,10 @@ fn gradients_match_finite_differences_on_the_threaded_path() {
                 *v = 0.05_f64.ln();
             }
         }
-        let e = objective::evaluate(&spec, &layout, &data, None, &theta, true).unwrap();
-        let fd = finite_differences(&spec, &layout, &data, None, &theta);
+        let mut workspace = Workspace::new(two_cores());
+        let e = objective::evaluate_in(&mut workspace, &spec, &layout, &data, None, &theta, true)
+            .unwrap();
+        let fd = finite_differences(&spec, &layout, &data, None, &theta, two_cores());
         assert_gradient("threaded", &layout.names(), &e.gradient, &fd, 1e-5);
     }
 }

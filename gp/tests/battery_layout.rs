@@ -1,13 +1,12 @@
 //! The parameter layout: names per similarity, bounds, round trips, fixing, per-task noise.
 
-mod common;
-
-use common::*;
-use mtgp_gp::covariance::{task_noise, train_covariance};
-use mtgp_gp::params::Layout;
 use mtgp_gp::spec::{
     DataKernel, FreeFormParametrization, ModelKind, NoiseModel, Objective, TaskSimilarity,
 };
+use mtgp_gp::testkit::Layout;
+use mtgp_gp::testkit::covariance::{task_noise, train_covariance};
+use mtgp_gp::testkit::gradients::test_theta;
+use mtgp_gp::testkit::synthetic::{NOISES, battery_spec as spec, problem, similarities};
 use mtgp_gp::{GpError, Hyperparameters, TrainingData};
 
 fn mll(

@@ -1,17 +1,18 @@
 //! Nearest-SPD projection, the jitter ladder and its failure, and invalid evaluations.
 
-mod common;
-
-use common::*;
 use faer::linalg::solvers::DenseSolveCore;
-use faer::{Mat, Side, mat};
-use mtgp_gp::covariance::{JITTER_START, factor, train_covariance};
-use mtgp_gp::kernel::nearest_spd::{NEAREST_SPD_FLOOR, nearest_spd};
-use mtgp_gp::params::Layout;
+use faer::{Mat, Par, Side, mat};
+use mtgp_gp::Parallelism;
 use mtgp_gp::spec::{
     DataKernel, FreeFormParametrization, ModelKind, NoiseModel, Objective, TaskSimilarity,
 };
-use mtgp_gp::{GpError, TrainingData, objective};
+use mtgp_gp::testkit::Layout;
+use mtgp_gp::testkit::covariance::{JITTER_START, cholesky, train_covariance};
+use mtgp_gp::testkit::gradients::{assert_gradient, finite_differences};
+use mtgp_gp::testkit::objective;
+use mtgp_gp::testkit::synthetic::{OBJECTIVES, battery_spec as spec, problem};
+use mtgp_gp::testkit::{NEAREST_SPD_FLOOR, nearest_spd};
+use mtgp_gp::{GpError, TrainingData};
 
 /// Higham (1988): `X = (B + H)/2` with `H` the symmetric polar factor of `B = UH`; the
 /// orthogonal factor by Newton's iteration `U ← ½(U + U⁻ᵀ)` (no eigendecomposition).
@@ -91,7 +92,7 @@ fn nearest_spd_gradient_through_an_active_projection() {
             "projection is active"
         );
         let e = objective::evaluate(&spec, &layout, &data, None, &theta, true).unwrap();
-        let fd = finite_differences(&spec, &layout, &data, None, &theta);
+        let fd = finite_differences(&spec, &layout, &data, None, &theta, Parallelism::SEQUENTIAL);
         assert_gradient(
             "active nearest_spd",
             &layout.names(),
@@ -123,7 +124,7 @@ fn jitter_ladder_recovers_from_a_singular_covariance() {
     h.noise_variance = 0.0; // duplicate rows and no noise: rank 3 of 6
     let k = train_covariance(&spec, &data, &h);
     assert!(k.llt(Side::Lower).is_err(), "plain Cholesky fails");
-    let f = factor(&k).unwrap();
+    let f = cholesky(&k, Par::Seq).unwrap();
     assert!(
         f.jitter >= JITTER_START && f.jitter <= 1e-2,
         "jitter {:e}",
@@ -165,11 +166,11 @@ fn jitter_ladder_recovers_from_a_singular_covariance() {
 fn errors_when_even_the_ladder_fails() {
     let indefinite = mat![[1.0, 0.0], [0.0, -1.0]];
     assert!(
-        matches!(factor(&indefinite), Err(GpError::NotPositiveDefinite { jitter }) if jitter > 0.0)
+        matches!(cholesky(&indefinite, Par::Seq), Err(GpError::NotPositiveDefinite { jitter }) if jitter > 0.0)
     );
     let nan = mat![[1.0, f64::NAN], [f64::NAN, 1.0]];
     assert!(matches!(
-        factor(&nan),
+        cholesky(&nan, Par::Seq),
         Err(GpError::NotPositiveDefinite { .. })
     ));
 }

@@ -1,17 +1,17 @@
 //! Closed-form block cross-validation against explicit refits, the marginal likelihood against a
 //! dense computation, and the folds.
 
-mod common;
-
 use std::f64::consts::PI;
 
-use common::*;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
-use mtgp_gp::covariance::train_covariance;
-use mtgp_gp::params::Layout;
+use mtgp_gp::TrainingData;
 use mtgp_gp::spec::{DataKernel, ModelKind, NoiseModel, Objective, TaskSimilarity};
-use mtgp_gp::{TrainingData, folds, objective};
+use mtgp_gp::testkit::Layout;
+use mtgp_gp::testkit::covariance::train_covariance;
+use mtgp_gp::testkit::gradients::test_theta;
+use mtgp_gp::testkit::synthetic::{NOISES, battery_spec as spec, problem, similarities};
+use mtgp_gp::testkit::{folds, objective};
 
 fn sub(k: &Mat<f64>, rows: &[usize], cols: &[usize]) -> Mat<f64> {
     Mat::from_fn(rows.len(), cols.len(), |i, j| k[(rows[i], cols[j])])

@@ -1,19 +1,12 @@
 //! Degenerate data: spreads near zero at any magnitude, constant columns and outputs, duplicate
 //! inputs and one row per task. Normalization must standardize data in units of 1e-12 or 1e12
-//! exactly as data in units of 1 (DESIGN §1 "Normalization": a normalized fit is unit-free), and
+//! exactly as data in units of 1 (docs/design.md §1.7: a normalized fit is unit-free), and
 //! a constant must stay a constant.
 
-mod support;
-
-use std::sync::atomic::AtomicBool;
-
 use mtgp_gp::spec::{DataKernel, ModelKind};
-use mtgp_gp::{Fit, GpError, ModelSpec, Normalization, PredictOptions, TrainingData, fit};
-use support::spec;
-
-fn quiet(data: TrainingData, spec: &ModelSpec) -> Result<Fit, GpError> {
-    fit(data, spec, &mut |_| {}, &AtomicBool::new(false))
-}
+use mtgp_gp::testkit::quiet_fit as quiet;
+use mtgp_gp::testkit::synthetic::model_spec as spec;
+use mtgp_gp::{Fit, Normalization, PredictOptions, TrainingData};
 
 /// Two tasks of 10 rows on `x ∈ [0, 3]·sx`, `y = sy·(sin x + 0.4·task + 2)` with a small
 /// deterministic wiggle; `extra` constant columns of value `c` after `x`.
@@ -86,12 +79,8 @@ fn a_constant_is_scaled_by_its_magnitude_and_normalizes_to_zero() {
 
 /// Predictions at `points` for task 0: means and latent variances.
 fn predictions(f: &Fit, points: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    let p = f
-        .model
-        .posterior()
-        .unwrap()
-        .predict(0, points, PredictOptions::default())
-        .unwrap();
+    let post = f.model.posterior().unwrap();
+    let p = post.predict(0, points, PredictOptions::default()).unwrap();
     (p.mean, p.latent_variance)
 }
 

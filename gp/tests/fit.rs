@@ -1,22 +1,19 @@
 //! `fit` end to end: hyperparameter recovery on data sampled from a known GP, determinism,
 //! progress, cancellation, failures, validation, and the reported log marginal likelihood.
 
-mod support;
-
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use faer::{Mat, Side};
+use mtgp_gp::Parallelism;
 use mtgp_gp::spec::{ModelKind, TaskSimilarity};
+use mtgp_gp::testkit::dense::{Dense, se_ard, task_kernel};
+use mtgp_gp::testkit::quiet_fit as quiet;
+use mtgp_gp::testkit::synthetic::{data, hyper, loads, model_spec as spec};
 use mtgp_gp::{
     Fit, GpError, Hyperparameters, ModelHyperparameters, ModelSpec, Progress, TrainingData, fit,
 };
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use support::{Dense, data, hyper, spec};
-
-fn quiet(data: TrainingData, spec: &ModelSpec) -> Result<Fit, GpError> {
-    fit(data, spec, &mut |_| {}, &AtomicBool::new(false))
-}
 
 /// `tasks × rows` rows in `dim` inputs on [0, 4] with outputs drawn from the MTGP with `h`
 /// (task features in `h`, or one task), plus a constant offset of 10.
@@ -27,7 +24,7 @@ fn sample(h: &Hyperparameters, tasks: usize, rows: usize, dim: usize, seed: u64)
     let t: Vec<usize> = (0..n).map(|i| i / rows).collect();
     let pt = |i: usize| &x[i * dim..(i + 1) * dim];
     let k = Mat::from_fn(n, n, |i, j| {
-        support::task_kernel(h, t[i], t[j]) * support::se_ard(h, pt(i), pt(j))
+        task_kernel(h, t[i], t[j]) * se_ard(h, pt(i), pt(j))
             + if i == j { h.noise_variance } else { 0.0 }
     });
     let l = k.llt(Side::Lower).unwrap();
@@ -102,7 +99,7 @@ fn the_task_similarity_of_a_sampled_mtgp_is_recovered() {
     let f = quiet(d, &s).unwrap();
     let k = f.model.task_similarity();
     for (a, b) in [(0, 1), (0, 2), (1, 2)] {
-        let want = support::task_kernel(&truth, a, b);
+        let want = task_kernel(&truth, a, b);
         assert!(
             (k[a][b] - want).abs() < 0.15,
             "{a}{b}: {} vs {want}",
@@ -117,20 +114,10 @@ fn a_multitask_fit_with_a_curved_valley_declares_convergence_within_the_cap() {
     // nearly rank-2 correlated, so the features' maximum lies at the end of a long curved valley
     // in 15 parameters — the case where a short L-BFGS history crawls to the iteration cap.
     // Every restart must stop on a convergence criterion instead.
-    let mut rng = StdRng::seed_from_u64(7);
     let (tasks, rows) = (6, 51);
-    let (mut x, mut t, mut y) = (Vec::new(), Vec::new(), Vec::new());
-    for task in 0..tasks {
-        let load = task as f64 / tasks as f64;
-        for _ in 0..rows {
-            let p: f64 = rng.random_range(0.0..3.0);
-            y.push((1.4 * p + load).sin() * (1.0 + load) + 0.05 * (rng.random::<f64>() - 0.5));
-            x.push(p);
-            t.push(task);
-        }
-    }
-    let names = (0..tasks).map(|i| format!("t{i}")).collect();
-    let d = TrainingData::new(x, 1, t, y, names, vec![]).unwrap();
+    let noise = |rng: &mut StdRng| 0.05 * (rng.random::<f64>() - 0.5);
+    let d = loads(&mut StdRng::seed_from_u64(7), (tasks, rows, 1), noise)
+        .data((0..tasks).map(|i| format!("t{i}")).collect(), vec![]);
     let mut s = spec(ModelKind::Multitask, true);
     s.options.restarts = 4;
     s.options.max_iterations = 200;
@@ -174,6 +161,7 @@ fn every_restart_and_iteration_is_reported() {
     let f = fit(
         d,
         &s,
+        Parallelism::SEQUENTIAL,
         &mut |p| seen.push(p.clone()),
         &AtomicBool::new(false),
     )
@@ -205,6 +193,7 @@ fn cancel_during_a_fit_returns_cancelled() {
     let result = fit(
         d,
         &spec(ModelKind::Multitask, true),
+        Parallelism::SEQUENTIAL,
         &mut |p| {
             calls += 1;
             if p.iteration >= 2 {
@@ -302,9 +291,9 @@ fn invalid_setups_are_rejected() {
 /// `θ`, another objective, another size) left in it, an evaluation equals a fresh one bit for bit.
 #[test]
 fn evaluations_in_a_reused_workspace_equal_fresh_ones() {
-    use mtgp_gp::objective::{Workspace, evaluate, evaluate_in};
-    use mtgp_gp::params::Layout;
     use mtgp_gp::spec::Objective;
+    use mtgp_gp::testkit::Layout;
+    use mtgp_gp::testkit::objective::{Workspace, evaluate, evaluate_in};
     let mut workspace = Workspace::default();
     for (rows, objective) in [
         (9, Objective::CrossValidation { folds: 3 }),

@@ -4,8 +4,8 @@
 use std::sync::atomic::AtomicBool;
 
 use mtgp_gp::GpError;
-use mtgp_gp::objective::Evaluation;
-use mtgp_gp::optimize::{Settings, Tracker, best, maximize, maximize_restarts, starts};
+use mtgp_gp::testkit::objective::Evaluation;
+use mtgp_gp::testkit::optimize::{Settings, Tracker, best, maximize, maximize_restarts, starts};
 
 /// Minus the Rosenbrock function (maximum 0 at (1, 1)).
 fn neg_rosenbrock(t: &[f64]) -> Result<Evaluation, GpError> {

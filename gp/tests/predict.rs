@@ -1,17 +1,19 @@
-//! Prediction against a naive dense GP (explicit inverse of DESIGN §1's formulas), the model kinds
-//! against each other, normalization, serialization and input errors.
+//! Prediction against a naive dense GP (an explicit inverse of the formulas of docs/design.md
+//! §1.3), the model kinds against each other, normalization, serialization and input errors.
 
-mod support;
-
+use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
+use mtgp_gp::testkit::dense::{Dense, max_diff, rows};
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
+use mtgp_gp::testkit::{helper_split, two_cores};
 use mtgp_gp::{
-    FittedModel, GpError, Hyperparameters, ModelHyperparameters, PredictOptions, TrainingData,
+    FittedModel, GpError, HelperThread, Hyperparameters, ModelHyperparameters, PredictOptions,
+    TrainingData,
 };
-use support::{Dense, data, hyper, max_diff, rows, spec};
 
 const FULL: PredictOptions = PredictOptions {
     full_covariance: true,
-    concurrent: false,
+    split: InverseSplit::Sequential,
 };
 
 fn points(dim: usize) -> Vec<f64> {
@@ -72,7 +74,8 @@ fn one_task_with_features_equals_the_single_gp() {
     h.task_features = None;
     let dense = Dense::new(&d, &h, 0.0);
     let x = points(2);
-    let p = model.posterior().unwrap().predict(0, &x, FULL).unwrap();
+    let post = model.posterior().unwrap();
+    let p = post.predict(0, &x, FULL).unwrap();
     let (m, v, _) = dense.predict(0, &rows(&x, 2));
     assert!(max_diff(&p.mean, &m) < 1e-8);
     assert!(max_diff(&p.latent_variance, &v) < 1e-8);
@@ -185,11 +188,12 @@ fn normalize_false_is_the_raw_zero_mean_gp_with_the_given_hyperparameters() {
     assert_eq!(model.normalization().input_scale, vec![1.0]);
     let dense = Dense::new(&d, &h, 0.0);
     let x = points(1);
-    let p = model.posterior().unwrap().predict(1, &x, FULL).unwrap();
+    let post = model.posterior().unwrap();
+    let p = post.predict(1, &x, FULL).unwrap();
     let (m, _, _) = dense.predict(1, &rows(&x, 1));
     assert!(max_diff(&p.mean, &m) < 1e-8);
     // Far from the data the zero-mean GP reverts to 0, not to the data's mean (5).
-    let far = model.posterior().unwrap().predict(0, &[1e3], FULL).unwrap();
+    let far = post.predict(0, &[1e3], FULL).unwrap();
     assert!(far.mean[0].abs() < 1e-9);
 }
 
@@ -272,7 +276,8 @@ fn bad_inputs_are_errors_not_panics() {
     );
 }
 
-/// At n = 1302 the kept `L⁻¹` spans many row blocks and is read by two threads; a small noise
+/// At n = 1302 the kept `L⁻¹` spans many row blocks and is read by two threads (this one and a
+/// helper); a small noise
 /// makes `K` ill-conditioned. One-point predictions (through `L⁻¹`) equal the dense formulas and a
 /// 40-point prediction of the same points (a triangular solve, no inverse).
 #[test]
@@ -286,10 +291,14 @@ fn large_ill_conditioned_one_point_predictions_equal_the_dense_formulas() {
         ModelHyperparameters::Shared(h.clone()),
     )
     .unwrap();
-    let post = model.posterior().unwrap();
+    let post = model.posterior_with(two_cores()).unwrap();
     let dense = Dense::new(&d, &h, 0.0);
     let x: Vec<f64> = (0..40 * 3).map(|i| (0.37 * i as f64 + 0.1) % 3.0).collect();
-    let opts = PredictOptions::default();
+    let helper = HelperThread::start().unwrap();
+    let opts = PredictOptions {
+        split: helper_split(&helper),
+        ..PredictOptions::default()
+    };
     for task in [0, 4] {
         let batch = post.predict(task, &x, opts).unwrap();
         let (m, v, _) = dense.predict(task, &rows(&x[..5 * 3], 3));

@@ -1,18 +1,18 @@
 //! Task-level behaviour: zero-shot prediction from attributes (`descriptors`), per-task noise,
 //! and the task inspection accessors.
 
-mod support;
-
+use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::{ModelKind, NoiseModel, TaskSimilarity};
+use mtgp_gp::testkit::dense::max_diff;
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
 use mtgp_gp::{
     AdaptOptions, FittedModel, Hyperparameters, ModelHyperparameters, NewTask, PredictOptions,
     TrainingData,
 };
-use support::{data, hyper, max_diff, spec};
 
 const OPTS: PredictOptions = PredictOptions {
     full_covariance: false,
-    concurrent: false,
+    split: InverseSplit::Sequential,
 };
 
 fn descriptors_model(d: TrainingData) -> FittedModel {
@@ -120,12 +120,8 @@ fn per_task_noise_is_each_tasks_own_and_few_rows_borrow_the_shared_one() {
     let child = post.condition(2, &[0.1, 2.9], &[5.0, 6.5]).unwrap();
     let p = child.posterior.predict(2, &x, OPTS).unwrap();
     assert!((p.noisy_variance[0] - p.latent_variance[0] - 0.2).abs() < 1e-12);
-    let q = child
-        .model
-        .posterior()
-        .unwrap()
-        .predict(2, &x, OPTS)
-        .unwrap();
+    let rebuilt = child.model.posterior().unwrap();
+    let q = rebuilt.predict(2, &x, OPTS).unwrap();
     assert!(max_diff(&p.mean, &q.mean) < 1e-10);
 }
 
@@ -187,12 +183,8 @@ fn a_model_with_frozen_features_adapts_a_new_task() {
     assert_eq!(&features[..3], &frozen[..]);
     let x = [1.5, 1.5];
     let p = child.posterior.predict(3, &x, OPTS).unwrap();
-    let q = child
-        .model
-        .posterior()
-        .unwrap()
-        .predict(3, &x, OPTS)
-        .unwrap();
+    let rebuilt = child.model.posterior().unwrap();
+    let q = rebuilt.predict(3, &x, OPTS).unwrap();
     assert!(max_diff(&p.mean, &q.mean) < 1e-8);
     assert!(max_diff(&p.noisy_variance, &q.noisy_variance) < 1e-8);
     // The child adapts again: a fifth task.

@@ -1,5 +1,5 @@
 //! `log p(y_n | y_o)` of `k` new rows of a new task against the cached factor of the old rows,
-//! as a function of the new task's task-kernel row `c` (DESIGN §1 "Adaptation to a new load").
+//! as a function of the new task's task-kernel row `c` (docs/design.md §1.8, "Schur complement").
 //!
 //! With the data kernel fixed, `K_on = Σ_m c_m B_m`, where `B_m = K_x(X_o, X_n)` with the rows of
 //! tasks other than `m` zeroed. So `V = L⁻¹K_on = Σ_m c_m W_m` with `W_m = L⁻¹B_m` computed once
@@ -24,17 +24,18 @@
 //! an exact-to-rounding Gram matrix, `‖Z‖ ≈ ‖V‖`: `S` is formed as the trailing block of the full
 //! Cholesky factorization would form it (`K_22 − L_21 L_21ᵀ`). The QR (Householder, stable) keeps
 //! `‖R_m‖ = ‖W_m‖` and the cost independent of `n`; a Cholesky factor of `Q` would instead square
-//! the conditioning that the QR avoids. (Owner: model work.)
+//! the conditioning that the QR avoids.
 
 use faer::linalg::matmul::matmul;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Accum, Mat, Par, Side};
 
-use crate::factored::Factored;
-use crate::{GpError, covariance};
+use crate::covariance;
+use crate::error::GpError;
+use crate::factor::FactoredGp;
 
 /// The precomputed pieces.
-pub(crate) struct SchurPieces {
+pub(super) struct SchurPieces {
     k: usize,
     m: usize,
     /// `[W_0 … W_{M−1}]`, `n × M·k`.
@@ -52,14 +53,14 @@ pub(crate) struct SchurPieces {
 }
 
 /// `log p(y_n | y_o)` and its gradient with respect to `c`.
-pub(crate) struct SchurEvaluation {
+pub(super) struct SchurEvaluation {
     pub value: f64,
     pub gradient: Vec<f64>,
 }
 
 impl SchurPieces {
     /// Pieces for new normalized rows `x` (`k × D`), outputs `y` and per-row noise `noise`.
-    pub fn new(gp: &Factored, x: &[f64], y: &[f64], noise: &[f64]) -> Self {
+    pub fn new(gp: &FactoredGp, x: &[f64], y: &[f64], noise: &[f64]) -> Self {
         let n = gp.len();
         let k = y.len();
         let m = gp.data.task_count();

@@ -2,7 +2,7 @@
 //! `v = L⁻¹ k*` is a set of independent row-block products instead of a triangular solve, whose
 //! every row waits for the one before it. Independent blocks vectorize, and two threads can each
 //! read half of the factor: a one-point prediction is bound by reading `n²/2` numbers, and two
-//! cores read them faster than one. (Owner: model work.)
+//! cores read them faster than one (docs/design.md §1.3, "the kept inverse").
 //!
 //! Storage: the rows of `L⁻¹` in blocks of [`BLOCK_ROWS`], each block row-major over the columns
 //! `0..end` it can be non-zero in (the strict upper triangle of a diagonal block is stored as
@@ -17,13 +17,10 @@ use faer::linalg::triangular_inverse::invert_lower_triangular;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use super::second_thread;
+use crate::parallelism::InverseSplit;
 
 /// Rows per block.
-pub(crate) const BLOCK_ROWS: usize = 64;
-
-/// Below this many rows one thread reads the factor faster than two can be woken.
-const TWO_THREADS_FROM_ROWS: usize = 640;
+pub(super) const BLOCK_ROWS: usize = 64;
 
 /// Rows `first..first + rows` of `L⁻¹`, row-major over columns `0..first + rows`.
 #[derive(Debug)]
@@ -54,7 +51,7 @@ impl RowBlock {
 /// The inverse of an extended factor, not made yet: the parent's `L₁₁⁻¹` and the new rows
 /// `[Vᵀ L₂₂]` ([`InverseFactor::extend`] on first use, so an adaptation does not pay for it).
 #[derive(Debug)]
-pub(crate) struct PendingExtension {
+pub(super) struct PendingExtension {
     pub parent: InverseFactor,
     pub v: Mat<f64>,
     pub l22: Mat<f64>,
@@ -62,7 +59,7 @@ pub(crate) struct PendingExtension {
 
 /// `L⁻¹` of a lower factor, in shared row blocks.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct InverseFactor {
+pub(super) struct InverseFactor {
     blocks: Vec<Arc<RowBlock>>,
 }
 
@@ -142,30 +139,34 @@ impl InverseFactor {
         best.1
     }
 
-    /// `out = L⁻¹ b` for `b` and `out` of `n × p`, for large factors on two threads: this one and
-    /// the kept second one, or for a `concurrent` caller two of rayon's pool.
-    pub fn apply(&self, b: MatRef<'_, f64>, out: MatMut<'_, f64>, concurrent: bool) {
+    /// `out = L⁻¹ b` for `b` and `out` of `n × p`, in two halves at once when `split` says so
+    /// for a factor of this size: on this thread and a helper, or on two of rayon's pool.
+    pub fn apply(&self, b: MatRef<'_, f64>, out: MatMut<'_, f64>, split: InverseSplit<'_>) {
         let n = self.len();
         assert!(b.nrows() == n && out.nrows() == n && b.ncols() == out.ncols());
-        if n < TWO_THREADS_FROM_ROWS || self.blocks.len() < 2 {
+        if !split.splits(n) || self.blocks.len() < 2 {
             apply_blocks(&self.blocks, b, out);
             return;
         }
-        let split = self.balanced_split();
-        let (early, late) = self.blocks.split_at(split);
+        let split_at = self.balanced_split();
+        let (early, late) = self.blocks.split_at(split_at);
         let at = late[0].first;
         let (top, mut bottom) = out.split_at_row_mut(at);
-        if concurrent {
-            rayon::join(
-                || apply_blocks(early, b, top),
-                || apply_blocks_offset(late, b, bottom, at),
-            );
-            return;
-        }
-        // The kept thread's half owns what it reads: shared blocks and a copy of `b`.
+        let helper = match split {
+            InverseSplit::Helper { helper, .. } => helper,
+            // `Rayon` (a `Sequential` split does not get here).
+            _ => {
+                rayon::join(
+                    || apply_blocks(early, b, top),
+                    || apply_blocks_offset(late, b, bottom, at),
+                );
+                return;
+            }
+        };
+        // The helper's half owns what it reads: shared blocks and a copy of `b`.
         let late = late.to_vec();
         let rhs = b.to_owned();
-        let (late_rows, ()) = second_thread::on_two_threads(
+        let (late_rows, ()) = helper.run(
             move || {
                 let mut rows = Mat::<f64>::zeros(n - at, rhs.ncols());
                 apply_blocks_offset(&late, rhs.as_ref(), rows.as_mut(), at);
@@ -204,6 +205,7 @@ fn apply_blocks_offset(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::parallelism::HelperThread;
 
     #[test]
     fn the_two_threads_get_the_most_even_split_of_the_stored_numbers() {
@@ -234,10 +236,18 @@ mod tests {
             std::cmp::Ordering::Less => 0.0,
         });
         let inv = InverseFactor::new(l.as_ref());
-        for (p, concurrent) in [(1, false), (3, false), (1, true), (3, true)] {
+        let helper = HelperThread::start().unwrap();
+        let (on_helper, on_rayon) = (
+            InverseSplit::Helper {
+                helper: &helper,
+                min_rows: 640,
+            },
+            InverseSplit::Rayon { min_rows: 640 },
+        );
+        for (p, split) in [(1, on_helper), (3, on_helper), (1, on_rayon), (3, on_rayon)] {
             let b = Mat::<f64>::from_fn(n, p, |i, j| ((i + 5 * j) as f64 * 0.37).sin());
             let mut out = Mat::<f64>::zeros(n, p);
-            inv.apply(b.as_ref(), out.as_mut(), concurrent);
+            inv.apply(b.as_ref(), out.as_mut(), split);
             // L · out must give back b.
             let back = &l * &out;
             let worst = (0..p)
@@ -246,7 +256,7 @@ mod tests {
                 .fold(0.0, f64::max);
             assert!(
                 worst < 1e-12,
-                "p = {p}, {concurrent}: |L·(L⁻¹b) − b| = {worst:e}"
+                "p = {p}, {split:?}: |L·(L⁻¹b) − b| = {worst:e}"
             );
         }
     }

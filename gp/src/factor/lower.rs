@@ -2,13 +2,13 @@
 //! adapted from it.
 //!
 //! A child made from `k` new rows has the factor `[L₁₁ 0; Vᵀ L₂₂]`: its parent's `L₁₁` bordered by
-//! the new rows. Copying `L₁₁` into a fresh `(n + k)²` matrix costs more than the whole Schur
-//! step of an adaptation at `n` in the thousands (13.6 MB per output at `n = 1304`, most of it
-//! page faults on memory the cache then keeps), so a child keeps the border and a reference to
-//! its parent's factor instead. Triangular solves and the log-determinant run through the border
-//! (`O(n²)` on the parent, as on a dense factor); code that needs the dense matrix asks for it
-//! with [`LowerFactor::dense`], which assembles it once, and from then on the border and the
-//! parent reference are dropped. (Owner: model work.)
+//! the new rows (docs/design.md §1.2, "the bordered factor"). Copying `L₁₁` into a fresh
+//! `(n + k)²` matrix costs more than the whole Schur step of an adaptation at `n` in the thousands
+//! (most of it page faults on memory that a cache of models then keeps), so a child keeps the
+//! border and a reference to its parent's factor instead. Triangular solves and the
+//! log-determinant run through the border (`O(n²)` on the parent, as on a dense factor); code that
+//! needs the dense matrix asks for it with [`LowerFactor::dense`], which assembles it once, and
+//! from then on the border and the parent reference are dropped.
 
 use std::sync::{Arc, Mutex, OnceLock};
 

@@ -1,13 +1,14 @@
-//! Seeded random restarts of [`maximize`]: the starts, running them in sequence with progress
-//! reports and cancellation, and picking the best.
+//! Seeded random restarts of [`maximize`] (docs/design.md §1.6): the starts, running them in
+//! sequence with progress reports and cancellation, and picking the best.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use super::{ObjectiveFn, Outcome, Settings, maximize};
-use crate::GpError;
+use super::Progress;
+use crate::error::GpError;
+use crate::optimize::{ObjectiveFn, Outcome, Settings, maximize};
 
 /// Random starts are drawn uniformly within this distance of the first start (in `θ`, i.e. a
 /// factor `e^±2` for log-space parameters), intersected with the bounds.
@@ -52,7 +53,7 @@ pub struct Tracker<'a> {
     /// Best objective so far over all restarts.
     pub best: Option<f64>,
     /// The progress callback.
-    pub progress: &'a mut dyn FnMut(&crate::Progress),
+    pub progress: &'a mut dyn FnMut(&Progress),
     /// Polled before each restart and after each iteration.
     pub cancel: &'a AtomicBool,
 }
@@ -63,7 +64,7 @@ impl Tracker<'_> {
             (Some(a), Some(b)) => Some(a.max(b)),
             (a, b) => a.or(b),
         };
-        (self.progress)(&crate::Progress {
+        (self.progress)(&Progress {
             restart,
             restarts: self.total,
             iteration,

@@ -1,4 +1,4 @@
-//! Data kernels on inputs scaled by their length scales, `s_d = x_d / l_d` (DESIGN §1):
+//! Data kernels on inputs scaled by their length scales, `s_d = x_d / l_d` (docs/design.md §1.1):
 //!
 //! * `se`, `se_ard`: `k = exp(-½ r²)`, `r² = Σ_d (s_d − s'_d)²` (`se` shares one `l`);
 //! * `matern52`: `k = (1 + √5 r + 5r²/3) exp(−√5 r)` (R&W eq. 4.17, ν = 5/2), one `l` per input.

@@ -14,7 +14,7 @@
 
 use faer::{Mat, MatRef, Side};
 
-use crate::GpError;
+use crate::error::GpError;
 
 /// The eigenvalue floor used by `free_form`/`nearest_spd` (normalized units, where `B`'s
 /// entries are of order one).

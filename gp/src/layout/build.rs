@@ -3,7 +3,7 @@
 use std::f64::consts::PI;
 
 use super::*;
-use crate::kernel::data::lengthscale_count;
+use crate::kernel::input::lengthscale_count;
 use crate::spec::{
     FreeFormParametrization, ModelKind, NoiseModel, PER_TASK_NOISE_MIN_ROWS, TaskSimilarity,
 };
@@ -82,7 +82,7 @@ fn task_form(spec: &ModelSpec, data: &TrainingData) -> Result<TaskForm, GpError>
                         got: f.len(),
                     });
                 }
-                crate::data::check_finite("task_similarity.features", f)?;
+                crate::training_data::check_finite("task_similarity.features", f)?;
             }
             TaskForm::Features { dim }
         }

@@ -3,7 +3,7 @@
 use faer::Mat;
 
 use super::*;
-use crate::kernel::data::lengthscale_count;
+use crate::kernel::input::lengthscale_count;
 use crate::kernel::nearest_spd::{NEAREST_SPD_FLOOR, nearest_spd, symmetric_eigen};
 
 /// Every parameter decoded to natural units, as the kernels use them.
@@ -185,7 +185,7 @@ pub(super) fn task_covariance_entries(
     check_len("task_covariance", m, b.len())?;
     for (p, row) in b.iter().enumerate() {
         check_len(&format!("task_covariance[{p}]"), m, row.len())?;
-        crate::data::check_finite("hyperparameters.task_covariance", row)?;
+        crate::training_data::check_finite("hyperparameters.task_covariance", row)?;
     }
     let sym = Mat::from_fn(m, m, |i, j| 0.5 * (b[i][j] + b[j][i]));
     let mut out = Vec::new();
@@ -244,7 +244,7 @@ pub(super) fn full_from_hyperparameters(
         check_len("task_features", m, f.len())?;
         for (p, row) in f.iter().enumerate() {
             check_len(&format!("task_features[{p}]"), fdim, row.len())?;
-            crate::data::check_finite("hyperparameters.task_features", row)?;
+            crate::training_data::check_finite("hyperparameters.task_features", row)?;
         }
     }
     if let (Some(r), TaskForm::Descriptors { attributes, .. }) =

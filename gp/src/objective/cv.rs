@@ -1,10 +1,10 @@
 //! Closed-form block leave-fold-out cross-validation (R&W §5.4.2 generalized to blocks; thesis
-//! §2.3; DESIGN §1), with rows ordered so that each fold is a contiguous block `I`.
+//! §2.3; docs/design.md §1.4), with rows ordered so that each fold is a contiguous block `I`.
 //!
 //! With `A = K⁻¹` and `α = A y`: `Σ_I = (A_II)⁻¹`, `r_I = Σ_I α_I = y_I − μ_I`, `v_i = [Σ_I]_ii`,
 //! and `L = Σ_i −½ log v_i − r_i²/(2v_i) − ½ log 2π`.
 //!
-//! Adjoint (DESIGN §1 "Gradient recipe"): `g_i = −r_i/v_i`, `d_i = (r_i²/v_i − 1)/(2v_i)`,
+//! Adjoint (docs/design.md §1.5): `g_i = −r_i/v_i`, `d_i = (r_i²/v_i − 1)/(2v_i)`,
 //! `h_I = Σ_I g_I`, `dL = tr(P dA)` with `P = −blockdiag(Σ_I diag(d_I) Σ_I + r_I h_Iᵀ) + y h̃ᵀ`,
 //! and `G = −sym(A P A)`. We never form `P`: with `Q_I = A_{:,I} Σ_I` (one `n × m` block each),
 //! `A_{:,I} Σ_I diag(d) Σ_I A_{I,:} = Q_I diag(d_I) Q_Iᵀ`, `A_{:,I} r_I = Q_I α_I =: u_I`,
@@ -20,8 +20,8 @@ use faer::linalg::matmul::triangular::{BlockStructure, matmul as triangular_matm
 use faer::{Accum, Mat, Par};
 
 use super::mll::{inverse_lower, invert_in_place, solve};
-use crate::GpError;
 use crate::covariance::{copy_lower, factor_in_place, mirror_lower};
+use crate::error::GpError;
 
 /// Value, and (if asked) the lower triangle of `G` in `gm` (returns whether it was written). `l`
 /// holds the factor of `K` (lower triangle); it and `scratch` (all three `n × n`, any content)

@@ -1,4 +1,4 @@
-//! The log marginal likelihood and its adjoint (R&W eq. 2.30 and 5.9; DESIGN §1):
+//! The log marginal likelihood and its adjoint (R&W eq. 2.30 and 5.9; docs/design.md §1.4, §1.5):
 //! `L = −½ yᵀα − Σ log L_ii − n/2 log 2π`, `α = K⁻¹y`, `G = ∂L/∂K = ½(ααᵀ − K⁻¹)`.
 
 use std::f64::consts::PI;
