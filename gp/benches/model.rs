@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mtgp_gp::testkit::synthetic::{Lcg, bench_data as synthetic, bench_spec as spec};
-use mtgp_gp::testkit::{helper_split, two_cores};
+use mtgp_gp::testkit::{helper_split, task_id, two_cores};
 use mtgp_gp::{
     AdaptOptions, FittedModel, HelperThread, Hyperparameters, ModelHyperparameters, NewTask,
     Objective, Posterior, PredictOptions, TrainingData, fit,
@@ -50,7 +50,8 @@ fn warm_up(post: &Posterior, helper: &HelperThread) {
         split: helper_split(helper),
         ..PredictOptions::default()
     };
-    post.predict(0, &[1.0, 1.0, 1.0], options).unwrap();
+    post.predict(task_id(post, 0), &[1.0, 1.0, 1.0], options)
+        .unwrap();
 }
 
 fn bench_fit(c: &mut Criterion) {
@@ -192,7 +193,7 @@ fn bench_predict(c: &mut Criterion) {
         split: helper_split(&helper),
         ..PredictOptions::default()
     };
-    let (big_task, small_task) = (2, 2);
+    let (big_task, small_task) = (task_id(&big, 2), task_id(&small, 2));
     let mut group = c.benchmark_group("predict");
     group.bench_function("n1296_1_point", |b| {
         b.iter(|| big.predict(big_task, black_box(&one3), opts).unwrap())

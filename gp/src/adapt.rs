@@ -21,7 +21,7 @@ use crate::error::GpError;
 use crate::factor::{Border, FactoredGp};
 use crate::model::FittedModel;
 use crate::objective::Evaluation;
-use crate::predict::{Posterior, unseen_task_row};
+use crate::predict::{Posterior, TaskId, unseen_task_row};
 use crate::spec::{ModelKind, TaskSimilarity};
 use crate::training_data::check_finite;
 
@@ -107,7 +107,7 @@ impl Posterior {
                     .into(),
             });
         }
-        if self.model().data().task_index(&task.name).is_some() {
+        if self.task(&task.name).is_some() {
             return Err(GpError::InvalidSpec {
                 field: "task".into(),
                 message: format!(
@@ -169,16 +169,16 @@ impl Posterior {
     /// the shared to the task's own noise, so the child is refactored from its description (with
     /// the threads this posterior was factored with).
     ///
-    /// Errors: an unknown task, rows of the wrong dimension, non-finite values, no rows, a Schur
-    /// complement that is not positive definite.
+    /// Errors: rows of the wrong dimension, non-finite values, no rows, a Schur complement that is
+    /// not positive definite.
     pub fn condition(
         &self,
-        task: usize,
+        task: TaskId,
         inputs: &[f64],
         outputs: &[f64],
     ) -> Result<Adapted, GpError> {
-        let (part, local) = self.locate(task)?;
-        let name = self.model().data().task_names()[task].clone();
+        let (part, local) = self.locate(task);
+        let name = self.model().data().task_names()[task.index()].clone();
         let (x, y) = self.checked_rows(&name, inputs, outputs)?;
         let gp = &self.parts()[part];
         let before = gp.counts[local];
@@ -189,7 +189,7 @@ impl Posterior {
         let (v, l22) = pieces.extension(&c, c_self)?;
         let ext = Extension {
             part,
-            task,
+            task: task.index(),
             new_task: None,
             inputs,
             outputs,

@@ -8,8 +8,9 @@
 //! * [`ModelSpec`] says what to fit: kind, data kernel, task similarity, noise, objective.
 //! * [`fit`] optimizes the hyperparameters (L-BFGS, seeded restarts) and returns a [`FittedModel`],
 //!   a serializable description from which [`FittedModel::posterior`] rebuilds the factor exactly.
-//! * [`Posterior`] predicts (mean, latent and noisy variance, full covariance), adapts to a new task
-//!   from a few rows against the cached factor, and conditions on appended rows.
+//! * [`Posterior`] predicts (mean, latent and noisy variance, full covariance) for a [`TaskId`] it
+//!   resolved from a name, adapts to a new task from a few rows against the cached factor, and
+//!   conditions on appended rows.
 //! * [`Parallelism`], [`InverseSplit`] and [`HelperThread`]: the threads the caller lends to the
 //!   dense work of fitting and factoring, and to a prediction of a few points.
 //! * [`nll`] and [`rmse`] score held-out rows.
@@ -48,7 +49,7 @@ pub use metrics::{nll, rmse};
 pub use model::FittedModel;
 pub use normalize::Normalization;
 pub use parallelism::{HelperThread, InverseSplit, Parallelism};
-pub use predict::{Posterior, PredictOptions, Prediction};
+pub use predict::{Posterior, PredictOptions, Prediction, TaskId};
 pub use spec::{
     DataKernel, FitOptions, FreeFormParametrization, ModelKind, ModelSpec, NoiseModel, Objective,
     TaskSimilarity,

@@ -19,6 +19,19 @@ pub struct PredictOptions<'a> {
     pub split: InverseSplit<'a>,
 }
 
+/// A task of a posterior's model, resolved from its name once by [`Posterior::task`]. Valid for
+/// that posterior, for the posteriors of the model's other outputs when they share its task list,
+/// and for the children adapted from it (which keep their parent's tasks first).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TaskId(usize);
+
+impl TaskId {
+    /// The task's index in the model's task names ([`TrainingData::task_names`]).
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
+
 /// Predictions at `p` points, original units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prediction {
@@ -107,17 +120,22 @@ impl Posterior {
             .log_density_to_original(normalized, self.model.data().len())
     }
 
+    /// The task called `name`, if the model knows it.
+    pub fn task(&self, name: &str) -> Option<TaskId> {
+        self.model.data().task_index(name).map(TaskId)
+    }
+
     /// The part and its local task index for task `task`.
-    pub(crate) fn locate(&self, task: usize) -> Result<(usize, usize), GpError> {
-        if task >= self.model.data().task_count() {
-            return Err(GpError::UnknownTask {
-                task: task.to_string(),
-            });
+    #[track_caller]
+    pub(crate) fn locate(&self, task: TaskId) -> (usize, usize) {
+        assert!(
+            task.0 < self.model.data().task_count(),
+            "a task of another model"
+        );
+        match self.model.spec().kind {
+            ModelKind::Independent => (task.0, 0),
+            _ => (0, task.0),
         }
-        Ok(match self.model.spec().kind {
-            ModelKind::Independent => (task, 0),
-            _ => (0, task),
-        })
     }
 
     /// Normalized, checked inputs.
@@ -126,17 +144,17 @@ impl Posterior {
         self.model.normalization().inputs(inputs)
     }
 
-    /// Predicts task `task` (index into the model's task names) at row-major `inputs`.
+    /// Predicts task `task` at row-major `inputs`.
     ///
-    /// Errors: [`GpError::UnknownTask`], [`GpError::DimensionMismatch`] for rows not of the
-    /// model's input dimension, [`GpError::NonFinite`].
+    /// Errors: [`GpError::DimensionMismatch`] for rows not of the model's input dimension,
+    /// [`GpError::NonFinite`].
     pub fn predict(
         &self,
-        task: usize,
+        task: TaskId,
         inputs: &[f64],
         options: PredictOptions<'_>,
     ) -> Result<Prediction, GpError> {
-        let (part, local) = self.locate(task)?;
+        let (part, local) = self.locate(task);
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[part];
         let (c, c_self) = gp.task_row(local);

@@ -26,7 +26,7 @@ use crate::adapt::{NewTask, NewTaskObjective};
 use crate::error::GpError;
 use crate::fit::{Fit, fit};
 use crate::parallelism::{HelperThread, InverseSplit, Parallelism};
-use crate::predict::Posterior;
+use crate::predict::{Posterior, TaskId};
 use crate::spec::ModelSpec;
 use crate::training_data::TrainingData;
 
@@ -82,6 +82,13 @@ pub fn quiet_fit(data: TrainingData, spec: &ModelSpec) -> Result<Fit, GpError> {
         &mut |_| {},
         &AtomicBool::new(false),
     )
+}
+
+/// The task of `posterior` with index `index` in its model's task names.
+#[track_caller]
+pub fn task_id(posterior: &Posterior, index: usize) -> TaskId {
+    let name = &posterior.model().data().task_names()[index];
+    posterior.task(name).expect("a task of the model")
 }
 
 /// `log p(y_new | y_old)` (normalized units) of `task`'s rows were it a new task with features

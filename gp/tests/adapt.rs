@@ -8,9 +8,9 @@ use faer::linalg::solvers::DenseSolveCore;
 use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
 use mtgp_gp::testkit::adapt::parent_and_new;
-use mtgp_gp::testkit::adapt_objective;
 use mtgp_gp::testkit::dense::{max_diff, se_ard, task_kernel};
 use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
+use mtgp_gp::testkit::{adapt_objective, task_id};
 use mtgp_gp::{
     AdaptOptions, FittedModel, GpError, Hyperparameters, ModelHyperparameters, NewTask,
     PredictOptions, TrainingData,
@@ -88,7 +88,7 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
         let (model, task, old) = parent_and_new(normalize, k);
         let post = model.posterior().unwrap();
         if warm {
-            post.predict(0, &[1.0, 2.0], PredictOptions::default())
+            post.predict(task_id(&post, 0), &[1.0, 2.0], PredictOptions::default())
                 .unwrap();
         }
         let adapted = post.adapt(task.clone(), AdaptOptions::default()).unwrap();
@@ -128,8 +128,11 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
             split: InverseSplit::Sequential,
         };
         for t in 0..4 {
-            let p = adapted.posterior.predict(t, &x, opts).unwrap();
-            let q = rebuilt.predict(t, &x, opts).unwrap();
+            let p = adapted
+                .posterior
+                .predict(task_id(&adapted.posterior, t), &x, opts)
+                .unwrap();
+            let q = rebuilt.predict(task_id(&rebuilt, t), &x, opts).unwrap();
             assert!(max_diff(&p.mean, &q.mean) < 1e-8);
             assert!(max_diff(&p.noisy_variance, &q.noisy_variance) < 1e-8);
         }
@@ -145,8 +148,11 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
             .unwrap()
             .posterior()
             .unwrap();
-            let p = adapted.posterior.predict(3, &x, opts).unwrap();
-            let q = fresh.predict(3, &x, opts).unwrap();
+            let p = adapted
+                .posterior
+                .predict(task_id(&adapted.posterior, 3), &x, opts)
+                .unwrap();
+            let q = fresh.predict(task_id(&fresh, 3), &x, opts).unwrap();
             assert!(max_diff(&p.mean, &q.mean) < 1e-8);
             assert!(max_diff(&p.latent_variance, &q.latent_variance) < 1e-8);
         }
@@ -200,16 +206,20 @@ fn conditioning_extends_the_factor_of_a_known_task() {
         let model = FittedModel::new(spec(kind, true), d, h).unwrap();
         let post = model.posterior().unwrap();
         let (x, y) = (vec![0.5, 0.5, 2.0, 1.0, 2.5, 0.1], vec![6.0, 5.5, 4.0]);
-        let child = post.condition(1, &x, &y).unwrap();
+        let child = post.condition(task_id(&post, 1), &x, &y).unwrap();
         assert_eq!(child.model.data().len(), 27);
         assert_eq!(child.model.hyperparameters(), model.hyperparameters());
         let rebuilt = child.model.posterior().unwrap();
         let p = child
             .posterior
-            .predict(1, &[1.0, 1.0], PredictOptions::default())
+            .predict(
+                task_id(&child.posterior, 1),
+                &[1.0, 1.0],
+                PredictOptions::default(),
+            )
             .unwrap();
         let q = rebuilt
-            .predict(1, &[1.0, 1.0], PredictOptions::default())
+            .predict(task_id(&rebuilt, 1), &[1.0, 1.0], PredictOptions::default())
             .unwrap();
         assert!(max_diff(&p.mean, &q.mean) < 1e-8, "{kind:?}");
         assert!(max_diff(&p.noisy_variance, &q.noisy_variance) < 1e-8);
@@ -220,10 +230,8 @@ fn conditioning_extends_the_factor_of_a_known_task() {
             (child.report.objective - jacobian - ratio).abs() < 1e-8,
             "{kind:?}"
         );
-        assert!(matches!(
-            post.condition(5, &x, &y),
-            Err(GpError::UnknownTask { .. })
-        ));
+        // A task the model does not know has no id to condition on.
+        assert!(post.task("load5").is_none());
     }
 }
 

@@ -6,6 +6,7 @@
 use mtgp_gp::spec::ModelKind;
 use mtgp_gp::testkit::dense::max_diff;
 use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
+use mtgp_gp::testkit::task_id;
 use mtgp_gp::{
     AdaptOptions, FittedModel, Hyperparameters, ModelHyperparameters, NewTask, Posterior,
     PredictOptions, TrainingData,
@@ -47,8 +48,8 @@ fn assert_predicts_as(post: &Posterior, fresh: &Posterior, label: &str) {
     // Many points first: no dense factor is assembled on this path.
     for x in [&many[..], &few[..]] {
         for t in 0..post.model().data().task_count() {
-            let p = post.predict(t, x, opts).unwrap();
-            let q = fresh.predict(t, x, opts).unwrap();
+            let p = post.predict(task_id(post, t), x, opts).unwrap();
+            let q = fresh.predict(task_id(fresh, t), x, opts).unwrap();
             assert!(max_diff(&p.mean, &q.mean) < 1e-8, "{label}: mean, task {t}");
             assert!(
                 max_diff(&p.latent_variance, &q.latent_variance) < 1e-8,
@@ -112,7 +113,10 @@ fn a_chain_of_children_predicts_as_models_built_from_scratch() {
 
     // Conditioning the child on more rows of its new task borders the child's factor in turn.
     let (x, y) = rows_of(&all, 3, 4, 3);
-    let conditioned = child.posterior.condition(3, &x, &y).unwrap();
+    let conditioned = child
+        .posterior
+        .condition(task_id(&child.posterior, 3), &x, &y)
+        .unwrap();
     assert_eq!(conditioned.model.data().len(), 36 + 7);
     assert_predicts_as(
         &conditioned.posterior,

@@ -5,9 +5,9 @@
 use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
 use mtgp_gp::testkit::adapt::{all_rows, parent_and_new_with};
-use mtgp_gp::testkit::adapt_objective;
 use mtgp_gp::testkit::dense::max_diff;
 use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
+use mtgp_gp::testkit::{adapt_objective, task_id};
 use mtgp_gp::{
     AdaptOptions, FittedModel, Hyperparameters, ModelHyperparameters, PredictOptions, TrainingData,
 };
@@ -101,8 +101,11 @@ fn a_child_of_nearly_identical_tasks_predicts_as_a_model_built_with_all_rows() {
             split: InverseSplit::Sequential,
         };
         for t in 0..4 {
-            let p = adapted.posterior.predict(t, &x, opts).unwrap();
-            let q = fresh.predict(t, &x, opts).unwrap();
+            let p = adapted
+                .posterior
+                .predict(task_id(&adapted.posterior, t), &x, opts)
+                .unwrap();
+            let q = fresh.predict(task_id(&fresh, t), &x, opts).unwrap();
             let n = p.mean.len();
             let diagonal = |c: &Option<Vec<f64>>| -> Vec<f64> {
                 let c = c.as_ref().unwrap();

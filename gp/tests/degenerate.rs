@@ -4,8 +4,8 @@
 //! a constant must stay a constant.
 
 use mtgp_gp::spec::{DataKernel, ModelKind};
-use mtgp_gp::testkit::quiet_fit as quiet;
 use mtgp_gp::testkit::synthetic::model_spec as spec;
+use mtgp_gp::testkit::{quiet_fit as quiet, task_id};
 use mtgp_gp::{Fit, Normalization, PredictOptions, TrainingData};
 
 /// Two tasks of 10 rows on `x ∈ [0, 3]·sx`, `y = sy·(sin x + 0.4·task + 2)` with a small
@@ -80,7 +80,9 @@ fn a_constant_is_scaled_by_its_magnitude_and_normalizes_to_zero() {
 /// Predictions at `points` for task 0: means and latent variances.
 fn predictions(f: &Fit, points: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let post = f.model.posterior().unwrap();
-    let p = post.predict(0, points, PredictOptions::default()).unwrap();
+    let p = post
+        .predict(task_id(&post, 0), points, PredictOptions::default())
+        .unwrap();
     (p.mean, p.latent_variance)
 }
 
@@ -203,7 +205,11 @@ fn constant_outputs_keep_the_start_and_stay_adaptable() {
             .unwrap();
         let p = adapted
             .posterior
-            .predict(3, &[1.0, 1.5, 9.0], PredictOptions::default())
+            .predict(
+                task_id(&adapted.posterior, 3),
+                &[1.0, 1.5, 9.0],
+                PredictOptions::default(),
+            )
             .unwrap();
         assert!(p.mean.iter().all(|m| rel(*m, 1e12) < 1e-9), "{:?}", p.mean);
         assert!(p.latent_variance.iter().all(|v| v.is_finite() && *v >= 0.0));

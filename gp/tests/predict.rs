@@ -5,7 +5,7 @@ use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
 use mtgp_gp::testkit::dense::{Dense, max_diff, rows};
 use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
-use mtgp_gp::testkit::{helper_split, two_cores};
+use mtgp_gp::testkit::{helper_split, task_id, two_cores};
 use mtgp_gp::{
     FittedModel, GpError, HelperThread, Hyperparameters, ModelHyperparameters, PredictOptions,
     TrainingData,
@@ -42,7 +42,7 @@ fn multitask_prediction_equals_the_dense_formulas_in_original_units() {
         let dense = Dense::new(&d, &h, mean);
         let x = points(2);
         for task in 0..3 {
-            let p = post.predict(task, &x, FULL).unwrap();
+            let p = post.predict(task_id(&post, task), &x, FULL).unwrap();
             let (m, v, c) = dense.predict(task, &rows(&x, 2));
             assert!(max_diff(&p.mean, &m) < 1e-8, "{normalize} {task}");
             assert!(max_diff(&p.latent_variance, &v) < 1e-8);
@@ -75,7 +75,7 @@ fn one_task_with_features_equals_the_single_gp() {
     let dense = Dense::new(&d, &h, 0.0);
     let x = points(2);
     let post = model.posterior().unwrap();
-    let p = post.predict(0, &x, FULL).unwrap();
+    let p = post.predict(task_id(&post, 0), &x, FULL).unwrap();
     let (m, v, _) = dense.predict(0, &rows(&x, 2));
     assert!(max_diff(&p.mean, &m) < 1e-8);
     assert!(max_diff(&p.latent_variance, &v) < 1e-8);
@@ -105,8 +105,10 @@ fn identical_features_for_all_tasks_equal_the_pooled_gp() {
     .unwrap();
     let x = points(1);
     for task in 0..3 {
-        let a = multitask.predict(task, &x, FULL).unwrap();
-        let b = pooled.predict(task, &x, FULL).unwrap();
+        let a = multitask
+            .predict(task_id(&multitask, task), &x, FULL)
+            .unwrap();
+        let b = pooled.predict(task_id(&pooled, task), &x, FULL).unwrap();
         assert!(max_diff(&a.mean, &b.mean) < 1e-9);
         assert!(max_diff(&a.noisy_variance, &b.noisy_variance) < 1e-9);
         assert!(
@@ -157,7 +159,7 @@ fn independent_equals_separate_single_task_gps() {
     for (t, h) in per_task.iter().enumerate() {
         let dense = Dense::new(&task_rows(&d, t), h, 0.0);
         lml += dense.log_marginal_likelihood();
-        let p = post.predict(t, &x, FULL).unwrap();
+        let p = post.predict(task_id(&post, t), &x, FULL).unwrap();
         let (m, v, _) = dense.predict(0, &rows(&x, 2));
         assert!(max_diff(&p.mean, &m) < 1e-8);
         assert!(max_diff(&p.latent_variance, &v) < 1e-8);
@@ -189,11 +191,11 @@ fn normalize_false_is_the_raw_zero_mean_gp_with_the_given_hyperparameters() {
     let dense = Dense::new(&d, &h, 0.0);
     let x = points(1);
     let post = model.posterior().unwrap();
-    let p = post.predict(1, &x, FULL).unwrap();
+    let p = post.predict(task_id(&post, 1), &x, FULL).unwrap();
     let (m, _, _) = dense.predict(1, &rows(&x, 1));
     assert!(max_diff(&p.mean, &m) < 1e-8);
     // Far from the data the zero-mean GP reverts to 0, not to the data's mean (5).
-    let far = post.predict(0, &[1e3], FULL).unwrap();
+    let far = post.predict(task_id(&post, 0), &[1e3], FULL).unwrap();
     assert!(far.mean[0].abs() < 1e-9);
 }
 
@@ -218,8 +220,8 @@ fn serialized_models_rebuild_the_same_factor_and_predictions() {
     }
     let x = points(2);
     assert_eq!(
-        a.predict(2, &x, FULL).unwrap(),
-        b.predict(2, &x, FULL).unwrap()
+        a.predict(task_id(&a, 2), &x, FULL).unwrap(),
+        b.predict(task_id(&b, 2), &x, FULL).unwrap()
     );
     assert!(a.memory_bytes() >= 30 * 30 * 8);
 }
@@ -236,23 +238,21 @@ fn bad_inputs_are_errors_not_panics() {
     .posterior()
     .unwrap();
     let opts = PredictOptions::default();
+    // A task the model does not know has no id to predict.
+    assert!(post.task("load2").is_none());
     assert!(matches!(
-        post.predict(2, &[0.0, 0.0], opts),
-        Err(GpError::UnknownTask { .. })
-    ));
-    assert!(matches!(
-        post.predict(0, &[0.0, 0.0, 1.0], opts),
+        post.predict(task_id(&post, 0), &[0.0, 0.0, 1.0], opts),
         Err(GpError::DimensionMismatch { .. })
     ));
     assert!(matches!(
-        post.predict(0, &[0.0, f64::NAN], opts),
+        post.predict(task_id(&post, 0), &[0.0, f64::NAN], opts),
         Err(GpError::NonFinite { .. })
     ));
     assert!(matches!(
         post.predict_attributes(&[1.0], &[0.0, 0.0], opts),
         Err(GpError::InvalidSpec { .. })
     ));
-    let empty = post.predict(0, &[], opts).unwrap();
+    let empty = post.predict(task_id(&post, 0), &[], opts).unwrap();
     assert!(empty.mean.is_empty());
     // Hyperparameters of the wrong shape or value.
     let d = data(2, 6, 2, 7);
@@ -300,10 +300,12 @@ fn large_ill_conditioned_one_point_predictions_equal_the_dense_formulas() {
         ..PredictOptions::default()
     };
     for task in [0, 4] {
-        let batch = post.predict(task, &x, opts).unwrap();
+        let batch = post.predict(task_id(&post, task), &x, opts).unwrap();
         let (m, v, _) = dense.predict(task, &rows(&x[..5 * 3], 3));
         for j in 0..5 {
-            let one = post.predict(task, &x[3 * j..3 * j + 3], opts).unwrap();
+            let one = post
+                .predict(task_id(&post, task), &x[3 * j..3 * j + 3], opts)
+                .unwrap();
             // The dense LU inverse carries the conditioning's error (~1e-7 here); the two factored
             // paths agree far more closely with each other.
             assert!((one.mean[0] - m[j]).abs() < 1e-6, "{task} {j}");

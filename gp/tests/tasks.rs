@@ -5,6 +5,7 @@ use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::{ModelKind, NoiseModel, TaskSimilarity};
 use mtgp_gp::testkit::dense::max_diff;
 use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
+use mtgp_gp::testkit::task_id;
 use mtgp_gp::{
     AdaptOptions, FittedModel, Hyperparameters, ModelHyperparameters, NewTask, PredictOptions,
     TrainingData,
@@ -31,7 +32,7 @@ fn descriptors_predict_an_unseen_task_from_its_attributes() {
     let post = descriptors_model(data(3, 10, 2, 12)).posterior().unwrap();
     let x = [0.5, 1.0, 2.0, 2.5];
     // A task's own attributes give that task's prediction.
-    let known = post.predict(1, &x, OPTS).unwrap();
+    let known = post.predict(task_id(&post, 1), &x, OPTS).unwrap();
     let same = post.predict_attributes(&[100.0], &x, OPTS).unwrap();
     assert!(max_diff(&known.mean, &same.mean) < 1e-12);
     assert!(max_diff(&known.noisy_variance, &same.noisy_variance) < 1e-12);
@@ -64,7 +65,7 @@ fn a_descriptors_task_without_rows_is_predicted_and_can_be_adapted_to() {
     .unwrap();
     let post = descriptors_model(without).posterior().unwrap();
     let x = [1.0, 1.0];
-    let a = post.predict(2, &x, OPTS).unwrap();
+    let a = post.predict(task_id(&post, 2), &x, OPTS).unwrap();
     let b = post.predict_attributes(&[200.0], &x, OPTS).unwrap();
     assert!(max_diff(&a.mean, &b.mean) < 1e-12);
     // A new load by its attributes: nothing to optimize, the factor is extended.
@@ -77,8 +78,11 @@ fn a_descriptors_task_without_rows_is_predicted_and_can_be_adapted_to() {
     let child = post.adapt(task, AdaptOptions::default()).unwrap();
     assert_eq!(child.report.starts, 0);
     let rebuilt = child.model.posterior().unwrap();
-    let p = child.posterior.predict(3, &x, OPTS).unwrap();
-    let q = rebuilt.predict(3, &x, OPTS).unwrap();
+    let p = child
+        .posterior
+        .predict(task_id(&child.posterior, 3), &x, OPTS)
+        .unwrap();
+    let q = rebuilt.predict(task_id(&rebuilt, 3), &x, OPTS).unwrap();
     assert!(max_diff(&p.mean, &q.mean) < 1e-8);
     assert!(max_diff(&p.noisy_variance, &q.noisy_variance) < 1e-8);
     assert_eq!(child.model.data().task_attributes()[3], vec![300.0]);
@@ -112,16 +116,21 @@ fn per_task_noise_is_each_tasks_own_and_few_rows_borrow_the_shared_one() {
         .unwrap();
     let x = [0.7, 2.2];
     for (t, noise) in [(0, 0.01), (1, 0.05), (2, h.noise_variance)] {
-        let p = post.predict(t, &x, OPTS).unwrap();
+        let p = post.predict(task_id(&post, t), &x, OPTS).unwrap();
         for (n, l) in p.noisy_variance.iter().zip(&p.latent_variance) {
             assert!((n - l - noise).abs() < 1e-12, "{t}");
         }
     }
-    let child = post.condition(2, &[0.1, 2.9], &[5.0, 6.5]).unwrap();
-    let p = child.posterior.predict(2, &x, OPTS).unwrap();
+    let child = post
+        .condition(task_id(&post, 2), &[0.1, 2.9], &[5.0, 6.5])
+        .unwrap();
+    let p = child
+        .posterior
+        .predict(task_id(&child.posterior, 2), &x, OPTS)
+        .unwrap();
     assert!((p.noisy_variance[0] - p.latent_variance[0] - 0.2).abs() < 1e-12);
     let rebuilt = child.model.posterior().unwrap();
-    let q = rebuilt.predict(2, &x, OPTS).unwrap();
+    let q = rebuilt.predict(task_id(&rebuilt, 2), &x, OPTS).unwrap();
     assert!(max_diff(&p.mean, &q.mean) < 1e-10);
 }
 
@@ -182,9 +191,12 @@ fn a_model_with_frozen_features_adapts_a_new_task() {
     assert_eq!(features.len(), 4);
     assert_eq!(&features[..3], &frozen[..]);
     let x = [1.5, 1.5];
-    let p = child.posterior.predict(3, &x, OPTS).unwrap();
+    let p = child
+        .posterior
+        .predict(task_id(&child.posterior, 3), &x, OPTS)
+        .unwrap();
     let rebuilt = child.model.posterior().unwrap();
-    let q = rebuilt.predict(3, &x, OPTS).unwrap();
+    let q = rebuilt.predict(task_id(&rebuilt, 3), &x, OPTS).unwrap();
     assert!(max_diff(&p.mean, &q.mean) < 1e-8);
     assert!(max_diff(&p.noisy_variance, &q.noisy_variance) < 1e-8);
     // The child adapts again: a fifth task.
