@@ -1,23 +1,35 @@
-//! The factored posterior: prediction for known tasks and for unseen tasks by their attributes.
-//! (Owner: model work.)
+//! A fitted model's posterior: its factorization, prediction for known tasks (docs/design.md §1.3)
+//! and for unseen tasks by their attributes.
 
-pub(crate) mod inverse;
-mod second_thread;
+use crate::covariance;
+use crate::error::GpError;
+use crate::factor::{FactoredGp, RawPrediction};
+use crate::model::FittedModel;
+use crate::parallelism::{InverseSplit, Parallelism};
+use crate::spec::{ModelKind, TaskSimilarity};
+use crate::training_data::{TrainingData, check_finite};
 
-use crate::factored::{Factored, RawPrediction};
-use crate::{FittedModel, GpError, ModelKind, TaskSimilarity, TrainingData, covariance};
-
-/// What to return besides mean and variances.
+/// What to return besides mean and variances, and on which threads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct PredictOptions {
+pub struct PredictOptions<'a> {
     /// Also the full latent covariance of the points.
     pub full_covariance: bool,
-    /// The caller runs other predictions at the same time (several outputs on several threads,
-    /// say). A prediction of a few points against a large factor (n ≥ 640) reads half of the
-    /// factor on a second thread: by default a kept one, which answers a prediction alone fastest
-    /// (it is awake: waking rayon's pool costs about 90 µs, as long as the half it saves); with
-    /// this set, rayon's pool, whose work stealing balances many concurrent predictions better.
-    pub concurrent: bool,
+    /// How a prediction of a few points (at most 32) against a large factor reads the kept `L⁻¹`
+    /// (by default on the calling thread).
+    pub split: InverseSplit<'a>,
+}
+
+/// A task of a posterior's model, resolved from its name once by [`Posterior::task`]. Valid for
+/// that posterior, for the posteriors of the model's other outputs when they share its task list,
+/// and for the children adapted from it (which keep their parent's tasks first).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TaskId(usize);
+
+impl TaskId {
+    /// The task's index in the model's task names ([`TrainingData::task_names`]).
+    pub fn index(self) -> usize {
+        self.0
+    }
 }
 
 /// Predictions at `p` points, original units.
@@ -33,21 +45,59 @@ pub struct Prediction {
     pub covariance: Option<Vec<f64>>,
 }
 
+impl FittedModel {
+    /// Factors the covariance on the calling thread: the ready-to-predict posterior.
+    pub fn posterior(&self) -> Result<Posterior, GpError> {
+        self.posterior_with(Parallelism::SEQUENTIAL)
+    }
+
+    /// [`FittedModel::posterior`] with the factorization on `parallelism`'s threads. The posterior
+    /// keeps `parallelism` for the children it refactors ([`Posterior::condition`]).
+    pub fn posterior_with(&self, parallelism: Parallelism) -> Result<Posterior, GpError> {
+        let parts = self
+            .parts()?
+            .into_iter()
+            .zip(self.part_hyperparameters()?)
+            .map(|(part, h)| FactoredGp::factor(part.spec, part.data, h, parallelism))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Posterior::from_parts(self.clone(), parts, parallelism))
+    }
+
+    /// `log p(y | X)` of the raw outputs: the normalized GP's log marginal likelihood with the
+    /// Jacobian `−n log s_y` of the output standardization (summed over tasks for `independent`).
+    pub fn log_marginal_likelihood(&self) -> Result<f64, GpError> {
+        Ok(self.posterior()?.log_marginal_likelihood())
+    }
+}
+
 /// A fitted model with its covariance factored: cheap to predict from, cheap to extend.
 /// `Send + Sync`, so a service can share it behind an `Arc`.
 #[derive(Debug, Clone)]
 pub struct Posterior {
     model: FittedModel,
     /// One GP (`multitask`, `pooled`) or one per task (`independent`).
-    parts: Vec<Factored>,
+    parts: Vec<FactoredGp>,
+    /// The threads its factorization had, for the children it refactors.
+    parallelism: Parallelism,
 }
 
 impl Posterior {
-    pub(crate) fn from_parts(model: FittedModel, parts: Vec<Factored>) -> Self {
-        Self { model, parts }
+    pub(crate) fn from_parts(
+        model: FittedModel,
+        parts: Vec<FactoredGp>,
+        parallelism: Parallelism,
+    ) -> Self {
+        Self {
+            model,
+            parts,
+            parallelism,
+        }
     }
-    pub(crate) fn parts(&self) -> &[Factored] {
+    pub(crate) fn parts(&self) -> &[FactoredGp] {
         &self.parts
+    }
+    pub(crate) fn parallelism(&self) -> Parallelism {
+        self.parallelism
     }
     /// The model description.
     pub fn model(&self) -> &FittedModel {
@@ -70,40 +120,52 @@ impl Posterior {
             .log_density_to_original(normalized, self.model.data().len())
     }
 
+    /// The task called `name`, if the model knows it.
+    pub fn task(&self, name: &str) -> Option<TaskId> {
+        self.model.data().task_index(name).map(TaskId)
+    }
+
     /// The part and its local task index for task `task`.
-    pub(crate) fn locate(&self, task: usize) -> Result<(usize, usize), GpError> {
-        if task >= self.model.data().task_count() {
-            return Err(GpError::UnknownTask {
-                task: task.to_string(),
-            });
+    #[track_caller]
+    pub(crate) fn locate(&self, task: TaskId) -> (usize, usize) {
+        assert!(
+            task.0 < self.model.data().task_count(),
+            "a task of another model"
+        );
+        match self.model.spec().kind {
+            ModelKind::Independent => (task.0, 0),
+            _ => (0, task.0),
         }
-        Ok(match self.model.spec().kind {
-            ModelKind::Independent => (task, 0),
-            _ => (0, task),
-        })
     }
 
     /// Normalized, checked inputs.
     pub(crate) fn normalized_inputs(&self, inputs: &[f64]) -> Result<Vec<f64>, GpError> {
-        crate::data::check_finite("inputs", inputs)?;
+        check_finite("inputs", inputs)?;
         self.model.normalization().inputs(inputs)
     }
 
-    /// Predicts task `task` (index into the model's task names) at row-major `inputs`.
+    /// Predicts task `task` at row-major `inputs`.
     ///
-    /// Errors: [`GpError::UnknownTask`], [`GpError::DimensionMismatch`] for rows not of the
-    /// model's input dimension, [`GpError::NonFinite`].
+    /// Errors: [`GpError::DimensionMismatch`] for rows not of the model's input dimension,
+    /// [`GpError::NonFinite`].
     pub fn predict(
         &self,
-        task: usize,
+        task: TaskId,
         inputs: &[f64],
-        options: PredictOptions,
+        options: PredictOptions<'_>,
     ) -> Result<Prediction, GpError> {
-        let (part, local) = self.locate(task)?;
+        let (part, local) = self.locate(task);
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[part];
         let (c, c_self) = gp.task_row(local);
-        let raw = gp.predict(&c, c_self, gp.noise(local), &x, options);
+        let raw = gp.predict(
+            &c,
+            c_self,
+            gp.noise(local),
+            &x,
+            options.full_covariance,
+            options.split,
+        );
         Ok(self.to_original(raw))
     }
 
@@ -115,7 +177,7 @@ impl Posterior {
         &self,
         attributes: &[f64],
         inputs: &[f64],
-        options: PredictOptions,
+        options: PredictOptions<'_>,
     ) -> Result<Prediction, GpError> {
         let spec = self.model.spec();
         if spec.kind != ModelKind::Multitask
@@ -126,11 +188,18 @@ impl Posterior {
                 message: "predicting from attributes needs a multitask descriptors model".into(),
             });
         }
-        crate::data::check_finite("attributes", attributes)?;
+        check_finite("attributes", attributes)?;
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[0];
         let (c, c_self) = unseen_task_row(gp, attributes, None)?;
-        let raw = gp.predict(&c, c_self, gp.h.noise_variance, &x, options);
+        let raw = gp.predict(
+            &c,
+            c_self,
+            gp.h.noise_variance,
+            &x,
+            options.full_covariance,
+            options.split,
+        );
         Ok(self.to_original(raw))
     }
 
@@ -159,22 +228,8 @@ impl Posterior {
 
     /// Bytes held (for a bounded cache).
     pub fn memory_bytes(&self) -> usize {
-        let f = std::mem::size_of::<f64>();
-        let data = |d: &TrainingData| d.len() * (d.dim() + 1) * f + d.len() * 8;
-        let parts: usize = self
-            .parts
-            .iter()
-            .map(|p| {
-                let n = p.len();
-                let m = p.task_matrix.nrows();
-                // The factor `L`, and `L⁻¹` (row blocks) whether made yet or not. An adapted
-                // child borders its parent's `L` (until it needs a dense one) and shares its
-                // `L⁻¹` blocks; each model counts both in full, an upper bound.
-                let inverse = n * (n + inverse::BLOCK_ROWS) / 2;
-                (n * n + inverse) * f + n * f + m * m * f + data(&p.data)
-            })
-            .sum();
-        std::mem::size_of::<Self>() + parts + data(self.model.data())
+        let parts: usize = self.parts.iter().map(FactoredGp::memory_bytes).sum();
+        std::mem::size_of::<Self>() + parts + self.model.data().memory_bytes()
     }
 }
 
@@ -182,7 +237,7 @@ impl Posterior {
 /// among `gp`'s tasks, with attributes `attributes` (empty when the model has none) and task
 /// features `features` (None: the centroid of the known features, when the kernel has features).
 pub(crate) fn unseen_task_row(
-    gp: &Factored,
+    gp: &FactoredGp,
     attributes: &[f64],
     features: Option<&[f64]>,
 ) -> Result<(Vec<f64>, f64), GpError> {

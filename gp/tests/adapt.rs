@@ -1,19 +1,20 @@
 //! Adaptation and conditioning against full recomputations: the Schur-complement objective, its
 //! gradient, the extended factor, and the child's predictions.
 //! The same checks when the known tasks are nearly identical are in
-//! `adapt_nearly_identical_tasks.rs`; the parent-and-new-task fixtures in `support/adapt.rs`.
-
-mod support;
+//! `adapt_nearly_identical_tasks.rs`; the parent-and-new-task fixtures in `mtgp_gp::testkit::adapt`.
 
 use faer::Mat;
 use faer::linalg::solvers::DenseSolveCore;
+use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
+use mtgp_gp::testkit::adapt::parent_and_new;
+use mtgp_gp::testkit::dense::{max_diff, se_ard, task_kernel};
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
+use mtgp_gp::testkit::{adapt_objective, task_id};
 use mtgp_gp::{
     AdaptOptions, FittedModel, GpError, Hyperparameters, ModelHyperparameters, NewTask,
     PredictOptions, TrainingData,
 };
-use support::adapt::parent_and_new;
-use support::{data, hyper, max_diff, se_ard, spec, task_kernel};
 
 /// `log N(y_n; K_no K_oo⁻¹ y_o, K_nn + σ² I − K_no K_oo⁻¹ K_on)` by explicit inverses, in the
 /// units of the raw numbers (normalize: false), with the new task's features `phi`.
@@ -53,7 +54,7 @@ fn the_schur_objective_and_its_gradient_equal_a_full_recomputation() {
     let post = model.posterior().unwrap();
     let h = hyper(3, 2);
     for phi in [[0.3, -0.2], [1.4, 0.9], [-0.5, 0.1]] {
-        let (value, grad) = post.adapt_objective(&task, &phi).unwrap();
+        let (value, grad) = adapt_objective(&post, &task, &phi).unwrap();
         assert!((value - dense_conditional(&old, &task, &h, &phi)).abs() < 1e-8);
         for d in 0..2 {
             let step = 1e-5;
@@ -61,8 +62,8 @@ fn the_schur_objective_and_its_gradient_equal_a_full_recomputation() {
             let mut b = phi;
             a[d] += step;
             b[d] -= step;
-            let fd = (post.adapt_objective(&task, &a).unwrap().0
-                - post.adapt_objective(&task, &b).unwrap().0)
+            let fd = (adapt_objective(&post, &task, &a).unwrap().0
+                - adapt_objective(&post, &task, &b).unwrap().0)
                 / (2.0 * step);
             assert!(
                 (grad[d] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
@@ -87,7 +88,7 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
         let (model, task, old) = parent_and_new(normalize, k);
         let post = model.posterior().unwrap();
         if warm {
-            post.predict(0, &[1.0, 2.0], PredictOptions::default())
+            post.predict(task_id(&post, 0), &[1.0, 2.0], PredictOptions::default())
                 .unwrap();
         }
         let adapted = post.adapt(task.clone(), AdaptOptions::default()).unwrap();
@@ -97,10 +98,11 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
         assert_eq!(features.len(), 4);
         // The chosen features are at least as likely as every known task's.
         for f in &features[..3] {
-            assert!(adapted.report.objective >= post.adapt_objective(&task, f).unwrap().0 - 1e-9);
+            assert!(adapted.report.objective >= adapt_objective(&post, &task, f).unwrap().0 - 1e-9);
         }
         assert!(
-            (adapted.report.objective - post.adapt_objective(&task, &features[3]).unwrap().0).abs()
+            (adapted.report.objective - adapt_objective(&post, &task, &features[3]).unwrap().0)
+                .abs()
                 < 1e-9
         );
         if !normalize {
@@ -123,11 +125,14 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
         let x: Vec<f64> = (0..10).map(|i| 0.3 * i as f64).collect();
         let opts = PredictOptions {
             full_covariance: true,
-            concurrent: false,
+            split: InverseSplit::Sequential,
         };
         for t in 0..4 {
-            let p = adapted.posterior.predict(t, &x, opts).unwrap();
-            let q = rebuilt.predict(t, &x, opts).unwrap();
+            let p = adapted
+                .posterior
+                .predict(task_id(&adapted.posterior, t), &x, opts)
+                .unwrap();
+            let q = rebuilt.predict(task_id(&rebuilt, t), &x, opts).unwrap();
             assert!(max_diff(&p.mean, &q.mean) < 1e-8);
             assert!(max_diff(&p.noisy_variance, &q.noisy_variance) < 1e-8);
         }
@@ -143,8 +148,11 @@ fn the_adapted_factor_and_predictions_equal_a_model_built_with_all_rows() {
             .unwrap()
             .posterior()
             .unwrap();
-            let p = adapted.posterior.predict(3, &x, opts).unwrap();
-            let q = fresh.predict(3, &x, opts).unwrap();
+            let p = adapted
+                .posterior
+                .predict(task_id(&adapted.posterior, 3), &x, opts)
+                .unwrap();
+            let q = fresh.predict(task_id(&fresh, 3), &x, opts).unwrap();
             assert!(max_diff(&p.mean, &q.mean) < 1e-8);
             assert!(max_diff(&p.latent_variance, &q.latent_variance) < 1e-8);
         }
@@ -164,7 +172,7 @@ fn adapt_without_optimizing_takes_the_most_likely_known_features() {
     let known = &features[..3];
     let values: Vec<f64> = known
         .iter()
-        .map(|f| post.adapt_objective(&task, f).unwrap().0)
+        .map(|f| adapt_objective(&post, &task, f).unwrap().0)
         .collect();
     let best = (0..3)
         .max_by(|&a, &b| values[a].total_cmp(&values[b]))
@@ -198,16 +206,20 @@ fn conditioning_extends_the_factor_of_a_known_task() {
         let model = FittedModel::new(spec(kind, true), d, h).unwrap();
         let post = model.posterior().unwrap();
         let (x, y) = (vec![0.5, 0.5, 2.0, 1.0, 2.5, 0.1], vec![6.0, 5.5, 4.0]);
-        let child = post.condition(1, &x, &y).unwrap();
+        let child = post.condition(task_id(&post, 1), &x, &y).unwrap();
         assert_eq!(child.model.data().len(), 27);
         assert_eq!(child.model.hyperparameters(), model.hyperparameters());
         let rebuilt = child.model.posterior().unwrap();
         let p = child
             .posterior
-            .predict(1, &[1.0, 1.0], PredictOptions::default())
+            .predict(
+                task_id(&child.posterior, 1),
+                &[1.0, 1.0],
+                PredictOptions::default(),
+            )
             .unwrap();
         let q = rebuilt
-            .predict(1, &[1.0, 1.0], PredictOptions::default())
+            .predict(task_id(&rebuilt, 1), &[1.0, 1.0], PredictOptions::default())
             .unwrap();
         assert!(max_diff(&p.mean, &q.mean) < 1e-8, "{kind:?}");
         assert!(max_diff(&p.noisy_variance, &q.noisy_variance) < 1e-8);
@@ -218,10 +230,8 @@ fn conditioning_extends_the_factor_of_a_known_task() {
             (child.report.objective - jacobian - ratio).abs() < 1e-8,
             "{kind:?}"
         );
-        assert!(matches!(
-            post.condition(5, &x, &y),
-            Err(GpError::UnknownTask { .. })
-        ));
+        // A task the model does not know has no id to condition on.
+        assert!(post.task("load5").is_none());
     }
 }
 

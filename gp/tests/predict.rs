@@ -1,17 +1,19 @@
-//! Prediction against a naive dense GP (explicit inverse of DESIGN §1's formulas), the model kinds
-//! against each other, normalization, serialization and input errors.
+//! Prediction against a naive dense GP (an explicit inverse of the formulas of docs/design.md
+//! §1.3), the model kinds against each other, normalization, serialization and input errors.
 
-mod support;
-
+use mtgp_gp::InverseSplit;
 use mtgp_gp::spec::ModelKind;
+use mtgp_gp::testkit::dense::{Dense, max_diff, rows};
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec as spec};
+use mtgp_gp::testkit::{helper_split, task_id, two_cores};
 use mtgp_gp::{
-    FittedModel, GpError, Hyperparameters, ModelHyperparameters, PredictOptions, TrainingData,
+    FittedModel, GpError, HelperThread, Hyperparameters, ModelHyperparameters, PredictOptions,
+    TrainingData,
 };
-use support::{Dense, data, hyper, max_diff, rows, spec};
 
 const FULL: PredictOptions = PredictOptions {
     full_covariance: true,
-    concurrent: false,
+    split: InverseSplit::Sequential,
 };
 
 fn points(dim: usize) -> Vec<f64> {
@@ -40,7 +42,7 @@ fn multitask_prediction_equals_the_dense_formulas_in_original_units() {
         let dense = Dense::new(&d, &h, mean);
         let x = points(2);
         for task in 0..3 {
-            let p = post.predict(task, &x, FULL).unwrap();
+            let p = post.predict(task_id(&post, task), &x, FULL).unwrap();
             let (m, v, c) = dense.predict(task, &rows(&x, 2));
             assert!(max_diff(&p.mean, &m) < 1e-8, "{normalize} {task}");
             assert!(max_diff(&p.latent_variance, &v) < 1e-8);
@@ -72,7 +74,8 @@ fn one_task_with_features_equals_the_single_gp() {
     h.task_features = None;
     let dense = Dense::new(&d, &h, 0.0);
     let x = points(2);
-    let p = model.posterior().unwrap().predict(0, &x, FULL).unwrap();
+    let post = model.posterior().unwrap();
+    let p = post.predict(task_id(&post, 0), &x, FULL).unwrap();
     let (m, v, _) = dense.predict(0, &rows(&x, 2));
     assert!(max_diff(&p.mean, &m) < 1e-8);
     assert!(max_diff(&p.latent_variance, &v) < 1e-8);
@@ -102,8 +105,10 @@ fn identical_features_for_all_tasks_equal_the_pooled_gp() {
     .unwrap();
     let x = points(1);
     for task in 0..3 {
-        let a = multitask.predict(task, &x, FULL).unwrap();
-        let b = pooled.predict(task, &x, FULL).unwrap();
+        let a = multitask
+            .predict(task_id(&multitask, task), &x, FULL)
+            .unwrap();
+        let b = pooled.predict(task_id(&pooled, task), &x, FULL).unwrap();
         assert!(max_diff(&a.mean, &b.mean) < 1e-9);
         assert!(max_diff(&a.noisy_variance, &b.noisy_variance) < 1e-9);
         assert!(
@@ -154,7 +159,7 @@ fn independent_equals_separate_single_task_gps() {
     for (t, h) in per_task.iter().enumerate() {
         let dense = Dense::new(&task_rows(&d, t), h, 0.0);
         lml += dense.log_marginal_likelihood();
-        let p = post.predict(t, &x, FULL).unwrap();
+        let p = post.predict(task_id(&post, t), &x, FULL).unwrap();
         let (m, v, _) = dense.predict(0, &rows(&x, 2));
         assert!(max_diff(&p.mean, &m) < 1e-8);
         assert!(max_diff(&p.latent_variance, &v) < 1e-8);
@@ -185,11 +190,12 @@ fn normalize_false_is_the_raw_zero_mean_gp_with_the_given_hyperparameters() {
     assert_eq!(model.normalization().input_scale, vec![1.0]);
     let dense = Dense::new(&d, &h, 0.0);
     let x = points(1);
-    let p = model.posterior().unwrap().predict(1, &x, FULL).unwrap();
+    let post = model.posterior().unwrap();
+    let p = post.predict(task_id(&post, 1), &x, FULL).unwrap();
     let (m, _, _) = dense.predict(1, &rows(&x, 1));
     assert!(max_diff(&p.mean, &m) < 1e-8);
     // Far from the data the zero-mean GP reverts to 0, not to the data's mean (5).
-    let far = model.posterior().unwrap().predict(0, &[1e3], FULL).unwrap();
+    let far = post.predict(task_id(&post, 0), &[1e3], FULL).unwrap();
     assert!(far.mean[0].abs() < 1e-9);
 }
 
@@ -214,8 +220,8 @@ fn serialized_models_rebuild_the_same_factor_and_predictions() {
     }
     let x = points(2);
     assert_eq!(
-        a.predict(2, &x, FULL).unwrap(),
-        b.predict(2, &x, FULL).unwrap()
+        a.predict(task_id(&a, 2), &x, FULL).unwrap(),
+        b.predict(task_id(&b, 2), &x, FULL).unwrap()
     );
     assert!(a.memory_bytes() >= 30 * 30 * 8);
 }
@@ -232,23 +238,21 @@ fn bad_inputs_are_errors_not_panics() {
     .posterior()
     .unwrap();
     let opts = PredictOptions::default();
+    // A task the model does not know has no id to predict.
+    assert!(post.task("load2").is_none());
     assert!(matches!(
-        post.predict(2, &[0.0, 0.0], opts),
-        Err(GpError::UnknownTask { .. })
-    ));
-    assert!(matches!(
-        post.predict(0, &[0.0, 0.0, 1.0], opts),
+        post.predict(task_id(&post, 0), &[0.0, 0.0, 1.0], opts),
         Err(GpError::DimensionMismatch { .. })
     ));
     assert!(matches!(
-        post.predict(0, &[0.0, f64::NAN], opts),
+        post.predict(task_id(&post, 0), &[0.0, f64::NAN], opts),
         Err(GpError::NonFinite { .. })
     ));
     assert!(matches!(
         post.predict_attributes(&[1.0], &[0.0, 0.0], opts),
         Err(GpError::InvalidSpec { .. })
     ));
-    let empty = post.predict(0, &[], opts).unwrap();
+    let empty = post.predict(task_id(&post, 0), &[], opts).unwrap();
     assert!(empty.mean.is_empty());
     // Hyperparameters of the wrong shape or value.
     let d = data(2, 6, 2, 7);
@@ -272,7 +276,8 @@ fn bad_inputs_are_errors_not_panics() {
     );
 }
 
-/// At n = 1302 the kept `L⁻¹` spans many row blocks and is read by two threads; a small noise
+/// At n = 1302 the kept `L⁻¹` spans many row blocks and is read by two threads (this one and a
+/// helper); a small noise
 /// makes `K` ill-conditioned. One-point predictions (through `L⁻¹`) equal the dense formulas and a
 /// 40-point prediction of the same points (a triangular solve, no inverse).
 #[test]
@@ -286,15 +291,21 @@ fn large_ill_conditioned_one_point_predictions_equal_the_dense_formulas() {
         ModelHyperparameters::Shared(h.clone()),
     )
     .unwrap();
-    let post = model.posterior().unwrap();
+    let post = model.posterior_with(two_cores()).unwrap();
     let dense = Dense::new(&d, &h, 0.0);
     let x: Vec<f64> = (0..40 * 3).map(|i| (0.37 * i as f64 + 0.1) % 3.0).collect();
-    let opts = PredictOptions::default();
+    let helper = HelperThread::start().unwrap();
+    let opts = PredictOptions {
+        split: helper_split(&helper),
+        ..PredictOptions::default()
+    };
     for task in [0, 4] {
-        let batch = post.predict(task, &x, opts).unwrap();
+        let batch = post.predict(task_id(&post, task), &x, opts).unwrap();
         let (m, v, _) = dense.predict(task, &rows(&x[..5 * 3], 3));
         for j in 0..5 {
-            let one = post.predict(task, &x[3 * j..3 * j + 3], opts).unwrap();
+            let one = post
+                .predict(task_id(&post, task), &x[3 * j..3 * j + 3], opts)
+                .unwrap();
             // The dense LU inverse carries the conditioning's error (~1e-7 here); the two factored
             // paths agree far more closely with each other.
             assert!((one.mean[0] - m[j]).abs() < 1e-6, "{task} {j}");

@@ -1,19 +1,17 @@
 //! The child of an adaptation or a conditioning: the parent's description with the new rows (and
-//! task), and the parent's factor extended by the new rows without refactoring (block Cholesky:
-//! `L21 = K_no L_ooᵀ⁻¹`, `L22 = chol(K_nn + σ² I − L21 L21ᵀ)`). (Owner: model work.)
+//! task), and its posterior, whose factor is the parent's extended by the new rows
+//! (docs/design.md §1.8, "The child").
 
-use std::sync::{Arc, OnceLock};
-
-use faer::Mat;
-
-use crate::factored::{Factored, with_frozen_features};
-use crate::kernel::data::scale_inputs;
-use crate::lower::LowerFactor;
-use crate::predict::inverse::PendingExtension;
-use crate::{FittedModel, GpError, ModelHyperparameters, Posterior, TaskSimilarity, TrainingData};
+use crate::error::GpError;
+use crate::factor::Border;
+use crate::hyperparameters::ModelHyperparameters;
+use crate::model::{FittedModel, Part};
+use crate::predict::Posterior;
+use crate::spec::TaskSimilarity;
+use crate::training_data::TrainingData;
 
 /// A new task to add with its rows.
-pub(crate) struct NewTaskParts {
+pub(super) struct NewTaskParts {
     pub name: String,
     pub attributes: Vec<f64>,
     /// Its task features (None when the kernel has none).
@@ -21,7 +19,7 @@ pub(crate) struct NewTaskParts {
 }
 
 /// The new rows and the extension of part `part`'s factor.
-pub(crate) struct Extension<'a> {
+pub(super) struct Extension<'a> {
     pub part: usize,
     /// The model's task index of the rows (for a new task: the parent's task count).
     pub task: usize,
@@ -29,16 +27,12 @@ pub(crate) struct Extension<'a> {
     /// Original units, row-major `k × D`.
     pub inputs: &'a [f64],
     pub outputs: &'a [f64],
-    /// The new task's task-kernel row and self-similarity (new task only).
-    pub c: Vec<f64>,
-    pub c_self: f64,
-    /// `V = L⁻¹ K_on` (`n × k`) and `L22` (`k × k`).
-    pub v: Mat<f64>,
-    pub l22: Mat<f64>,
+    /// The new rows' blocks of the part's factor.
+    pub border: Border,
 }
 
 /// The child model's description.
-pub(crate) fn child_model(
+pub(super) fn child_model(
     parent: &FittedModel,
     ext: &Extension<'_>,
 ) -> Result<FittedModel, GpError> {
@@ -85,51 +79,14 @@ pub(crate) fn child_model(
 }
 
 /// The child model and its posterior, whose factor is the parent's extended by the new rows.
-pub(crate) fn child(
+pub(super) fn child(
     parent: &Posterior,
     ext: Extension<'_>,
 ) -> Result<(FittedModel, Posterior), GpError> {
     let model = child_model(parent.model(), &ext)?;
-    let old = &parent.parts()[ext.part];
-    let crate::model::Part { spec, data, .. } = model.parts()?.swap_remove(ext.part);
-    let h = with_frozen_features(&spec, model.part_hyperparameters()?.swap_remove(ext.part));
-    // The parent's factor bordered by the new rows, not copied (see `lower.rs`).
-    let l = LowerFactor::bordered(old.l.clone(), ext.v.clone(), ext.l22.clone());
-    let task_matrix = if ext.new_task.is_some() {
-        let m = old.task_matrix.nrows();
-        Mat::from_fn(m + 1, m + 1, |a, b| match (a == m, b == m) {
-            (false, false) => old.task_matrix[(a, b)],
-            (true, true) => ext.c_self,
-            (true, false) => ext.c[b],
-            (false, true) => ext.c[a],
-        })
-    } else {
-        old.task_matrix.clone()
-    };
-    let alpha = l.solve_k(data.outputs());
-    let counts = data.rows_per_task();
-    let scaled = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
-    let extended = Factored {
-        spec,
-        data,
-        h,
-        counts,
-        task_matrix,
-        l,
-        alpha,
-        scaled,
-        jitter: old.jitter,
-        // The parent's inverse, when it has one, extends at `O(n²k)` on the child's first
-        // prediction; otherwise the child inverts its own factor then.
-        inverse: OnceLock::new(),
-        pending: old.inverse.get().map(|parent| {
-            Arc::new(PendingExtension {
-                parent: parent.clone(),
-                v: ext.v.clone(),
-                l22: ext.l22.clone(),
-            })
-        }),
-    };
+    let Part { spec, data, .. } = model.parts()?.swap_remove(ext.part);
+    let h = model.part_hyperparameters()?.swap_remove(ext.part);
+    let extended = parent.parts()[ext.part].extended(spec, data, h, &ext.border);
     // Clone the other parts only: the extended one replaces its parent's n × n factor.
     let mut extended = Some(extended);
     let parts = (0..parent.parts().len())
@@ -138,6 +95,6 @@ pub(crate) fn child(
             false => parent.parts()[i].clone(),
         })
         .collect();
-    let posterior = Posterior::from_parts(model.clone(), parts);
+    let posterior = Posterior::from_parts(model.clone(), parts, parent.parallelism());
     Ok((model, posterior))
 }

@@ -1,71 +1,12 @@
-//! Fixtures for the model tests: synthetic multi-task data and a naive dense GP built straight
-//! from DESIGN §1's formulas with an explicit (LU) inverse, independent of the crate's factored
-//! path.
-#![allow(dead_code, clippy::needless_range_loop)]
-
-pub mod adapt;
+//! A naive dense MTGP straight from the formulas of docs/design.md §1.2–1.3 with an explicit (LU)
+//! inverse, independent of the crate's factored path, and comparisons of results.
+#![allow(clippy::needless_range_loop)]
 
 use faer::Mat;
 use faer::linalg::solvers::DenseSolveCore;
-use mtgp_gp::spec::{DataKernel, ModelKind, ModelSpec, NoiseModel, Objective, TaskSimilarity};
-use mtgp_gp::{FitOptions, Hyperparameters, TrainingData};
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
 
-/// `tasks × rows` rows in `dim` inputs on [0, 3]; related sine-shaped tasks with a little noise,
-/// offset from zero so normalization matters, and one attribute per task.
-pub fn data(tasks: usize, rows: usize, dim: usize, seed: u64) -> TrainingData {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let (mut x, mut t, mut y) = (Vec::new(), Vec::new(), Vec::new());
-    for task in 0..tasks {
-        for _ in 0..rows {
-            let p: Vec<f64> = (0..dim).map(|_| rng.random_range(0.0..3.0)).collect();
-            let v = 5.0
-                + 2.0 * (1.3 * p[0] + 0.4 * task as f64).sin()
-                + 0.5 * p.iter().skip(1).sum::<f64>()
-                + 0.05 * rng.random_range(-1.0..1.0);
-            x.extend(p);
-            t.push(task);
-            y.push(v);
-        }
-    }
-    let names = (0..tasks).map(|i| format!("load{i}")).collect();
-    let attrs = (0..tasks).map(|i| vec![100.0 * i as f64]).collect();
-    TrainingData::new(x, dim, t, y, names, attrs).unwrap()
-}
-
-/// A marginal-likelihood spec of `kind` with `features` (dim 2), shared noise.
-pub fn spec(kind: ModelKind, normalize: bool) -> ModelSpec {
-    ModelSpec {
-        kind,
-        kernel: DataKernel::SeArd,
-        task_similarity: TaskSimilarity::Features { dim: 2 },
-        noise: NoiseModel::Shared,
-        objective: Objective::MarginalLikelihood,
-        options: FitOptions {
-            restarts: 2,
-            seed: 3,
-            max_iterations: 60,
-            normalize,
-            ..FitOptions::default()
-        },
-    }
-}
-
-/// Hyperparameters in original units for `m` tasks in `dim` inputs.
-pub fn hyper(m: usize, dim: usize) -> Hyperparameters {
-    Hyperparameters {
-        signal_variance: 1.7,
-        lengthscales: (0..dim).map(|d| 0.8 + 0.3 * d as f64).collect(),
-        noise_variance: 0.02,
-        task_features: Some(
-            (0..m)
-                .map(|p| vec![0.5 * p as f64, 0.3 * (p as f64).sin()])
-                .collect(),
-        ),
-        ..Hyperparameters::default()
-    }
-}
+use crate::hyperparameters::Hyperparameters;
+use crate::training_data::TrainingData;
 
 /// `σ_f² exp(-½ Σ_d (a_d − b_d)²/l_d²)`.
 pub fn se_ard(h: &Hyperparameters, a: &[f64], b: &[f64]) -> f64 {
@@ -89,17 +30,24 @@ pub fn task_kernel(h: &Hyperparameters, p: usize, q: usize) -> f64 {
     }
 }
 
-/// Dense MTGP in original units with prior mean `mean` (DESIGN §1 "Prediction for task l").
+/// Dense MTGP in original units with prior mean `mean` (docs/design.md §1.3).
 pub struct Dense {
+    /// Inputs per row.
     pub x: Vec<Vec<f64>>,
+    /// Task per row.
     pub t: Vec<usize>,
+    /// Output per row.
     pub y: Vec<f64>,
+    /// Hyperparameters in original units.
     pub h: Hyperparameters,
+    /// The prior mean.
     pub mean: f64,
+    /// `K⁻¹`, by LU.
     pub k_inv: Mat<f64>,
 }
 
 impl Dense {
+    /// The GP of `data` at `h` (shared noise, `se_ard` with the features kernel).
     pub fn new(data: &TrainingData, h: &Hyperparameters, mean: f64) -> Self {
         let n = data.len();
         let x: Vec<Vec<f64>> = (0..n).map(|i| data.input(i).to_vec()).collect();

@@ -1,11 +1,13 @@
-//! Fixtures for the adaptation tests: a parent fitted on three tasks of a four-task set with
-//! (some of) the fourth task's rows as the new task, and the parent's rows with a new task's
-//! appended, for models built from scratch to compare a child against.
+//! The adaptation tests' fixtures: a parent fitted on three tasks of a four-task set with (some
+//! of) the fourth task's rows as the new task, and the parent's rows with a new task's appended,
+//! for models built from scratch to compare a child against.
 
-use mtgp_gp::spec::ModelKind;
-use mtgp_gp::{FittedModel, Hyperparameters, ModelHyperparameters, NewTask, TrainingData};
-
-use super::{data, hyper, spec};
+use super::synthetic::{data, hyper, model_spec};
+use crate::adapt::NewTask;
+use crate::hyperparameters::{Hyperparameters, ModelHyperparameters};
+use crate::model::FittedModel;
+use crate::spec::ModelKind;
+use crate::training_data::TrainingData;
 
 /// A parent on tasks 0..3 of a 4-task set, and the rows of task 3 as the new task.
 pub fn parent_and_new(normalize: bool, k: usize) -> (FittedModel, NewTask, TrainingData) {
@@ -41,7 +43,7 @@ pub fn parent_and_new_with(
     )
     .unwrap();
     let model = FittedModel::new(
-        spec(ModelKind::Multitask, normalize),
+        model_spec(ModelKind::Multitask, normalize),
         old_data.clone(),
         ModelHyperparameters::Shared(h),
     )
