@@ -36,9 +36,8 @@ mod tests {
     use std::hint::black_box;
 
     use mtgp_gp::TrainingData;
-    use mtgp_gp::objective::evaluate;
-    use mtgp_gp::params::Layout;
     use mtgp_gp::spec::{DataKernel, ModelKind, ModelSpec, Objective, TaskSimilarity};
+    use mtgp_gp::testkit::{Layout, objective::evaluate};
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
 

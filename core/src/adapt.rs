@@ -306,7 +306,7 @@ struct NewRows<'a> {
 /// Adapts (or conditions) one output's posterior to the new rows.
 fn adapt_output(name: &str, post: &mtgp_gp::Posterior, rows: &NewRows<'_>) -> CoreResult<Adapted> {
     let y = &rows.targets[name];
-    Ok(match post.model().data().task_index(rows.task) {
+    Ok(match post.task(rows.task) {
         Some(t) => post.condition(t, rows.points, y)?,
         None => post.adapt(
             NewTask {

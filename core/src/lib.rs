@@ -33,6 +33,7 @@ pub mod tokens;
 use std::sync::Arc;
 
 use anyhow::Context;
+use mtgp_gp::Parallelism;
 use mtgp_store::Store;
 
 pub use adapt::Adapter;
@@ -62,6 +63,8 @@ pub struct CoreSettings {
     pub worker: WorkerSettings,
     /// What one request may ask for.
     pub limits: Limits,
+    /// Threads for the dense work of a fit and of factoring a loaded model.
+    pub parallelism: Parallelism,
 }
 
 impl CoreSettings {
@@ -73,8 +76,15 @@ impl CoreSettings {
             model_cache_bytes: 512 << 20,
             worker: WorkerSettings::default(),
             limits: Limits::default(),
+            parallelism: two_cores(),
         }
     }
+}
+
+/// Two of rayon's threads for matrices of 700 rows and more: on two cores, the size from which a
+/// second thread pays for its hand-over (docs/performance.md).
+pub fn two_cores() -> Parallelism {
+    Parallelism::rayon(2, 700)
 }
 
 /// Training worker threads by default: one per CPU.
@@ -103,14 +113,25 @@ impl Core {
         let store = Store::connect(&settings.database_url)
             .await
             .with_context(|| format!("opening {}", settings.database_url))?;
-        let workers =
-            Arc::new(jobs::start_pool(&store, settings.worker.clone(), settings.workers).await?);
+        let workers = Arc::new(
+            jobs::start_pool(
+                &store,
+                settings.worker.clone(),
+                settings.parallelism,
+                settings.workers,
+            )
+            .await?,
+        );
         Ok(Self::assemble(store, workers, &settings))
     }
 
     fn assemble(store: Store, workers: Arc<WorkerPool>, settings: &CoreSettings) -> Self {
         let limits = &settings.limits;
-        let loaded = LoadedModels::new(store.clone(), settings.model_cache_bytes);
+        let loaded = LoadedModels::new(
+            store.clone(),
+            settings.model_cache_bytes,
+            settings.parallelism,
+        );
         let models = Models::new(store.clone(), workers.clone(), loaded.clone(), limits);
         let predictor = Predictor::new(store.clone(), loaded.clone(), limits);
         Self {

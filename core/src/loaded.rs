@@ -5,7 +5,7 @@ mod cache;
 
 use std::sync::Arc;
 
-use mtgp_gp::{FittedModel, Posterior};
+use mtgp_gp::{FittedModel, Parallelism, Posterior, TaskId};
 use mtgp_store::{ModelStatus, Store};
 
 use crate::models::{ModelConfig, TaskSimilarityConfig};
@@ -90,9 +90,9 @@ impl LoadedModel {
     pub fn task_names(&self) -> &[String] {
         self.outputs[0].1.model().data().task_names()
     }
-    /// The index of task `name` in every output.
-    pub fn task(&self, name: &str) -> Option<usize> {
-        self.outputs[0].1.model().data().task_index(name)
+    /// Task `name`, resolved once for every output.
+    pub fn task(&self, name: &str) -> Option<TaskId> {
+        self.outputs[0].1.task(name)
     }
 
     /// Bytes held by the factors: per output `L` (`n²` numbers), the kept `L⁻¹` of the one-point
@@ -108,13 +108,16 @@ impl LoadedModel {
 pub struct LoadedModels {
     store: Store,
     cache: Arc<ModelCache>,
+    parallelism: Parallelism,
 }
 
 impl LoadedModels {
-    pub(crate) fn new(store: Store, cache_bytes: usize) -> Self {
+    /// Models over `store` in a cache of `cache_bytes`, factored with `parallelism`.
+    pub(crate) fn new(store: Store, cache_bytes: usize, parallelism: Parallelism) -> Self {
         Self {
             store,
             cache: Arc::new(ModelCache::new(cache_bytes)),
+            parallelism,
         }
     }
 
@@ -133,13 +136,14 @@ impl LoadedModels {
             serde_json::from_str(&m.config).map_err(|e| CoreError::Internal(e.into()))?;
         let outputs = self.store.model_outputs(id).await?;
         let id = id.to_owned();
+        let parallelism = self.parallelism;
         blocking(move || -> CoreResult<LoadedModel> {
             let mut posteriors = Vec::with_capacity(outputs.len());
             for o in outputs {
                 let fitted: FittedModel =
                     serde_json::from_str(&o.fitted).map_err(|e| CoreError::Internal(e.into()))?;
                 let posterior = fitted
-                    .posterior()
+                    .posterior_with(parallelism)
                     .map_err(|e| CoreError::Internal(e.into()))?;
                 posteriors.push((o.output, posterior));
             }

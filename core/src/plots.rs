@@ -6,7 +6,7 @@ mod query;
 
 use std::collections::HashMap;
 
-use mtgp_gp::{ModelKind, Posterior, PredictOptions, TrainingData};
+use mtgp_gp::{ModelKind, Posterior, TrainingData};
 use mtgp_plot::{
     BandPlot, BandSeries, FeaturesPlot, PlotError, SimilarityPlot, TaskFeatures, band_svg,
     features_svg, similarity_svg,
@@ -87,13 +87,7 @@ impl Plots {
                 .ok_or_else(|| CoreError::invalid("task", format!("unknown task {task:?}")))?;
             let predicted = self
                 .predictor
-                .predict_task(
-                    model.clone(),
-                    task,
-                    "task",
-                    points.clone(),
-                    PredictOptions::default(),
-                )
+                .predict_task(model.clone(), task, "task", points.clone(), false)
                 .await?;
             let prediction = predicted
                 .into_iter()

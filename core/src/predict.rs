@@ -11,7 +11,8 @@ pub mod views;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-pub use mtgp_gp::{PredictOptions, Prediction};
+pub use mtgp_gp::Prediction;
+use mtgp_gp::{HelperThread, InverseSplit, PredictOptions, TaskId};
 use mtgp_store::Store;
 
 use crate::datasets::ingest::read_values;
@@ -26,13 +27,33 @@ use views::{
 /// Most points with `full_covariance` (the answer holds `p²` numbers).
 pub const MAX_COVARIANCE_POINTS: usize = 2_000;
 
+/// A prediction of a few points reads the kept `L⁻¹` of a factor of at least this many rows in
+/// two halves at once: below it, on two cores, one thread finishes before a second is woken
+/// (docs/performance.md).
+const SPLIT_FROM_ROWS: usize = 640;
+
+/// How a prediction reads the kept inverse: on rayon's pool when `concurrent` with other
+/// predictions (a batch's outputs on two threads), else with the kept `helper` when there is one.
+fn split(helper: Option<&HelperThread>, concurrent: bool) -> InverseSplit<'_> {
+    match (concurrent, helper) {
+        (true, _) => InverseSplit::Rayon {
+            min_rows: SPLIT_FROM_ROWS,
+        },
+        (false, Some(helper)) => InverseSplit::Helper {
+            helper,
+            min_rows: SPLIT_FROM_ROWS,
+        },
+        (false, None) => InverseSplit::Sequential,
+    }
+}
+
 /// Predictions of every output, by output name, in the model's output order.
 pub type Predictions = Vec<(String, Prediction)>;
 
 /// What a prediction's task is to the model.
 enum TaskRef {
-    /// One of its tasks, by index (the same in every output).
-    Known(usize),
+    /// One of its tasks (the same in every output).
+    Known(TaskId),
     /// A task it has no rows of, predicted from its attributes (`descriptors` models).
     Unseen(Vec<f64>),
 }
@@ -43,6 +64,9 @@ pub struct Predictor {
     store: Store,
     loaded: LoadedModels,
     batcher: Arc<Batcher>,
+    /// Reads half of a few-point prediction of a large one-output model; a prediction alone
+    /// answers fastest with a thread already awake.
+    helper: Option<Arc<HelperThread>>,
     limits: Limits,
 }
 
@@ -82,10 +106,18 @@ fn flatten_points(inputs: &[Vec<f64>], dim: usize) -> CoreResult<Vec<f64>> {
 
 impl Predictor {
     pub(crate) fn new(store: Store, loaded: LoadedModels, limits: &Limits) -> Self {
+        let helper = match HelperThread::start() {
+            Ok(helper) => Some(Arc::new(helper)),
+            Err(e) => {
+                tracing::warn!(error = %e, "no prediction helper thread: predictions run on one");
+                None
+            }
+        };
         Self {
             store,
             loaded,
-            batcher: Arc::default(),
+            batcher: Arc::new(Batcher::new(helper.clone())),
+            helper,
             limits: limits.clone(),
         }
     }
@@ -101,13 +133,9 @@ impl Predictor {
                 format!("at most {MAX_COVARIANCE_POINTS} points with the full covariance"),
             ));
         }
-        let options = PredictOptions {
-            full_covariance: req.full_covariance,
-            ..PredictOptions::default()
-        };
         let p = req.inputs.len();
         let predictions = self
-            .predict_task(model, &req.task, "task", points, options)
+            .predict_task(model, &req.task, "task", points, req.full_covariance)
             .await?;
         let outputs = predictions
             .into_iter()
@@ -164,48 +192,41 @@ impl Predictor {
         if points.iter().any(|x| !x.is_finite()) {
             return Err(CoreError::invalid("inputs", "must be finite numbers"));
         }
-        self.predict_task(
-            model,
-            task,
-            "parameters.task",
-            points,
-            PredictOptions::default(),
-        )
-        .await
+        self.predict_task(model, task, "parameters.task", points, false)
+            .await
     }
 
     /// The one pipeline: task `task` (named in errors as `field`) of a loaded model at `points`
-    /// (row-major, the model's input width, already checked), every output.
+    /// (row-major, the model's input width, already checked), every output; the full latent
+    /// covariance of the points too when `full_covariance`.
     pub async fn predict_task(
         &self,
         model: Arc<LoadedModel>,
         task: &str,
         field: &str,
         points: Vec<f64>,
-        options: PredictOptions,
+        full_covariance: bool,
     ) -> CoreResult<Predictions> {
         let task = self.resolve(&model, task, field).await?;
-        self.run(model, task, points, options).await
-    }
-
-    async fn run(
-        &self,
-        model: Arc<LoadedModel>,
-        task: TaskRef,
-        points: Vec<f64>,
-        options: PredictOptions,
-    ) -> CoreResult<Predictions> {
-        match task {
-            TaskRef::Known(t) if batch::fits(&model, &points, options) => {
-                self.batcher.predict(model, t, points).await
-            }
-            TaskRef::Known(t) => {
-                blocking(move || compute::known(&model, t, &points, options)).await?
-            }
-            TaskRef::Unseen(attributes) => {
-                blocking(move || compute::unseen(&model, &attributes, &points, options)).await?
-            }
+        if let TaskRef::Known(t) = task
+            && batch::fits(&model, &points, full_covariance)
+        {
+            return self.batcher.predict(model, t, points).await;
         }
+        let helper = self.helper.clone();
+        blocking(move || {
+            let options = PredictOptions {
+                full_covariance,
+                split: split(helper.as_deref(), false),
+            };
+            match task {
+                TaskRef::Known(t) => compute::known(&model, t, &points, options),
+                TaskRef::Unseen(attributes) => {
+                    compute::unseen(&model, &attributes, &points, options)
+                }
+            }
+        })
+        .await?
     }
 
     /// A task the model knows, or (for a `descriptors` model) one of its dataset's tasks with the
@@ -254,6 +275,7 @@ impl Predictor {
         let task = model
             .task(&req.task)
             .ok_or_else(|| unknown_task("task", &req.task))?;
+        let helper = self.helper.clone();
         let mut columns = model.inputs().to_vec();
         columns.extend(model.output_names());
         let mut errors = Vec::new();
@@ -279,7 +301,11 @@ impl Predictor {
         let n = rows.len();
         // Prediction and metrics in one hop to the blocking pool.
         let outputs = blocking(move || -> CoreResult<BTreeMap<String, OutputMetrics>> {
-            let predictions = compute::known(&model, task, &points, PredictOptions::default())?;
+            let options = PredictOptions {
+                full_covariance: false,
+                split: split(helper.as_deref(), false),
+            };
+            let predictions = compute::known(&model, task, &points, options)?;
             let mut outputs = BTreeMap::new();
             for (k, (name, pr)) in predictions.into_iter().enumerate() {
                 let y: Vec<f64> = rows.iter().map(|r| r[d + k]).collect();

@@ -110,6 +110,7 @@ impl From<&ServeArgs> for Config {
                 model_cache_bytes: s.model_cache_mb << 20,
                 worker: a.workers.settings(Duration::from_secs(1)),
                 limits: Limits::from(&a.limits),
+                parallelism: mtgp_core::two_cores(),
             },
             http: HttpSettings {
                 body_limit: s.body_limit_mb << 20,

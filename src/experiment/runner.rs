@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use indicatif::ProgressBar;
-use mtgp_gp::{FittedModel, GpError, PredictOptions, fit, nll, rmse};
+use mtgp_gp::{FittedModel, GpError, Parallelism, PredictOptions, fit, nll, rmse};
 
 use super::protocol::{AMOUNTS_PCT, Direction, Method, Problem};
 use crate::sim::Preset;
@@ -211,11 +211,10 @@ pub fn run_cell(plan: &Plan, problem: &Problem, cell: Cell) -> Outcome {
     let fit_seconds = started.elapsed().as_secs_f64();
     let scored = result.and_then(|model| {
         let (inputs, outputs) = problem.new_task_rows(plan.direction, &problem.validation);
-        let new_task = model.data().task_count() - 1;
-        let prediction =
-            model
-                .posterior()?
-                .predict(new_task, &inputs, PredictOptions::default())?;
+        let posterior = model.posterior_with(Parallelism::rayon(2, 700))?;
+        let new_task = &model.data().task_names()[model.data().task_count() - 1];
+        let new_task = posterior.task(new_task).expect("the model's own task");
+        let prediction = posterior.predict(new_task, &inputs, PredictOptions::default())?;
         Ok((
             nll(&prediction, &outputs),
             rmse(&prediction, &outputs),
@@ -252,7 +251,14 @@ fn fit_cell(plan: &Plan, problem: &Problem, cell: Cell) -> Result<FittedModel, G
         let forward = problem.training_data(Direction::Forward, cell.previous, &new_rows)?;
         let mut spec = Method::FeaturesCv.spec(plan.restarts, seed, None);
         spec.options.max_iterations = plan.max_iterations;
-        let model = fit(forward, &spec, &mut |_| {}, &never)?.model;
+        let model = fit(
+            forward,
+            &spec,
+            Parallelism::rayon(2, 700),
+            &mut |_| {},
+            &never,
+        )?
+        .model;
         model.task_features()
     } else {
         None
@@ -260,5 +266,5 @@ fn fit_cell(plan: &Plan, problem: &Problem, cell: Cell) -> Result<FittedModel, G
     let data = problem.training_data(plan.direction, cell.previous, &new_rows)?;
     let mut spec = cell.method.spec(plan.restarts, seed, fixed);
     spec.options.max_iterations = plan.max_iterations;
-    Ok(fit(data, &spec, &mut |_| {}, &never)?.model)
+    Ok(fit(data, &spec, Parallelism::rayon(2, 700), &mut |_| {}, &never)?.model)
 }

@@ -84,7 +84,7 @@ async fn whole_flow_from_simulator_csv_to_an_adapted_new_load() {
     let fitted: FittedModel = serde_json::from_str(&stored[0].fitted).unwrap();
     let direct = fitted.posterior().unwrap();
     let flat: Vec<f64> = inputs.iter().flatten().copied().collect();
-    let t = fitted.data().task_index("600g").unwrap();
+    let t = direct.task("600g").unwrap();
     let expected = direct.predict(t, &flat, PredictOptions::default()).unwrap();
     let variance = floats(&p["outputs"]["c4"]["variance"]);
     for i in 0..mean.len() {

@@ -9,6 +9,7 @@ mod durability;
 mod flow;
 mod helpers;
 mod jobs;
+mod layers;
 mod limits;
 mod model_config;
 mod numerics;

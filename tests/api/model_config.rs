@@ -225,7 +225,7 @@ proptest! {
             spec.options.restarts = 1;
             spec.options.max_iterations = 2;
             let cancel = std::sync::atomic::AtomicBool::new(false);
-            let fit = mtgp_gp::fit(out.data.clone(), &spec, &mut |_| {}, &cancel);
+            let fit = mtgp_gp::fit(out.data.clone(), &spec, mtgp_gp::Parallelism::SEQUENTIAL, &mut |_| {}, &cancel);
             prop_assert!(
                 !matches!(
                     fit,

@@ -41,8 +41,12 @@ fn outputs(count: usize, tasks: usize, rows: usize) -> Vec<(String, Posterior)> 
                 .unwrap()
                 .posterior()
                 .unwrap();
-            post.predict(0, &[1.0, 1.0, 1.0], PredictOptions::default())
-                .unwrap();
+            post.predict(
+                post.task("load0").unwrap(),
+                &[1.0, 1.0, 1.0],
+                PredictOptions::default(),
+            )
+            .unwrap();
             (format!("cable{o}"), post)
         })
         .collect()
@@ -82,7 +86,7 @@ fn outputs_adapted_on_two_threads_equal_one_by_one_in_output_order() {
             let alone = adapt_output(name, post, &rows).unwrap();
             assert_eq!(got.model, alone.model);
             let at = [0.5, 1.5, 2.5];
-            let t = got.model.data().task_index(task).unwrap();
+            let t = got.posterior.task(task).unwrap();
             let p = got
                 .posterior
                 .predict(t, &at, PredictOptions::default())

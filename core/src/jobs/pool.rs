@@ -8,6 +8,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
+use mtgp_gp::Parallelism;
 use mtgp_store::{Store, StoreError};
 
 use super::owner;
@@ -19,6 +20,7 @@ use super::worker::{Outcome, Worker, WorkerSettings};
 pub async fn start_pool(
     store: &Store,
     settings: WorkerSettings,
+    parallelism: Parallelism,
     n: usize,
 ) -> Result<WorkerPool, StoreError> {
     let me = owner::new_owner();
@@ -31,6 +33,7 @@ pub async fn start_pool(
         store.clone(),
         tokio::runtime::Handle::current(),
         settings,
+        parallelism,
         me,
     );
     Ok(WorkerPool::start(worker, n))

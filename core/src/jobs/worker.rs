@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use mtgp_gp::{GpError, Progress};
+use mtgp_gp::{GpError, Parallelism, Progress};
 use tokio::runtime::Handle;
 
 use mtgp_store::jobs::{ClaimedJob, Completion};
@@ -77,6 +77,7 @@ pub struct Worker {
     pub(super) store: Store,
     pub(super) runtime: Handle,
     pub(super) settings: WorkerSettings,
+    parallelism: Parallelism,
     pub(super) owner: String,
     pub(super) shutdown: Arc<AtomicBool>,
 }
@@ -93,12 +94,20 @@ struct Running {
 }
 
 impl Worker {
-    /// A worker on `store`, using `runtime` for database calls and heartbeats.
-    pub fn new(store: Store, runtime: Handle, settings: WorkerSettings, owner: String) -> Self {
+    /// A worker on `store`, using `runtime` for database calls and heartbeats, fitting with
+    /// `parallelism`.
+    pub fn new(
+        store: Store,
+        runtime: Handle,
+        settings: WorkerSettings,
+        parallelism: Parallelism,
+        owner: String,
+    ) -> Self {
         Self {
             store,
             runtime,
             settings,
+            parallelism,
             owner,
             shutdown: Arc::new(AtomicBool::new(false)),
         }
@@ -160,6 +169,7 @@ impl Worker {
             mtgp_gp::fit(
                 problem.data,
                 &problem.spec,
+                self.parallelism,
                 &mut |p: &Progress| {
                     if let Ok(mut slot) = running.progress.lock() {
                         *slot = Some(p.clone());

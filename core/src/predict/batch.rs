@@ -3,7 +3,7 @@
 //! A small prediction is bound by memory bandwidth: each reads every output's whole Cholesky
 //! factor for a handful of right-hand sides. Stacking the points of concurrent requests reads the
 //! factor once per batch instead of once per request. The math is per point (one column of
-//! `L⁻¹K*` each, DESIGN §1), so a point's mean and variances do not depend on its batch.
+//! `L⁻¹K*` each, docs/design.md §1.3), so a point's mean and variances do not depend on its batch.
 //!
 //! Per model id, the first request finding no batch running becomes the leader: it runs on the
 //! blocking pool, detached from its request (a client hanging up never stalls the queue), and
@@ -15,7 +15,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
-use mtgp_gp::{GpError, Posterior, PredictOptions, Prediction};
+use mtgp_gp::{GpError, HelperThread, Posterior, PredictOptions, Prediction, TaskId};
 use tokio::sync::oneshot;
 
 use super::Predictions;
@@ -29,15 +29,15 @@ type Answer = CoreResult<Predictions>;
 
 /// Whether a prediction joins a batch: not one with the full covariance (each request has its
 /// own), and not one larger than a batch.
-pub(super) fn fits(model: &LoadedModel, points: &[f64], options: PredictOptions) -> bool {
+pub(super) fn fits(model: &LoadedModel, points: &[f64], full_covariance: bool) -> bool {
     let dim = model.inputs().len().max(1);
-    !options.full_covariance && points.len() / dim <= MAX_BATCH_POINTS
+    !full_covariance && points.len() / dim <= MAX_BATCH_POINTS
 }
 
 /// One waiting request.
 struct Job {
     model: Arc<LoadedModel>,
-    task: usize,
+    task: TaskId,
     points: Vec<f64>,
     reply: oneshot::Sender<Answer>,
 }
@@ -45,6 +45,8 @@ struct Job {
 /// The batching queues of every model with a batch running, and what they did.
 #[derive(Default)]
 pub struct Batcher {
+    /// Reads half of a one-output model's factor (see [`super::split`]).
+    helper: Option<Arc<HelperThread>>,
     /// A model id is present exactly while its leader runs.
     queues: Mutex<HashMap<String, Vec<Job>>>,
     /// Held for writing, keeps leaders from draining (lets a test queue requests first).
@@ -54,12 +56,20 @@ pub struct Batcher {
 }
 
 impl Batcher {
+    /// A batcher whose one-output batches read the factor with `helper`.
+    pub(super) fn new(helper: Option<Arc<HelperThread>>) -> Self {
+        Self {
+            helper,
+            ..Self::default()
+        }
+    }
+
     /// Predicts `points` (row-major) of task `task` for every output of `model`, batched with
     /// concurrent requests of the same model (the request must [`fits`] a batch).
     pub(super) async fn predict(
         self: &Arc<Self>,
         model: Arc<LoadedModel>,
-        task: usize,
+        task: TaskId,
         points: Vec<f64>,
     ) -> Answer {
         let (reply, answer) = oneshot::channel();
@@ -111,7 +121,7 @@ impl Batcher {
             self.batches.fetch_add(1, Ordering::Relaxed);
             self.largest.fetch_max(batch.len(), Ordering::Relaxed);
             metrics::histogram!("mtgp_predict_batch_size").record(batch.len() as f64);
-            solve(batch);
+            solve(batch, self.helper.as_deref());
         }
     }
 
@@ -155,7 +165,7 @@ fn take_batch(queue: &mut Vec<Job>) -> Vec<Job> {
 }
 
 /// Answers every job of `batch`: one `Posterior::predict` per (model, task) group and output.
-fn solve(batch: Vec<Job>) {
+fn solve(batch: Vec<Job>, helper: Option<&HelperThread>) {
     let mut groups: Vec<Vec<Job>> = Vec::new();
     for job in batch {
         match groups
@@ -168,7 +178,8 @@ fn solve(batch: Vec<Job>) {
     }
     for group in groups {
         // A panic answers the group with errors rather than leaving it waiting forever.
-        let answers = catch_unwind(AssertUnwindSafe(|| solve_group(&group))).unwrap_or_default();
+        let answers =
+            catch_unwind(AssertUnwindSafe(|| solve_group(&group, helper))).unwrap_or_default();
         let mut answers = answers.into_iter();
         for job in group {
             // A receiver gone means the client hung up; nothing to do.
@@ -182,7 +193,7 @@ fn solve(batch: Vec<Job>) {
 }
 
 /// The answers of a group of jobs sharing a model and task, in order.
-fn solve_group(group: &[Job]) -> Vec<Answer> {
+fn solve_group(group: &[Job], helper: Option<&HelperThread>) -> Vec<Answer> {
     let model = &group[0].model;
     let stacked: Vec<f64> = group
         .iter()
@@ -193,7 +204,7 @@ fn solve_group(group: &[Job]) -> Vec<Answer> {
     // Each output's solve reads its own factor: two threads read two factors at once.
     let (first, second) = model.outputs().split_at(model.outputs().len() / 2);
     let options = PredictOptions {
-        concurrent: !first.is_empty(),
+        split: super::split(helper, !first.is_empty()),
         ..PredictOptions::default()
     };
     let predict = |outputs: &[(String, Posterior)]| -> Vec<Result<Prediction, GpError>> {

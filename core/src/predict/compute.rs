@@ -1,18 +1,18 @@
 //! The predictions of every output of a loaded model, on the calling thread (call it off the
 //! runtime).
 
-use mtgp_gp::PredictOptions;
+use mtgp_gp::{PredictOptions, TaskId};
 
 use super::Predictions;
 use crate::CoreResult;
 use crate::loaded::LoadedModel;
 
-/// Task `task` (an index every output shares) at row-major `points`.
+/// Task `task` (every output shares its id) at row-major `points`.
 pub(super) fn known(
     model: &LoadedModel,
-    task: usize,
+    task: TaskId,
     points: &[f64],
-    options: PredictOptions,
+    options: PredictOptions<'_>,
 ) -> CoreResult<Predictions> {
     model
         .outputs()
@@ -26,7 +26,7 @@ pub(super) fn unseen(
     model: &LoadedModel,
     attributes: &[f64],
     points: &[f64],
-    options: PredictOptions,
+    options: PredictOptions<'_>,
 ) -> CoreResult<Predictions> {
     model
         .outputs()

@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use anyhow::anyhow;
-use mtgp_gp::{FittedModel, PredictOptions};
+use mtgp_gp::{FittedModel, Parallelism, PredictOptions};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -148,10 +148,13 @@ pub(super) fn posterior_figure(
     root.fill(&WHITE).map_err(plot_error)?;
     let areas = root.split_evenly((rows, columns));
     for ((previous, model), area) in panels.into_iter().zip(areas.iter()) {
-        let task = model.data().task_count() - 1;
+        let task = &model.data().task_names()[model.data().task_count() - 1];
         let prediction = model
-            .posterior()
-            .and_then(|p| p.predict(task, &view.inputs, PredictOptions::default()))
+            .posterior_with(Parallelism::rayon(2, 700))
+            .and_then(|p| {
+                let t = p.task(task).expect("the model's own task");
+                p.predict(t, &view.inputs, PredictOptions::default())
+            })
             .map_err(|e| anyhow!("predicting the new task: {e}"))?;
         let sd2: Vec<f64> = prediction
             .noisy_variance

@@ -53,12 +53,12 @@ fn model(id: &str) -> Arc<LoadedModel> {
     )
 }
 
-/// Request `i`: task `i % 2`, `1 + i % 4` points.
-fn request(i: usize) -> (usize, Vec<f64>) {
+/// Request `i`: task `i % 2` (of `model`), `1 + i % 4` points.
+fn request(model: &LoadedModel, i: usize) -> (TaskId, Vec<f64>) {
     let points = (0..2 * (1 + i % 4))
         .map(|k| ((i * 13 + k * 7) % 29) as f64 / 29.0 - 0.1)
         .collect();
-    (i % 2, points)
+    (model.task(["a", "b"][i % 2]).unwrap(), points)
 }
 
 fn assert_close(a: &[f64], b: &[f64]) {
@@ -79,7 +79,7 @@ async fn concurrent_requests_share_a_batch_and_match_single_predictions() {
     for i in 0..32 {
         let (batcher, model) = (batcher.clone(), model.clone());
         waiting.spawn(async move {
-            let (task, points) = request(i);
+            let (task, points) = request(&model, i);
             let answer = batcher.predict(model, task, points).await;
             (i, answer)
         });
@@ -93,7 +93,7 @@ async fn concurrent_requests_share_a_batch_and_match_single_predictions() {
     while let Some(joined) = waiting.join_next().await {
         let (i, answer) = joined.unwrap();
         let answer = answer.unwrap();
-        let (task, points) = request(i);
+        let (task, points) = request(&model, i);
         assert_eq!(answer.len(), 2);
         for ((name, batched), (expected_name, post)) in answer.iter().zip(model.outputs()) {
             let single = post
@@ -125,13 +125,13 @@ async fn concurrent_requests_share_a_batch_and_match_single_predictions() {
 #[test]
 fn full_covariance_and_large_requests_bypass_the_queue() {
     let model = model("m");
-    let (task, points) = request(3);
-    assert!(fits(&model, &points, PredictOptions::default()));
+    let (task, points) = request(&model, 3);
+    assert!(fits(&model, &points, false));
     let options = PredictOptions {
         full_covariance: true,
         ..PredictOptions::default()
     };
-    assert!(!fits(&model, &points, options));
+    assert!(!fits(&model, &points, true));
     let answer = super::super::compute::known(&model, task, &points, options).unwrap();
     let single = model.outputs()[0]
         .1
@@ -144,9 +144,10 @@ fn full_covariance_and_large_requests_bypass_the_queue() {
     let large: Vec<f64> = (0..2 * (MAX_BATCH_POINTS + 1))
         .map(|k| (k % 17) as f64 / 17.0)
         .collect();
-    assert!(!fits(&model, &large, PredictOptions::default()));
+    assert!(!fits(&model, &large, false));
+    let a = model.task("a").unwrap();
     let answer =
-        super::super::compute::known(&model, 0, &large, PredictOptions::default()).unwrap();
+        super::super::compute::known(&model, a, &large, PredictOptions::default()).unwrap();
     assert_eq!(answer[1].1.mean.len(), MAX_BATCH_POINTS + 1);
 }
 
@@ -155,7 +156,7 @@ fn a_batch_stops_at_the_point_cap_but_takes_at_least_one_request() {
     let model = model("m");
     let job = |p: usize| Job {
         model: model.clone(),
-        task: 0,
+        task: model.task("a").unwrap(),
         points: vec![0.5; 2 * p],
         reply: oneshot::channel().0,
     };
