@@ -1,13 +1,12 @@
 //! The process computes with subnormal numbers flushed to zero (flush-to-zero and
 //! denormals-are-zero on x86, flush-to-zero on aarch64).
 //!
-//! Why: a fit that drives a length scale far below the spacing of its inputs (the inverse
-//! direction of the `big` experiment ends at 1.1 mm on an input spanning 117 mm) produces kernel
+//! Why: a fit that drives a length scale far below the spacing of its inputs produces kernel
 //! values, factor entries and gradient products between 1e-308 and 1e-324, and x86 cores compute
-//! each of those through a microcode assist that costs about a hundred cycles. Such a fit made the
-//! same 121 evaluations and ended at the same hyperparameters in 15.5 s flushed against 97.6 s
-//! with IEEE subnormals. Only values below 2.2e-308 in magnitude change, against a noise variance
-//! that is at least 1e-10 of the outputs' variance (the bound of `mtgp_gp::params`).
+//! each of those through a microcode assist that costs about a hundred cycles, which made such a
+//! fit several times slower (docs/performance.md). Only values below 2.2e-308 in magnitude change,
+//! against a noise variance that is at least 1e-10 of the outputs' variance (its lower bound,
+//! docs/design.md §1.6).
 //!
 //! The mode is a property of each thread, and a new thread starts in its creator's: `main` sets
 //! it before any thread exists, so every thread of the process (the async runtime's, the training
