@@ -7,13 +7,16 @@ WORKDIR /src
 # Dependencies first, so source edits don't rebuild them.
 COPY Cargo.toml Cargo.lock ./
 COPY gp/Cargo.toml gp/Cargo.toml
-RUN mkdir -p src gp/src gp/benches \
+COPY plot/Cargo.toml plot/Cargo.toml
+COPY lab/Cargo.toml lab/Cargo.toml
+RUN mkdir -p src gp/src gp/benches plot/src lab/src \
  && echo 'fn main() {}' > src/main.rs && echo '' > src/lib.rs \
+ && echo '' > plot/src/lib.rs && echo '' > lab/src/lib.rs \
  && echo '' > gp/src/lib.rs && echo 'fn main() {}' > gp/benches/objective.rs \
  && echo 'fn main() {}' > gp/benches/model.rs \
  && cargo build --release --locked --bin mtgp || true
 COPY . .
-RUN touch src/main.rs src/lib.rs gp/src/lib.rs \
+RUN touch src/main.rs src/lib.rs gp/src/lib.rs plot/src/lib.rs lab/src/lib.rs \
  && cargo build --release --locked --bin mtgp \
  && strip target/release/mtgp
 

@@ -1,14 +1,13 @@
 //! mtgp: learns one multi-task Gaussian process model of a compliant robot across the loads it
 //! lifts, trains it in durable background jobs, and serves predictions with variances over HTTP.
 
+pub mod cli;
 pub mod config;
 pub mod dashboard;
-pub mod experiment;
 pub mod float_mode;
 pub mod http;
 pub mod jobs;
 pub mod service;
-pub mod sim;
 pub mod store;
 pub mod telemetry;
 pub mod token_cli;

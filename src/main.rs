@@ -20,9 +20,9 @@ enum Command {
     /// Run training workers only (no HTTP) against the database a `serve` uses.
     Worker(mtgp::config::WorkerArgs),
     /// Write a simulated data set of the compliant trunk as CSV.
-    Simulate(mtgp::sim::cli::SimulateArgs),
+    Simulate(mtgp::cli::simulate::SimulateArgs),
     /// Run the thesis's evaluation protocol offline on the simulator.
-    Experiment(mtgp::experiment::ExperimentArgs),
+    Experiment(mtgp::cli::experiment::ExperimentArgs),
     /// Create, list and revoke the API's bearer tokens.
     Token(mtgp::token_cli::TokenArgs),
 }
@@ -36,8 +36,8 @@ fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Serve(args) => mtgp::serve_from_args(args),
         Command::Worker(args) => mtgp::worker_from_args(args),
-        Command::Simulate(args) => mtgp::sim::cli::run(args),
-        Command::Experiment(args) => mtgp::experiment::run(args),
+        Command::Simulate(args) => mtgp_lab::sim::write_csv(&args.into()),
+        Command::Experiment(args) => mtgp_lab::experiment::run(&args.into()),
         Command::Token(args) => mtgp::token_cli::run(args),
     }
 }

@@ -6,10 +6,6 @@ use std::collections::HashMap;
 
 use mtgp_gp::{ModelKind, Posterior, PredictOptions, TrainingData};
 
-use super::plots::{
-    BandPlot, BandSeries, FeaturesPlot, PlotError, SimilarityPlot, TaskFeatures, band_svg,
-    features_svg, similarity_svg,
-};
 use super::query::{
     BandQuery, PlotQuery, QueryError, axis_label, band_title, resolve_band_slice, resolve_output,
     resolve_tasks,
@@ -17,6 +13,10 @@ use super::query::{
 use crate::service::cache::LoadedModel;
 use crate::service::predict::predict_points;
 use crate::service::{Service, ServiceError, ServiceResult, blocking};
+use mtgp_plot::{
+    BandPlot, BandSeries, FeaturesPlot, PlotError, SimilarityPlot, TaskFeatures, band_svg,
+    features_svg, similarity_svg,
+};
 
 /// A query parameter the plot cannot take: a 422 naming it.
 fn invalid(e: QueryError) -> ServiceError {

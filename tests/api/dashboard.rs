@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
-use mtgp::dashboard::plots::palette::hex;
-use mtgp::dashboard::plots::{AXIS_PADDING, FRAME_COLOUR};
+use mtgp_plot::palette::hex;
+use mtgp_plot::{AXIS_PADDING, FRAME_COLOUR};
 use roxmltree::{Document, Node};
 use serde_json::{Value, json};
 

@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 
 use super::{QueryError, bad};
-use crate::dashboard::plots::PlotSize;
+use mtgp_plot::PlotSize;
 
 /// Grid size when `grid` is not given.
 pub const DEFAULT_GRID: usize = 100;

@@ -1,5 +1,5 @@
 use super::*;
-use crate::dashboard::plots::PlotSize;
+use mtgp_plot::PlotSize;
 
 fn pairs(q: &str) -> Vec<(String, String)> {
     q.split('&')

@@ -271,3 +271,6 @@ fn legend_entries(plot: &BandPlot) -> Vec<LegendEntry> {
     }
     entries
 }
+
+#[cfg(test)]
+mod tests;

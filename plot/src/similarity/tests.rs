@@ -1,6 +1,6 @@
-use super::svg::{elements, frame, num, parse, texts};
-use crate::dashboard::plots::palette::{hex, viridis};
-use crate::dashboard::plots::{MAX_TASKS_WITH_VALUES, PlotSize, SimilarityPlot, similarity_svg};
+use crate::palette::{hex, viridis};
+use crate::svg_reading::{elements, frame, num, parse, texts};
+use crate::{MAX_TASKS_WITH_VALUES, PlotSize, SimilarityPlot, similarity_svg};
 
 /// The features kernel exp(-½ (φ_p − φ_q)²) for 1-D features φ_p = p / 2: 1 on the diagonal,
 /// falling off the diagonal, every entry in (0, 1].

@@ -10,6 +10,7 @@ use mtgp_gp::{
     TaskSimilarity, TrainingData,
 };
 
+use crate::UnknownName;
 use crate::sim::{self, Preset, Row, SimParams};
 
 /// The new task, g.
@@ -22,7 +23,7 @@ pub const AMOUNTS_PCT: [u32; 5] = [5, 10, 20, 70, 90];
 pub const VALIDATION_FRACTION: f64 = 0.25;
 
 /// Which map is learned.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Direction {
     /// Cable 4 from the pressures (p1 for `small`, p1..p3 for `big`).
     Forward,
@@ -31,12 +32,45 @@ pub enum Direction {
 }
 
 impl Direction {
-    /// Its name in `results.csv`.
+    /// Both directions, in the order the command line lists them.
+    pub const ALL: [Direction; 2] = [Direction::Forward, Direction::Inverse];
+
+    /// Its name in `results.csv` and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Direction::Forward => "forward",
             Direction::Inverse => "inverse",
         }
+    }
+
+    /// What is learned from what, in one line (the command line's help for the name).
+    pub fn about(self) -> &'static str {
+        match self {
+            Direction::Forward => "Cable 4 from the pressures (p1 for `small`, p1..p3 for `big`)",
+            Direction::Inverse => {
+                "Pressure p1 from cable 4 (`small`) or from the proximal cables c1..c3 (`big`)"
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for Direction {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Direction {
+    type Err = UnknownName;
+
+    /// The direction of that [`Direction::name`].
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        Direction::ALL
+            .into_iter()
+            .find(|d| d.name() == name)
+            .ok_or_else(|| {
+                UnknownName::new("direction", name, &Direction::ALL.map(Direction::name))
+            })
     }
 }
 

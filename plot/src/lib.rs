@@ -1,10 +1,14 @@
-//! Server-side SVG plots of a trained model, drawn with plotters' SVG backend (text becomes
-//! `<text font-family="sans-serif">`, so no font files are needed).
+//! SVG plots of multi-task Gaussian process models and of the data they learn from, drawn with
+//! plotters' SVG backend (text becomes `<text font-family="sans-serif">`, so no font files are
+//! needed). The dashboard serves them and the experiment report writes them, so a figure of one
+//! kind looks the same wherever it appears.
 //!
 //! Each plot is a pure function from a plain input struct (`Vec<f64>` and `String` only) to an
 //! SVG document with a fixed `viewBox="0 0 width height"`. Invalid input — NaN, mismatched
 //! lengths, empty lists — is a [`PlotError`], never a panic. Colours are colour-blind safe: the
 //! Okabe–Ito palette for series, viridis for the heat map ([`palette`]).
+
+#![warn(missing_docs)]
 
 mod band;
 mod common;
@@ -19,5 +23,7 @@ pub use error_lines::{ErrorLinesPlot, ErrorSeries, error_lines_svg};
 pub use features::{FeaturesPlot, TaskFeatures, features_svg};
 pub use similarity::{MAX_TASKS_WITH_VALUES, SimilarityPlot, similarity_svg};
 
+#[cfg(test)]
+mod svg_reading;
 #[cfg(test)]
 mod tests;

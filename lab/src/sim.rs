@@ -55,11 +55,11 @@
 //! Determinism: [`dataset`] draws each task's noise from its own `StdRng` seeded from the seed and
 //! the load, so equal seeds give bit-identical data.
 
-pub mod cli;
 pub mod csv;
 pub mod dataset;
 pub mod kinematics;
 pub mod params;
+mod simulate;
 pub mod trunk;
 
 #[cfg(test)]
@@ -67,6 +67,7 @@ mod tests;
 
 pub use dataset::{DEFAULT_LOADS, MAX_LOAD_G, Preset, Row, dataset, dataset_with, task_name};
 pub use params::{SectionParams, SimParams};
+pub use simulate::{Settings, write_csv};
 pub use trunk::{Cables, Equilibrium, Play, Pressures, Trunk};
 
 /// What can go wrong in the simulator.

@@ -186,3 +186,6 @@ fn draw_colour_bar(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

@@ -37,7 +37,7 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// The whole protocol of issue 3 §3.
+    /// The whole protocol of the thesis (§3), with the default optimizer budget.
     pub fn full(preset: Preset, direction: Direction, repeats: usize, seed: u64) -> Self {
         Self {
             preset,
@@ -47,8 +47,8 @@ impl Plan {
             previous: (0..=5).collect(),
             repeats,
             seed,
-            restarts: 10,
-            max_iterations: 200,
+            restarts: super::DEFAULT_RESTARTS,
+            max_iterations: super::DEFAULT_MAX_ITERATIONS,
             threads: std::thread::available_parallelism().map_or(1, usize::from),
         }
     }

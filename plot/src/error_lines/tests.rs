@@ -1,6 +1,6 @@
-use super::svg::{elements, frame, num, parse, points, texts, to_pixel};
-use crate::dashboard::plots::palette::{hex, series_colour};
-use crate::dashboard::plots::{ErrorLinesPlot, ErrorSeries, PlotSize, error_lines_svg};
+use crate::palette::{hex, series_colour};
+use crate::svg_reading::{elements, frame, num, parse, points, texts, to_pixel};
+use crate::{ErrorLinesPlot, ErrorSeries, PlotSize, error_lines_svg};
 
 /// nLL against previously seen tasks (0..=4) for two shares of new-task data.
 fn fig_3_8() -> ErrorLinesPlot {

@@ -2,8 +2,8 @@
 
 use roxmltree::{Document, Node};
 
-use crate::dashboard::plots::FRAME_COLOUR;
-use crate::dashboard::plots::palette::hex;
+use crate::FRAME_COLOUR;
+use crate::palette::hex;
 
 /// Parses the document, failing the test when it is not well-formed XML.
 pub fn parse(svg: &str) -> Document<'_> {

@@ -1,7 +1,7 @@
 //! Inputs at the edges: the smallest size, huge and tiny magnitudes.
 
-use super::svg::{parse, view_box};
-use crate::dashboard::plots::*;
+use crate::svg_reading::{parse, view_box};
+use crate::*;
 
 fn band(grid: Vec<f64>, mean: Vec<f64>, variance: Vec<f64>, size: PlotSize) -> BandPlot {
     BandPlot {

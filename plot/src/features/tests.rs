@@ -1,6 +1,6 @@
-use super::svg::{elements, frame, num, parse, texts, view_box};
-use crate::dashboard::plots::palette::{hex, series_colour};
-use crate::dashboard::plots::{FeaturesPlot, PlotSize, TaskFeatures, features_svg};
+use crate::palette::{hex, series_colour};
+use crate::svg_reading::{elements, frame, num, parse, texts, view_box};
+use crate::{FeaturesPlot, PlotSize, TaskFeatures, features_svg};
 
 fn plot(features: &[(&str, Vec<f64>)]) -> FeaturesPlot {
     FeaturesPlot {

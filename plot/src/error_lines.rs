@@ -100,3 +100,6 @@ pub fn error_lines_svg(plot: &ErrorLinesPlot) -> Result<String, PlotError> {
         Ok(())
     })
 }
+
+#[cfg(test)]
+mod tests;

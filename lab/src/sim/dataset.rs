@@ -6,6 +6,7 @@ use rand::rngs::StdRng;
 use super::SimError;
 use super::params::SimParams;
 use super::trunk::{Cables, Pressures, Trunk};
+use crate::UnknownName;
 
 /// The thesis's loads, g.
 pub const DEFAULT_LOADS: [u32; 6] = [0, 78, 200, 300, 430, 600];
@@ -13,7 +14,7 @@ pub const DEFAULT_LOADS: [u32; 6] = [0, 78, 200, 300, 430, 600];
 pub const MAX_LOAD_G: u32 = 600;
 
 /// Which pressures are swept.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Preset {
     /// Chamber 1 from 0 to 1.5 bar in steps of 0.03 (51 rows per load), chambers 2–3 at 1.5, 4–6 at 0.
     Small,
@@ -22,11 +23,26 @@ pub enum Preset {
 }
 
 impl Preset {
+    /// Every preset, in the order the command line lists them.
+    pub const ALL: [Preset; 2] = [Preset::Small, Preset::Big];
+
     /// Its name on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Preset::Small => "small",
             Preset::Big => "big",
+        }
+    }
+
+    /// What it sweeps, in one line (the command line's help for the name).
+    pub fn about(self) -> &'static str {
+        match self {
+            Preset::Small => {
+                "Chamber 1 from 0 to 1.5 bar in steps of 0.03 (51 rows per load), chambers 2–3 at 1.5, 4–6 at 0"
+            }
+            Preset::Big => {
+                "Chambers 1–3 each from 0 to 1.5 bar in steps of 0.3 (216 rows per load), 4–6 at 0"
+            }
         }
     }
 
@@ -59,6 +75,24 @@ impl Preset {
             Preset::Small => 51,
             Preset::Big => 216,
         }
+    }
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Preset {
+    type Err = UnknownName;
+
+    /// The preset of that [`Preset::name`].
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| UnknownName::new("preset", name, &Preset::ALL.map(Preset::name)))
     }
 }
 

@@ -1,6 +1,6 @@
-use super::svg::{elements, frame, num, parse, points, texts, to_pixel, view_box};
-use crate::dashboard::plots::palette::{hex, series_colour};
-use crate::dashboard::plots::{
+use crate::palette::{hex, series_colour};
+use crate::svg_reading::{elements, frame, num, parse, points, texts, to_pixel, view_box};
+use crate::{
     BAND_OPACITY, BandPlot, BandSeries, NEW_TASK_RADIUS, PlotError, PlotSize, TRAIN_RADIUS,
     band_svg,
 };

@@ -149,3 +149,6 @@ fn equal_aspect(
     };
     (around(x, width_px), around(y, height_px))
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,6 +1,5 @@
 //! The protocol's bookkeeping, the output files, and the thesis's central finding on the simulator.
 
-use clap::Parser;
 use indicatif::ProgressBar;
 
 use super::protocol::{AMOUNTS_PCT, NEW_TASK_G};
@@ -77,63 +76,6 @@ fn independent_is_fitted_once_per_amount_under_zero_previous_tasks() {
     assert_eq!(features, 5 * 6 * 2);
 }
 
-#[derive(Parser)]
-struct Command {
-    #[command(flatten)]
-    args: ExperimentArgs,
-}
-
-#[test]
-fn flags_build_the_plan_and_bad_ones_are_errors() {
-    let parse = |flags: &[&str]| {
-        Command::try_parse_from(std::iter::once("experiment").chain(flags.iter().copied()))
-            .map(|c| c.args)
-    };
-    let args = parse(&["--preset", "small", "--repeats", "3", "--quiet"]).unwrap();
-    let plan = args.plan().unwrap();
-    assert_eq!((plan.repeats, plan.direction), (3, Direction::Forward));
-    assert_eq!(plan.methods.len(), 6);
-    let inverse = parse(&["--preset", "small", "--direction", "inverse"]).unwrap();
-    assert_eq!(
-        inverse.plan().unwrap().methods,
-        [Method::InvInv, Method::FwdInv, Method::Independent]
-    );
-    let big_inverse = parse(&["--preset", "big", "--direction", "inverse"]).unwrap();
-    let problem = Problem::new(Preset::Big, 0).unwrap();
-    assert_eq!(problem.dim(big_inverse.plan().unwrap().direction), 3);
-    assert!(parse(&["--preset", "small", "--repeats", "0"]).is_err());
-    let subset = parse(&[
-        "--preset",
-        "big",
-        "--methods",
-        "mtgp-features-cv,independent",
-        "--amounts",
-        "5,90",
-        "--prev",
-        "0,5",
-    ])
-    .unwrap()
-    .plan()
-    .unwrap();
-    assert_eq!(subset.methods, [Method::FeaturesCv, Method::Independent]);
-    assert_eq!(
-        (subset.amounts_pct, subset.previous),
-        (vec![5, 90], vec![0, 5])
-    );
-    let wrong_method = parse(&["--preset", "small", "--methods", "inv-inv"]).unwrap();
-    assert!(
-        wrong_method
-            .plan()
-            .unwrap_err()
-            .to_string()
-            .contains("inv-inv")
-    );
-    assert!(parse(&["--preset", "small", "--prev", "6"]).is_err());
-    assert!(parse(&["--preset", "small", "--amounts", "0"]).is_err());
-    assert!(parse(&["--preset", "small", "--direction", "sideways"]).is_err());
-    assert!(parse(&[]).is_err());
-}
-
 #[test]
 fn a_small_run_writes_the_csv_the_tables_and_the_figures() {
     let plan = Plan {
@@ -199,12 +141,6 @@ fn a_small_run_writes_the_csv_the_tables_and_the_figures() {
     assert!(md.contains(&format!("{mean:.3} ±")));
 }
 
-fn experiment(flags: &[&str]) -> anyhow::Result<()> {
-    let args =
-        Command::try_parse_from(std::iter::once("experiment").chain(flags.iter().copied()))?.args;
-    run(args)
-}
-
 fn csv_rows(dir: &std::path::Path) -> Vec<String> {
     std::fs::read_to_string(dir.join("results.csv"))
         .unwrap()
@@ -217,37 +153,27 @@ fn csv_rows(dir: &std::path::Path) -> Vec<String> {
 #[test]
 fn resuming_keeps_every_recorded_fit_and_adds_only_the_missing_ones() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().to_str().unwrap();
-    let flags = |repeats: &'static str| {
-        vec![
-            "--preset",
-            "small",
-            "--methods",
-            "independent,mtgp-features-cv",
-            "--amounts",
-            "20",
-            "--prev",
-            "0,1",
-            "--restarts",
-            "1",
-            "--max-iterations",
-            "20",
-            "--quiet",
-            "--threads",
-            "1",
-            "--repeats",
-            repeats,
-            "--out",
-            out,
-        ]
+    let settings = |repeats: usize| Settings {
+        methods: Some(vec!["independent".into(), "mtgp-features-cv".into()]),
+        amounts: Some(vec![20]),
+        previous: Some(vec![0, 1]),
+        restarts: 1,
+        max_iterations: 20,
+        quiet: true,
+        threads: Some(1),
+        repeats,
+        out: dir.path().to_owned(),
+        ..Settings::new(Preset::Small)
     };
-    experiment(&flags("1")).unwrap();
+    run(&settings(1)).unwrap();
     let first = csv_rows(dir.path());
     // independent once, features under 0 and 1 previously seen tasks.
     assert_eq!(first.len(), 3);
-    let mut more = flags("2");
-    more.push("--resume");
-    experiment(&more).unwrap();
+    let more = Settings {
+        resume: true,
+        ..settings(2)
+    };
+    run(&more).unwrap();
     let second = csv_rows(dir.path());
     assert_eq!(second.len(), 6);
     // The independent fit of repeat 0 is not one a figure needs, so it is reused as recorded,
@@ -265,44 +191,33 @@ fn resuming_keeps_every_recorded_fit_and_adds_only_the_missing_ones() {
             .any(|r| r.starts_with("forward,independent,20,0,1,"))
     );
     // Another setting cannot be resumed into the same directory.
-    let mut other = flags("2");
-    other.extend(["--resume", "--seed", "5"]);
-    let refused = experiment(&other).unwrap_err().to_string();
+    let other = Settings {
+        resume: true,
+        seed: 5,
+        ..settings(2)
+    };
+    let refused = run(&other).unwrap_err().to_string();
     assert!(refused.contains("seed=5"), "{refused}");
     assert_eq!(csv_rows(dir.path()), second);
 }
 
 #[test]
 fn big_runs_draw_the_posterior_along_a_slice_in_both_directions() {
-    for direction in ["forward", "inverse"] {
+    for direction in Direction::ALL {
         let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().to_str().unwrap();
-        let featured = if direction == "forward" {
-            "mtgp-features-cv"
-        } else {
-            "inv-inv"
-        };
-        experiment(&[
-            "--preset",
-            "big",
-            "--direction",
+        let featured = figures::featured(direction).name();
+        run(&Settings {
             direction,
-            "--methods",
-            featured,
-            "--amounts",
-            "5",
-            "--prev",
-            "1",
-            "--repeats",
-            "1",
-            "--restarts",
-            "1",
-            "--max-iterations",
-            "15",
-            "--quiet",
-            "--out",
-            out,
-        ])
+            methods: Some(vec![featured.to_owned()]),
+            amounts: Some(vec![5]),
+            previous: Some(vec![1]),
+            repeats: 1,
+            restarts: 1,
+            max_iterations: 15,
+            quiet: true,
+            out: dir.path().to_owned(),
+            ..Settings::new(Preset::Big)
+        })
         .unwrap();
         let rows = csv_rows(dir.path());
         assert_eq!(rows.len(), 1, "{rows:?}");

@@ -1,0 +1,30 @@
+//! The laboratory of mtgp: a seeded simulator of the compliant pneumatic trunk ([`sim`], behind
+//! `mtgp simulate`) and the thesis's evaluation protocol run offline on it ([`experiment`], behind
+//! `mtgp experiment`) — M. M. Smyk, *Learning Generalizable Models for Compliant Robots*,
+//! Bachelor's thesis, TU Darmstadt, 2014.
+//!
+//! Plain settings in, files out: the command line that fills the settings lives in the `mtgp`
+//! binary.
+
+pub mod experiment;
+pub mod sim;
+
+/// A name that is none of a list's, e.g. a preset that does not exist.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} {name:?}; known: {known}")]
+pub struct UnknownName {
+    what: &'static str,
+    name: String,
+    known: String,
+}
+
+impl UnknownName {
+    /// `name` is not a `what`, whose names are `known`.
+    pub(crate) fn new(what: &'static str, name: &str, known: &[&str]) -> Self {
+        Self {
+            what,
+            name: name.to_owned(),
+            known: known.join(", "),
+        }
+    }
+}
