@@ -18,13 +18,23 @@ pub struct UnknownName {
     known: String,
 }
 
-impl UnknownName {
-    /// `name` is not a `what`, whose names are `known`.
-    pub(crate) fn new(what: &'static str, name: &str, known: &[&str]) -> Self {
-        Self {
+/// The value of `all` whose `name_of` is `name`, or an error naming `what` and the names known.
+pub(crate) fn by_name<T: Copy>(
+    what: &'static str,
+    all: &[T],
+    name_of: fn(T) -> &'static str,
+    name: &str,
+) -> Result<T, UnknownName> {
+    all.iter()
+        .copied()
+        .find(|&v| name_of(v) == name)
+        .ok_or_else(|| UnknownName {
             what,
             name: name.to_owned(),
-            known: known.join(", "),
-        }
-    }
+            known: all
+                .iter()
+                .map(|&v| name_of(v))
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
 }

@@ -1,9 +1,8 @@
-//! What every plot shares: the error type, the size, fonts, input checks, axis ranges, the SVG
-//! rendering wrapper and the legend column.
+//! What every plot shares: the error type, the size, fonts, input checks, axis ranges and the SVG
+//! rendering wrapper.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 use thiserror::Error;
 
 /// Why a plot could not be drawn. Every invalid input ends here; nothing panics.
@@ -39,6 +38,33 @@ pub enum PlotError {
     /// The drawing library failed (not expected with a string backend).
     #[error("drawing failed: {0}")]
     Draw(String),
+}
+
+impl PlotError {
+    /// The same error, its field named as one of a figure's panels: `panels[2].series[0].mean`.
+    pub(crate) fn in_panel(self, index: usize) -> Self {
+        let field = |field: String| format!("panels[{index}].{field}");
+        match self {
+            PlotError::TooFew { field: f, min } => PlotError::TooFew {
+                field: field(f),
+                min,
+            },
+            PlotError::LengthMismatch {
+                field: f,
+                expected,
+                got,
+            } => PlotError::LengthMismatch {
+                field: field(f),
+                expected,
+                got,
+            },
+            PlotError::NotFinite { field: f } => PlotError::NotFinite { field: field(f) },
+            PlotError::Invalid(message) => {
+                PlotError::Invalid(format!("panels[{index}]: {message}"))
+            }
+            PlotError::Draw(message) => PlotError::Draw(message),
+        }
+    }
 }
 
 impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
@@ -214,99 +240,4 @@ fn escape_xml(text: &str) -> String {
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
-}
-
-/// Splits off the title strip and, when `legend` is not empty, a right-hand legend column sized to
-/// its longest label. Returns (plot area, legend area).
-pub(crate) fn title_and_legend_areas<'a>(
-    root: &Area<'a>,
-    title: &str,
-    legend: &[LegendEntry],
-) -> Result<(Area<'a>, Option<Area<'a>>), PlotError> {
-    let body = root.titled(title, font(TITLE_PX))?;
-    if legend.is_empty() {
-        return Ok((body, None));
-    }
-    let (width, _) = body.dim_in_pixel();
-    let longest = legend
-        .iter()
-        .map(|e| text_width(&e.label, LEGEND_PX))
-        .fold(0.0, f64::max);
-    // max then min, not clamp: clamp panics when a narrow plot makes the bounds cross.
-    let legend_width = (longest + 48.0).max(90.0).min(0.4 * width as f64) as u32;
-    let (plot, legend_area) = body.split_horizontally(width.saturating_sub(legend_width));
-    Ok((plot, Some(legend_area)))
-}
-
-/// What a legend entry's small picture shows.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum Glyph {
-    /// A line, solid or dashed, optionally over a translucent band of the same colour.
-    Line {
-        colour: RGBColor,
-        width: u32,
-        dashed: bool,
-        band: bool,
-    },
-    /// A filled dot, optionally ringed in black (highlighted points).
-    Marker {
-        colour: RGBColor,
-        radius: i32,
-        ring: bool,
-    },
-}
-
-/// One legend row.
-#[derive(Debug, Clone)]
-pub(crate) struct LegendEntry {
-    pub label: String,
-    pub glyph: Glyph,
-}
-
-const LEGEND_ROW: i32 = 22;
-
-/// Draws the legend rows top-down into `area` (pixel coordinates of that area).
-pub(crate) fn draw_legend(area: &Area<'_>, entries: &[LegendEntry]) -> Result<(), PlotError> {
-    let style = font(LEGEND_PX)
-        .color(&BLACK)
-        .pos(Pos::new(HPos::Left, VPos::Center));
-    for (row, entry) in entries.iter().enumerate() {
-        let y = 24 + row as i32 * LEGEND_ROW;
-        let (x0, x1) = (8, 32);
-        match entry.glyph {
-            Glyph::Line {
-                colour,
-                width,
-                dashed,
-                band,
-            } => {
-                if band {
-                    area.draw(&Rectangle::new(
-                        [(x0, y - 7), (x1, y + 7)],
-                        colour.mix(BAND_OPACITY).filled(),
-                    ))?;
-                }
-                let stroke = colour.stroke_width(width);
-                if dashed {
-                    area.draw(&PathElement::new(vec![(x0, y), (x0 + 9, y)], stroke))?;
-                    area.draw(&PathElement::new(vec![(x1 - 9, y), (x1, y)], stroke))?;
-                } else {
-                    area.draw(&PathElement::new(vec![(x0, y), (x1, y)], stroke))?;
-                }
-            }
-            Glyph::Marker {
-                colour,
-                radius,
-                ring,
-            } => {
-                let centre = ((x0 + x1) / 2, y);
-                area.draw(&Circle::new(centre, radius, colour.filled()))?;
-                if ring {
-                    area.draw(&Circle::new(centre, radius, BLACK.stroke_width(2)))?;
-                }
-            }
-        }
-        area.draw(&Text::new(entry.label.clone(), (x1 + 8, y), style.clone()))?;
-    }
-    Ok(())
 }

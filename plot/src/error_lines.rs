@@ -1,27 +1,29 @@
 //! Error against a swept setting, one line per series (thesis Fig. 3.8: negative log-likelihood
-//! against the number of previously seen tasks, one line per share of new-task data). Used by the
-//! experiment report as well as the dashboard.
+//! against the number of previously seen tasks, one line per share of new-task data). The
+//! experiment report sets two of them, nLL and RMSE, side by side in an [`ErrorLinesFigure`].
 
-use plotters::prelude::*;
-
-use super::common::{
-    AXIS_DESC_PX, FRAME_COLOUR, Glyph, LegendEntry, PlotError, PlotSize, TICK_PX, check_finite,
-    check_len, check_min_len, draw_legend, font, min_max, padded_range, render,
-    title_and_legend_areas,
-};
+use super::common::{PlotError, PlotSize};
 use super::palette::series_colour;
+use super::xy::{self, Line, Lines};
 
 /// An error-lines plot.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ErrorLinesPlot {
     /// The caption.
     pub title: String,
-    /// The x axis description, e.g. `"previously seen tasks"`.
+    /// The x axis description, e.g. `"previously seen tasks"`. An x of whole numbers only gets
+    /// whole-number ticks.
     pub x_label: String,
     /// The y axis description, e.g. `"nLL on held-out rows"`.
     pub y_label: String,
     /// One line per series, in palette order.
     pub series: Vec<ErrorSeries>,
+    /// Clip the y axis above the bulk of the values, for a metric of which one value can be off by
+    /// orders of magnitude (the nLL of an overconfident fit): the axis spans at least this much
+    /// above the lowest value, the values above its end sit on the top edge as triangles labelled
+    /// with their value, and the y description says "(axis clipped)". `None`: the axis spans every
+    /// value.
+    pub clip_span: Option<f64>,
     /// Pixel size and viewBox.
     pub size: PlotSize,
 }
@@ -37,68 +39,54 @@ pub struct ErrorSeries {
     pub y: Vec<f64>,
 }
 
+/// Error-lines plots side by side in one SVG (the nLL and the RMSE of one method), with one
+/// legend for all.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ErrorLinesFigure {
+    /// The heading over the panels, also the document's accessible name.
+    pub title: String,
+    /// The panels, left to right, then top to bottom; all of one size.
+    pub panels: Vec<ErrorLinesPlot>,
+    /// Panels per row, at least 1.
+    pub columns: usize,
+}
+
 /// Radius of the marker drawn at every point, pixels.
 const MARKER_RADIUS: i32 = 4;
 
-/// Renders the error-lines plot as an SVG document.
-pub fn error_lines_svg(plot: &ErrorLinesPlot) -> Result<String, PlotError> {
-    check_min_len("series", plot.series.len(), 1)?;
-    for (i, s) in plot.series.iter().enumerate() {
-        check_min_len(&format!("series[{i}].x"), s.x.len(), 1)?;
-        check_len(&format!("series[{i}].y"), s.x.len(), s.y.len())?;
-        check_finite(&format!("series[{i}].x"), &s.x)?;
-        check_finite(&format!("series[{i}].y"), &s.y)?;
-    }
-    let all_x = plot.series.iter().flat_map(|s| s.x.iter().copied());
-    let all_y = plot.series.iter().flat_map(|s| s.y.iter().copied());
-    let (x_lo, x_hi) = min_max(all_x).map_or((0.0, 1.0), |(a, b)| padded_range(a, b));
-    let (y_lo, y_hi) = min_max(all_y).map_or((0.0, 1.0), |(a, b)| padded_range(a, b));
-    let legend: Vec<LegendEntry> = plot
-        .series
-        .iter()
-        .enumerate()
-        .map(|(i, s)| LegendEntry {
-            label: s.name.clone(),
-            glyph: Glyph::Line {
+fn lines(plot: &ErrorLinesPlot) -> Lines<'_> {
+    Lines {
+        kind: "error-lines",
+        title: &plot.title,
+        x_label: &plot.x_label,
+        y_label: &plot.y_label,
+        lines: plot
+            .series
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Line {
+                name: &s.name,
+                x: &s.x,
+                y: &s.y,
                 colour: series_colour(i),
                 width: 2,
-                dashed: false,
-                band: false,
-            },
-        })
-        .collect();
+                marker: MARKER_RADIUS,
+            })
+            .collect(),
+        clip_span: plot.clip_span,
+        size: plot.size,
+    }
+}
 
-    render(plot.size, "error-lines", &plot.title, |root| {
-        let (area, legend_area) = title_and_legend_areas(root, &plot.title, &legend)?;
-        let mut chart = ChartBuilder::on(&area)
-            .margin(12)
-            .x_label_area_size(48)
-            .y_label_area_size(68)
-            .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
-        chart
-            .configure_mesh()
-            .x_desc(plot.x_label.as_str())
-            .y_desc(plot.y_label.as_str())
-            .label_style(font(TICK_PX))
-            .axis_desc_style(font(AXIS_DESC_PX))
-            .light_line_style(RGBColor(0xF0, 0xF0, 0xF0))
-            .bold_line_style(RGBColor(0xDD, 0xDD, 0xDD))
-            .draw()?;
-        for (i, s) in plot.series.iter().enumerate() {
-            let colour = series_colour(i);
-            let points = || s.x.iter().copied().zip(s.y.iter().copied());
-            chart.draw_series(LineSeries::new(points(), colour.stroke_width(2)))?;
-            chart.draw_series(points().map(|p| Circle::new(p, MARKER_RADIUS, colour.filled())))?;
-        }
-        chart.draw_series(std::iter::once(Rectangle::new(
-            [(x_lo, y_lo), (x_hi, y_hi)],
-            FRAME_COLOUR.stroke_width(1),
-        )))?;
-        if let Some(legend_area) = legend_area {
-            draw_legend(&legend_area, &legend)?;
-        }
-        Ok(())
-    })
+/// Renders the error-lines plot as an SVG document.
+pub fn error_lines_svg(plot: &ErrorLinesPlot) -> Result<String, PlotError> {
+    xy::svg(&lines(plot))
+}
+
+/// Renders the panels of an error-lines figure as one SVG document.
+pub fn error_lines_figure_svg(figure: &ErrorLinesFigure) -> Result<String, PlotError> {
+    let panels: Vec<Lines<'_>> = figure.panels.iter().map(lines).collect();
+    xy::figure_svg(&figure.title, figure.columns, &panels)
 }
 
 #[cfg(test)]

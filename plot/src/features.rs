@@ -1,14 +1,16 @@
 //! The learned task features as a labelled scatter (thesis Fig. 3.4): tasks that lie close
-//! together are similar under the features kernel `k_t(p,q) = exp(-½‖φ_p − φ_q‖²)` (DESIGN §1).
-//! 1-D features are drawn on a line; of more than two dimensions the first two are drawn and the
-//! caption says so.
+//! together are similar under the features kernel `k_t(p,q) = exp(-½‖φ_p − φ_q‖²)`
+//! (`docs/design.md` §1.2). 1-D features are drawn on a line; of more than two dimensions the
+//! first two are drawn and the caption says so. Names of tasks with near-equal features are
+//! stacked apart, each joined to its point by a leader line.
 
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::chart::{self, Axes};
 use super::common::{
-    AXIS_DESC_PX, FRAME_COLOUR, PlotError, PlotSize, TICK_PX, TITLE_PX, check_finite, check_len,
-    check_min_len, font, min_max, padded_range, render,
+    PlotError, PlotSize, TICK_PX, TITLE_PX, check_finite, check_len, check_min_len, font, min_max,
+    padded_range, render,
 };
 use super::palette::series_colour;
 
@@ -30,6 +32,18 @@ pub struct TaskFeatures {
     pub name: String,
     /// `φ`; every task must have the same, non-zero, dimension.
     pub features: Vec<f64>,
+}
+
+impl TaskFeatures {
+    /// One entry per task, from the names and the feature vectors in the same (task) order, as a
+    /// fitted model gives them.
+    pub fn of_tasks(names: &[String], features: Vec<Vec<f64>>) -> Vec<TaskFeatures> {
+        let named = |(name, features): (&String, Vec<f64>)| TaskFeatures {
+            name: name.clone(),
+            features,
+        };
+        names.iter().zip(features).map(named).collect()
+    }
 }
 
 /// Radius of a task's marker, pixels.
@@ -63,42 +77,31 @@ pub fn features_svg(plot: &FeaturesPlot) -> Result<String, PlotError> {
 
     render(plot.size, "features", &title, |root| {
         let area = root.titled(&title, font(TITLE_PX))?;
-        let build = |x: (f64, f64), y: (f64, f64)| {
-            ChartBuilder::on(&area)
-                .margin(16)
-                .x_label_area_size(48)
-                .y_label_area_size(if dim == 1 { 16 } else { 68 })
-                .build_cartesian_2d(x.0..x.1, y.0..y.1)
-        };
-        let mut chart = build((x_lo, x_hi), (y_lo, y_hi))?;
+        let y_label_area = if dim == 1 { 16 } else { 68 };
+        let mut chart = chart::build(&area, ((x_lo, x_hi), (y_lo, y_hi)), 16, y_label_area)?;
         // The kernel depends on Euclidean distance, so one unit must span as many pixels
         // across as up, or the picture would misstate which tasks are close.
-        let (x_lo, x_hi, y_lo, y_hi) = if dim == 1 {
-            (x_lo, x_hi, y_lo, y_hi)
+        let ranges = if dim == 1 {
+            ((x_lo, x_hi), (y_lo, y_hi))
         } else {
             let (px, py) = chart.plotting_area().get_pixel_range();
-            let ((a, b), (c, d)) = equal_aspect(
+            let ranges = equal_aspect(
                 (x_lo, x_hi),
                 (y_lo, y_hi),
                 f64::from(px.end - px.start),
                 f64::from(py.end - py.start),
             );
-            chart = build((a, b), (c, d))?;
-            (a, b, c, d)
+            chart = chart::build(&area, ranges, 16, y_label_area)?;
+            ranges
         };
-        let mut mesh = chart.configure_mesh();
-        mesh.x_desc("φ₁ (task feature 1)")
-            .label_style(font(TICK_PX))
-            .axis_desc_style(font(AXIS_DESC_PX))
-            .light_line_style(RGBColor(0xF0, 0xF0, 0xF0))
-            .bold_line_style(RGBColor(0xDD, 0xDD, 0xDD));
+        let axes = Axes {
+            x_label: "φ₁ (task feature 1)",
+            y_label: (dim > 1).then_some("φ₂ (task feature 2)"),
+            whole_x: None,
+        };
+        chart::mesh(&mut chart, &axes)?;
         if dim == 1 {
-            mesh.disable_y_axis().disable_y_mesh();
-        } else {
-            mesh.y_desc("φ₂ (task feature 2)");
-        }
-        mesh.draw()?;
-        if dim == 1 {
+            let (x_lo, x_hi) = ranges.0;
             chart.draw_series(std::iter::once(PathElement::new(
                 vec![(x_lo, 0.0), (x_hi, 0.0)],
                 RGBColor(0x99, 0x99, 0x99).stroke_width(1),
@@ -112,26 +115,91 @@ pub fn features_svg(plot: &FeaturesPlot) -> Result<String, PlotError> {
                 series_colour(i).filled(),
             )))?;
         }
-        // Names above their points; on a line, alternate above and below so neighbours overlap less.
-        for (i, t) in plot.tasks.iter().enumerate() {
-            let (px, py) = chart.backend_coord(&point(t));
+        let pixels: Vec<(i32, i32)> = plot
+            .tasks
+            .iter()
+            .map(|t| chart.backend_coord(&point(t)))
+            .collect();
+        let (_, rows) = chart.plotting_area().get_pixel_range();
+        // On a line, names alternate above and below so neighbours overlap less; in the plane
+        // they stand above their points, stacked apart where points nearly coincide.
+        let moves = if dim == 1 {
+            vec![(0, 0); pixels.len()]
+        } else {
+            label_offsets(&pixels, (rows.start + rows.end) / 2)
+                .into_iter()
+                .map(|(_, dy)| (0, dy - LABEL_OFFSET.1))
+                .collect()
+        };
+        for (i, (t, &(px, py))) in plot.tasks.iter().zip(&pixels).enumerate() {
             let below = dim == 1 && i % 2 == 1;
             let (dy, v_pos) = if below {
                 (POINT_RADIUS + 4, VPos::Top)
             } else {
                 (-(POINT_RADIUS + 4), VPos::Bottom)
             };
+            let at = (px + moves[i].0, py + dy + moves[i].1);
+            // A moved name is joined to its point.
+            if moves[i].1 < 0 {
+                root.draw(&PathElement::new(
+                    vec![(px, py - POINT_RADIUS), at],
+                    BLACK.mix(0.4).stroke_width(1),
+                ))?;
+            } else if moves[i].1 > 0 {
+                let top = (at.0, at.1 - TICK_PX as i32 - 1);
+                root.draw(&PathElement::new(
+                    vec![(px, py + POINT_RADIUS), top],
+                    BLACK.mix(0.4).stroke_width(1),
+                ))?;
+            }
             let style = font(TICK_PX + 1.0)
                 .color(&BLACK)
                 .pos(Pos::new(HPos::Center, v_pos));
-            root.draw(&Text::new(t.name.clone(), (px, py + dy), style))?;
+            root.draw(&Text::new(t.name.clone(), at, style))?;
         }
-        chart.draw_series(std::iter::once(Rectangle::new(
-            [(x_lo, y_lo), (x_hi, y_hi)],
-            FRAME_COLOUR.stroke_width(1),
-        )))?;
-        Ok(())
+        chart::frame(&mut chart, ranges)
     })
+}
+
+/// Where a label box of the stacking goes unless it is moved, from its point, pixels.
+const LABEL_OFFSET: (i32, i32) = (6, -14);
+
+/// Pixel offsets of the points' label boxes (48 × 15 px), [`LABEL_OFFSET`] unless that overlaps
+/// a label placed before: then moved in 15-pixel steps until free (towards the middle row
+/// `middle` of the plot, so a stack does not leave the frame), keeping tasks with near-equal
+/// features readable. A stack growing downwards skips the place of the point itself. Only the
+/// moves matter to the plot, which draws every name centred that far from its usual place, so the
+/// boxes' clearances hold for the names as drawn.
+fn label_offsets(pixels: &[(i32, i32)], middle: i32) -> Vec<(i32, i32)> {
+    const WIDTH: i32 = 48;
+    const HEIGHT: i32 = 15;
+    let (dx, dy0) = LABEL_OFFSET;
+    let mut order: Vec<usize> = (0..pixels.len()).collect();
+    // Placed from the frame inwards: the bottom half from the bottom up, the top half downwards.
+    order.sort_by_key(|&i| {
+        let (x, y) = pixels[i];
+        (y <= middle, if y > middle { -y } else { y }, x)
+    });
+    let mut placed: Vec<(i32, i32)> = Vec::new();
+    let mut offsets = vec![LABEL_OFFSET; pixels.len()];
+    for i in order {
+        let (x, y) = pixels[i];
+        let step = if y > middle { -HEIGHT } else { HEIGHT };
+        let mut dy = dy0;
+        while placed
+            .iter()
+            .any(|&(px, py)| (px - (x + dx)).abs() < WIDTH && (py - (y + dy)).abs() < HEIGHT)
+        {
+            dy += if dy == dy0 && step > 0 {
+                2 * step
+            } else {
+                step
+            };
+        }
+        placed.push((x + dx, y + dy));
+        offsets[i] = (dx, dy);
+    }
+    offsets
 }
 
 /// Widens the axis with fewer pixels per unit so both axes have the same scale, keeping each

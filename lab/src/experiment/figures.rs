@@ -1,6 +1,8 @@
 //! SVG figures in the spirit of the thesis's Fig. 3.1 (the data), Fig. 3.8 (error vs previously
 //! seen tasks, one line per amount), Fig. 3.9 (the new task's posterior with the smallest amount,
-//! one panel per number of previously seen tasks) and Fig. 3.4 (learned task features).
+//! one panel per number of previously seen tasks) and Fig. 3.4 (learned task features). They are
+//! drawn by `mtgp_plot`, as the dashboard's plots are; this module picks the models and the
+//! numbers they show.
 
 mod errors;
 mod posterior;
@@ -8,8 +10,9 @@ mod scatter;
 
 use std::path::Path;
 
-use anyhow::{Context, anyhow};
+use anyhow::Context;
 use mtgp_gp::FittedModel;
+use mtgp_plot::PlotError;
 
 use super::protocol::{Direction, Method};
 use super::{Cell, Plan, Problem, Results};
@@ -52,71 +55,41 @@ pub fn keep_for(plan: &Plan) -> impl Fn(&Cell) -> bool + Sync + use<> {
 /// Writes every figure the results allow into `dir`; returns the file names.
 pub fn write_all(results: &Results, problem: &Problem, dir: &Path) -> anyhow::Result<Vec<String>> {
     let plan = &results.plan;
-    let mut written = Vec::new();
+    let mut drawn: Vec<(String, Result<String, PlotError>)> = Vec::new();
     for &method in &plan.methods {
         if !method.uses_previous_tasks() {
             continue;
         }
-        let name = format!("fig-3.8-{}.svg", method.name());
-        errors_figure(results, method, &dir.join(&name))
-            .with_context(|| format!("drawing {name}"))?;
-        written.push(name);
+        if let Some(svg) = errors_figure(results, method) {
+            drawn.push((format!("fig-3.8-{}.svg", method.name()), svg));
+        }
     }
     if problem.dim(plan.direction) == 1 {
         let name = format!("fig-3.1-data-{}.svg", plan.direction.name());
-        data_figure(problem, plan.direction, &dir.join(&name))
-            .with_context(|| format!("drawing {name}"))?;
-        written.push(name);
+        drawn.push((name, data_figure(problem, plan.direction)));
     }
-    let name = format!("fig-3.9-{}.svg", featured(plan.direction).name());
-    if posterior_figure(results, problem, &dir.join(&name))
-        .with_context(|| format!("drawing {name}"))?
-    {
-        written.push(name);
+    let method = featured(plan.direction).name();
+    if let Some(svg) = posterior_figure(results, problem)? {
+        drawn.push((format!("fig-3.9-{method}.svg"), svg));
     }
-    let name = format!("fig-3.4-{}.svg", featured(plan.direction).name());
-    if features_figure(results, &dir.join(&name)).with_context(|| format!("drawing {name}"))? {
+    if let Some(svg) = features_figure(results) {
+        drawn.push((format!("fig-3.4-{method}.svg"), svg));
+    }
+    let mut written = Vec::new();
+    for (name, svg) in drawn {
+        let svg = svg.with_context(|| format!("drawing {name}"))?;
+        let path = dir.join(&name);
+        std::fs::write(&path, svg).with_context(|| format!("writing {}", path.display()))?;
         written.push(name);
     }
     Ok(written)
 }
 
-pub(super) fn plot_error<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("plotting: {e:?}")
-}
-
-/// A y range for nLL means, of which a few may be off by orders of magnitude (one overconfident
-/// draw gives a mean in the thousands where the rest are near −5): [`padded`] over the values up to
-/// `max(q₇₅ + 3·(q₇₅ − min), min + min_span)`, and whether some value lies above that (drawn
-/// clipped at the top). `min_span` keeps ordinary spreads whole when the bulk is tight.
-pub(super) fn clipped(
-    values: impl IntoIterator<Item = f64>,
-    min_span: f64,
-) -> (std::ops::Range<f64>, bool) {
-    let mut v: Vec<f64> = values.into_iter().filter(|v| v.is_finite()).collect();
-    if v.len() < 4 {
-        return (padded(v), false);
-    }
-    v.sort_by(f64::total_cmp);
-    let (lo, q75) = (v[0], v[(3 * (v.len() - 1)) / 4]);
-    let cap = (q75 + 3.0 * (q75 - lo)).max(lo + min_span);
-    let clipped = v.last().is_some_and(|&hi| hi > cap);
-    (padded(v.into_iter().filter(|&x| x <= cap)), clipped)
-}
-
-/// `lo..hi` widened by 5 % (or by 1 when flat) so lines do not sit on the frame.
-pub(super) fn padded(values: impl IntoIterator<Item = f64>) -> std::ops::Range<f64> {
-    let (lo, hi) = values
-        .into_iter()
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-    if !lo.is_finite() {
-        return 0.0..1.0;
-    }
-    let pad = if hi > lo { 0.05 * (hi - lo) } else { 1.0 };
-    (lo - pad)..(hi + pad)
+/// The palette entry of a load: its rank among the loads, so a load has one colour in every
+/// figure.
+pub(super) fn palette_index(problem: &Problem, t: usize) -> usize {
+    let load = problem.loads()[t];
+    problem.loads().iter().filter(|&&l| l < load).count()
 }
 
 /// The kept model of `method` at `amount`, `previous`, repeat 0.
@@ -147,27 +120,4 @@ pub(super) fn curve(inputs: &[f64], outputs: &[f64]) -> Vec<(f64, f64)> {
         .collect();
     points.sort_by(|a, b| a.0.total_cmp(&b.0));
     points
-}
-
-#[cfg(test)]
-mod tests {
-    use super::clipped;
-
-    #[test]
-    fn an_outlying_mean_is_clipped_and_ordinary_spreads_are_not() {
-        let typical = [-5.9, -5.7, -5.6, -5.5, -5.2, -4.9, -0.1, 6.9];
-        let (range, clip) = clipped(typical, 20.0);
-        assert!(!clip);
-        assert!(range.start < -5.9 && range.end > 6.9);
-
-        let with_outlier = typical.iter().copied().chain([10461.4, 118.1]);
-        let (range, clip) = clipped(with_outlier, 20.0);
-        assert!(clip);
-        assert!(
-            range.end > 6.9 && range.end < 20.0,
-            "the axis ends past the bulk, not at {}",
-            range.end
-        );
-        assert!(range.start < -5.9);
-    }
 }

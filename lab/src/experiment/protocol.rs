@@ -65,12 +65,7 @@ impl std::str::FromStr for Direction {
 
     /// The direction of that [`Direction::name`].
     fn from_str(name: &str) -> Result<Self, Self::Err> {
-        Direction::ALL
-            .into_iter()
-            .find(|d| d.name() == name)
-            .ok_or_else(|| {
-                UnknownName::new("direction", name, &Direction::ALL.map(Direction::name))
-            })
+        crate::by_name("direction", &Direction::ALL, Direction::name, name)
     }
 }
 

@@ -89,10 +89,7 @@ impl std::str::FromStr for Preset {
 
     /// The preset of that [`Preset::name`].
     fn from_str(name: &str) -> Result<Self, Self::Err> {
-        Preset::ALL
-            .into_iter()
-            .find(|p| p.name() == name)
-            .ok_or_else(|| UnknownName::new("preset", name, &Preset::ALL.map(Preset::name)))
+        crate::by_name("preset", &Preset::ALL, Preset::name, name)
     }
 }
 

@@ -1,8 +1,8 @@
 use crate::palette::{hex, series_colour};
 use crate::svg_reading::{elements, frame, num, parse, points, texts, to_pixel, view_box};
 use crate::{
-    BAND_OPACITY, BandPlot, BandSeries, NEW_TASK_RADIUS, PlotError, PlotSize, TRAIN_RADIUS,
-    band_svg,
+    BAND_OPACITY, BandFigure, BandPanel, BandPlot, BandSeries, NEW_TASK_RADIUS, PlotError,
+    PlotSize, TRAIN_RADIUS, TrueCurve, band_figure_svg, band_svg,
 };
 
 fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -303,5 +303,106 @@ fn a_palette_index_keeps_a_task_in_its_own_colour() {
             .iter()
             .any(|l| l.attribute("stroke") == Some(colour.as_str()) && points(l).len() == 10),
         "the mean line is drawn in the same colour"
+    );
+}
+
+/// Thesis Fig. 3.9 in small: the new task's band in two panels, its truth at points of its own,
+/// a previously seen task's truth in the second panel only.
+fn figure() -> BandFigure {
+    let panel = |seen: bool| {
+        let mut plot = two_tasks(20);
+        plot.series.remove(0);
+        plot.size = PlotSize {
+            width: 400,
+            height: 300,
+        };
+        plot.title = format!("{} previously seen", usize::from(seen));
+        let mut truths = vec![TrueCurve {
+            task: "600g".to_string(),
+            x: vec![0.0, 1.0, 2.0, 3.0],
+            y: vec![0.5, 1.3, 1.4, 0.6],
+            palette_index: None,
+        }];
+        if seen {
+            truths.push(TrueCurve {
+                task: "0g".to_string(),
+                x: linspace(0.0, 3.0, 40),
+                y: vec![0.1; 40],
+                palette_index: Some(2),
+            });
+        }
+        BandPanel { plot, truths }
+    };
+    BandFigure {
+        title: "the new task's posterior".to_string(),
+        panels: vec![panel(false), panel(true)],
+        columns: 2,
+        truth_axis: false,
+    }
+}
+
+#[test]
+fn a_figure_sets_its_panels_side_by_side_under_one_heading_and_one_legend() {
+    let svg = band_figure_svg(&figure()).unwrap();
+    let doc = parse(&svg);
+    let (width, _, _) = view_box(&doc);
+    let width: f64 = width.parse().unwrap();
+    assert!(width > 800.0, "two 400 px panels and a legend: {width}");
+    assert_eq!(elements(&doc, "polygon").len(), 2, "one band per panel");
+    let texts = texts(&doc);
+    for expected in [
+        "the new task's posterior",
+        "0 previously seen",
+        "1 previously seen",
+        "true function",
+        "0g: true function",
+    ] {
+        assert_eq!(
+            texts.iter().filter(|t| *t == expected).count(),
+            1,
+            "{expected:?} once in {texts:?}"
+        );
+    }
+    // The seen task's truth is dotted: many small dots in its colour.
+    let dots = elements(&doc, "circle")
+        .into_iter()
+        .filter(|c| c.attribute("fill") == Some(hex(series_colour(2)).as_str()))
+        .count();
+    assert!(dots > 10, "{dots} dots");
+}
+
+#[test]
+fn an_axis_of_the_true_functions_keeps_a_wide_band_on_the_frame() {
+    let mut fig = figure();
+    fig.truth_axis = true;
+    for panel in &mut fig.panels {
+        panel.plot.series[0].variance = vec![100.0; 20];
+    }
+    let svg = band_figure_svg(&fig).unwrap();
+    let doc = parse(&svg);
+    let (_, fy, _, fh) = frame(&doc);
+    for vertex in points(&elements(&doc, "polygon")[0]) {
+        assert!(
+            vertex.1 >= fy - 1.0 && vertex.1 <= fy + fh + 1.0,
+            "{vertex:?} outside the frame"
+        );
+    }
+    for panel in &mut fig.panels {
+        panel.truths.clear();
+        panel.plot.series[0].truth = None;
+    }
+    assert!(band_figure_svg(&fig).is_err(), "no truth to span");
+    let mut unequal = figure();
+    unequal.panels[1].plot.size.width = 500;
+    assert!(band_figure_svg(&unequal).is_err());
+    let mut broken = figure();
+    broken.panels[1].truths[1].y.pop();
+    assert_eq!(
+        band_figure_svg(&broken),
+        Err(PlotError::LengthMismatch {
+            field: "panels[1].truths[1].y".to_string(),
+            expected: 40,
+            got: 39
+        })
     );
 }

@@ -1,6 +1,9 @@
 use crate::palette::{hex, series_colour};
 use crate::svg_reading::{elements, frame, num, parse, points, texts, to_pixel};
-use crate::{ErrorLinesPlot, ErrorSeries, PlotSize, error_lines_svg};
+use crate::{
+    ErrorLinesFigure, ErrorLinesPlot, ErrorSeries, PlotSize, error_lines_figure_svg,
+    error_lines_svg,
+};
 
 /// nLL against previously seen tasks (0..=4) for two shares of new-task data.
 fn fig_3_8() -> ErrorLinesPlot {
@@ -20,6 +23,7 @@ fn fig_3_8() -> ErrorLinesPlot {
                 y: vec![1.0, 0.8, 0.6, 0.5, 0.4],
             },
         ],
+        clip_span: None,
         size: PlotSize::default(),
     }
 }
@@ -92,4 +96,45 @@ fn invalid_series_are_error_values() {
     let mut nan = fig_3_8();
     nan.series[0].y[2] = f64::NAN;
     assert!(error_lines_svg(&nan).is_err());
+}
+
+#[test]
+fn an_off_scale_value_is_a_labelled_triangle_on_the_top_edge_of_a_clipped_axis() {
+    let mut nll = fig_3_8();
+    nll.series[0].y = vec![-5.9, -5.7, 10461.4, -5.5, -5.2];
+    nll.series[1].y = vec![-5.6, -4.9, -0.1, 6.9, -5.0];
+    nll.clip_span = Some(20.0);
+    let mut rmse = fig_3_8();
+    rmse.title = "RMSE".to_string();
+    let figure = ErrorLinesFigure {
+        title: "errors".to_string(),
+        panels: vec![nll, rmse],
+        columns: 2,
+    };
+    let svg = error_lines_figure_svg(&figure).unwrap();
+    let doc = parse(&svg);
+    let texts = texts(&doc);
+    assert!(texts.iter().any(|t| t == "1.046e4"), "{texts:?}");
+    assert!(texts.iter().any(|t| t == "nLL (axis clipped)"));
+    assert_eq!(
+        texts.iter().filter(|t| *t == "nLL").count(),
+        1,
+        "RMSE's axis"
+    );
+    // One legend for both panels.
+    assert_eq!(texts.iter().filter(|t| *t == "5 %").count(), 1);
+    let (_, fy, _, _) = frame(&doc);
+    let triangle = elements(&doc, "polygon")
+        .into_iter()
+        .find(|p| p.attribute("fill") == Some(hex(series_colour(0)).as_str()))
+        .expect("a triangle");
+    let lowest = points(&triangle).iter().map(|p| p.1).fold(0.0, f64::max);
+    assert!(
+        (lowest - fy).abs() < 8.0,
+        "on the top edge: {lowest} vs {fy}"
+    );
+    // Whole numbers on x get whole-number ticks, one per number, in both panels.
+    for tick in ["0", "1", "2", "3", "4"] {
+        assert_eq!(texts.iter().filter(|t| *t == tick).count(), 2, "{texts:?}");
+    }
 }

@@ -122,3 +122,62 @@ fn invalid_features_are_error_values() {
     assert!(features_svg(&plot(&[("a", vec![1.0, f64::NAN])])).is_err());
     assert!(features_svg(&plot(&[("a", vec![f64::NEG_INFINITY])])).is_err());
 }
+
+#[test]
+fn labels_of_near_points_do_not_overlap_and_lone_ones_stay_put() {
+    let pixels = [(100, 300), (102, 301), (101, 303), (400, 50)];
+    let offsets = super::label_offsets(&pixels, 200);
+    assert_eq!(offsets[3], (6, -14));
+    // Below the middle the stack grows upwards, into the frame.
+    assert!(offsets[..3].iter().all(|&(_, dy)| dy <= -14));
+    let boxes: Vec<(i32, i32)> = pixels
+        .iter()
+        .zip(&offsets)
+        .map(|(&(x, y), &(dx, dy))| (x + dx, y + dy))
+        .collect();
+    for a in 0..3 {
+        for b in a + 1..3 {
+            let (pa, pb) = (boxes[a], boxes[b]);
+            assert!(
+                (pa.1 - pb.1).abs() >= 15,
+                "labels {a} and {b} overlap: {boxes:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn names_of_coinciding_tasks_are_stacked_apart_with_leader_lines() {
+    let p = plot(&[
+        ("0g", vec![0.0, 0.0]),
+        ("78g", vec![0.001, 0.0]),
+        ("200g", vec![0.0, 0.001]),
+        ("600g", vec![3.0, 2.0]),
+    ]);
+    let doc_text = features_svg(&p).unwrap();
+    let doc = parse(&doc_text);
+    let labels: Vec<(f64, f64)> = ["0g", "78g", "200g"]
+        .iter()
+        .map(|name| {
+            let n = elements(&doc, "text")
+                .into_iter()
+                .find(|n| n.text().map(str::trim) == Some(*name))
+                .unwrap();
+            (num(&n, "x"), num(&n, "y"))
+        })
+        .collect();
+    for a in 0..3 {
+        for b in a + 1..3 {
+            assert!(
+                (labels[a].1 - labels[b].1).abs() >= 14.0,
+                "{labels:?} overlap"
+            );
+        }
+    }
+    // Two names moved, two leader lines; the lone task's name is not moved.
+    let leaders = elements(&doc, "polyline")
+        .into_iter()
+        .filter(|l| l.attribute("opacity") == Some("0.4"))
+        .count();
+    assert_eq!(leaders, 2);
+}

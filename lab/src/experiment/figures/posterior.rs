@@ -5,17 +5,16 @@
 //! one training point lies on the slice); inverse models are fed the noise-free cables along
 //! that slice and their predicted `p1` is drawn against the true one.
 
-use std::path::Path;
-
 use anyhow::anyhow;
 use mtgp_gp::{FittedModel, PredictOptions};
-use plotters::coord::Shift;
-use plotters::prelude::*;
+use mtgp_plot::{
+    BandFigure, BandPanel, BandPlot, BandSeries, PlotError, PlotSize, TrueCurve, band_figure_svg,
+};
 
-use super::{curve, featured, kept_model, padded, plot_error};
+use super::{curve, featured, kept_model, palette_index};
 use crate::experiment::protocol::Direction;
 use crate::experiment::{Problem, Results};
-use crate::sim::Row;
+use crate::sim::{self, Row};
 
 /// Points along the drawn axis.
 const GRID: usize = 120;
@@ -40,9 +39,14 @@ impl View {
                 curve(&x, &y)
             })
             .collect();
-        let x_range = padded(truths.iter().flatten().map(|p| p.0));
+        let (lo, hi) = truths
+            .iter()
+            .flatten()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.0), hi.max(p.0))
+            });
         let grid: Vec<f64> = (0..=GRID)
-            .map(|i| x_range.start + (x_range.end - x_range.start) * i as f64 / GRID as f64)
+            .map(|i| lo + (hi - lo) * i as f64 / GRID as f64)
             .collect();
         let (x, y) = problem.new_task_rows(direction, training_rows);
         let labels = match direction {
@@ -112,24 +116,23 @@ impl View {
 
 /// Fig. 3.9: mean ± 2σ (noisy predictive) for the new task with the smallest amount, one panel
 /// per number of previously seen tasks; true curve dashed, previously seen tasks' true curves
-/// dotted, training points marked. False when no model was kept.
+/// dotted, training points marked. `None` when no model was kept.
 pub(super) fn posterior_figure(
     results: &Results,
     problem: &Problem,
-    path: &Path,
-) -> anyhow::Result<bool> {
+) -> anyhow::Result<Option<Result<String, PlotError>>> {
     let plan = &results.plan;
     let method = featured(plan.direction);
     let Some(amount) = plan.amounts_pct.iter().copied().min() else {
-        return Ok(false);
+        return Ok(None);
     };
-    let panels: Vec<(usize, &FittedModel)> = plan
+    let models: Vec<(usize, &FittedModel)> = plan
         .previous
         .iter()
         .filter_map(|&p| kept_model(results, method, amount, p).map(|m| (p, m)))
         .collect();
-    if panels.is_empty() {
-        return Ok(false);
+    if models.is_empty() {
+        return Ok(None);
     }
     let direction = plan.direction;
     // The kept models are repeat 0's.
@@ -140,129 +143,58 @@ pub(super) fn posterior_figure(
         View::slice(problem, direction, &training_rows)?
     };
     let new_index = problem.new_index();
-    let x_range = padded(view.truths.iter().flatten().map(|p| p.0));
-    let y_range = padded(view.truths.iter().flatten().map(|p| p.1));
-    let columns = panels.len().min(3);
-    let rows = panels.len().div_ceil(columns);
-    let root = SVGBackend::new(path, (420 * columns as u32, 360 * rows as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_error)?;
-    let areas = root.split_evenly((rows, columns));
-    for ((previous, model), area) in panels.into_iter().zip(areas.iter()) {
+    let truth = |t: usize| TrueCurve {
+        task: sim::task_name(problem.loads()[t]),
+        x: view.truths[t].iter().map(|p| p.0).collect(),
+        y: view.truths[t].iter().map(|p| p.1).collect(),
+        palette_index: Some(palette_index(problem, t)),
+    };
+    let mut panels = Vec::with_capacity(models.len());
+    for (previous, model) in models {
         let task = model.data().task_count() - 1;
         let prediction = model
             .posterior()
             .and_then(|p| p.predict(task, &view.inputs, PredictOptions::default()))
             .map_err(|e| anyhow!("predicting the new task: {e}"))?;
-        let sd2: Vec<f64> = prediction
-            .noisy_variance
-            .iter()
-            .map(|v| 2.0 * v.sqrt())
+        let series = BandSeries {
+            task: sim::task_name(problem.loads()[new_index]),
+            mean: prediction.mean,
+            variance: prediction.noisy_variance,
+            truth: None,
+            train_x: view.training.iter().map(|p| p.0).collect(),
+            train_y: view.training.iter().map(|p| p.1).collect(),
+            new_task: true,
+            palette_index: Some(palette_index(problem, new_index)),
+        };
+        let truths = std::iter::once(new_index)
+            .chain(0..previous)
+            .filter(|&t| !view.truths[t].is_empty())
+            .map(truth)
             .collect();
-        let mut band: Vec<(f64, f64)> = view
-            .grid
-            .iter()
-            .zip(&prediction.mean)
-            .zip(&sd2)
-            .map(|((&x, &m), &s)| (x, m + s))
-            .collect();
-        band.extend(
-            view.grid
-                .iter()
-                .zip(&prediction.mean)
-                .zip(&sd2)
-                .rev()
-                .map(|((&x, &m), &s)| (x, m - s)),
-        );
-        let others: Vec<Vec<(f64, f64)>> = view.truths[..previous]
-            .iter()
-            .filter(|c| !c.is_empty())
-            .cloned()
-            .collect();
-        panel(
-            area,
-            &format!(
-                "{previous} previously seen, {amount} % of 430g{}",
-                view.note
-            ),
-            (
-                x_range.clone(),
-                y_range.clone(),
-                &view.labels.0,
-                &view.labels.1,
-            ),
-            &band,
-            view.grid
-                .iter()
-                .copied()
-                .zip(prediction.mean.iter().copied())
-                .collect(),
-            &view.truths[new_index],
-            &others,
-            &view.training,
-        )?;
+        let plot = BandPlot {
+            title: match previous {
+                1 => "1 previously seen task".to_string(),
+                p => format!("{p} previously seen tasks"),
+            },
+            x_label: view.labels.0.clone(),
+            y_label: view.labels.1.clone(),
+            grid: view.grid.clone(),
+            series: vec![series],
+            size: PlotSize {
+                width: 420,
+                height: 360,
+            },
+        };
+        panels.push(BandPanel { plot, truths });
     }
-    root.present().map_err(plot_error)?;
-    Ok(true)
-}
-
-type Axes<'a> = (std::ops::Range<f64>, std::ops::Range<f64>, &'a str, &'a str);
-
-#[allow(clippy::too_many_arguments)]
-fn panel(
-    area: &DrawingArea<SVGBackend<'_>, Shift>,
-    title: &str,
-    (x_range, y_range, x_desc, y_desc): Axes<'_>,
-    band: &[(f64, f64)],
-    mean: Vec<(f64, f64)>,
-    truth: &[(f64, f64)],
-    others: &[Vec<(f64, f64)>],
-    training: &[(f64, f64)],
-) -> anyhow::Result<()> {
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 15))
-        .margin(8)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x_range, y_range.clone())
-        .map_err(plot_error)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .draw()
-        .map_err(plot_error)?;
-    // The band may leave the frame where the posterior is wide; clip it to the axes.
-    let clip = |(x, y): (f64, f64)| (x, y.clamp(y_range.start, y_range.end));
-    chart
-        .draw_series(std::iter::once(Polygon::new(
-            band.iter().copied().map(clip).collect::<Vec<_>>(),
-            BLUE.mix(0.2).filled(),
-        )))
-        .map_err(plot_error)?;
-    for other in others {
-        chart
-            .draw_series(DottedLineSeries::new(other.clone(), 2, 4, |c| {
-                Circle::new(c, 1, BLACK.mix(0.5).filled())
-            }))
-            .map_err(plot_error)?;
-    }
-    chart
-        .draw_series(DashedLineSeries::new(
-            truth.to_vec(),
-            6,
-            4,
-            BLACK.stroke_width(2),
-        ))
-        .map_err(plot_error)?;
-    chart
-        .draw_series(LineSeries::new(mean, BLUE.stroke_width(2)))
-        .map_err(plot_error)?;
-    chart
-        .draw_series(
-            training
-                .iter()
-                .map(|&p| Cross::new(p, 5, RED.stroke_width(2))),
-        )
-        .map_err(plot_error)?;
-    Ok(())
+    Ok(Some(band_figure_svg(&BandFigure {
+        title: format!(
+            "{}: the new task 430g with {amount} % of its rows{}",
+            method.name(),
+            view.note
+        ),
+        panels,
+        columns: 3,
+        truth_axis: true,
+    })))
 }
