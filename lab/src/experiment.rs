@@ -3,8 +3,8 @@
 //! The new task is 430 g; 25 % of its rows are held out for validation; the training amounts are
 //! {5, 10, 20, 70, 90} % of the rest; the previously seen tasks 0, 600, 78, 200, 300 g are added
 //! in that order with all their rows; every cell is repeated over `R` random draws of the
-//! training subset. Output `c4` from `p1` (small) or `p1..p3` (big); the inverse direction
-//! learns `p1` from `c4` (small) or from `c1..c3` (big). See [`protocol`] for the data and
+//! training subset. Output `c4` from `p1` (small) or `p1..p3` (big, trajectory); the inverse
+//! direction learns `p1` from `c4` (small) or from `c1..c3` (big, trajectory). See [`protocol`] for the data and
 //! methods, [`runner`] for the fits, [`journal`] for `results.csv`, [`report`] for the tables and
 //! [`figures`] for the plots.
 

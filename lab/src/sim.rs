@@ -48,6 +48,18 @@
 //!    commanded pressures pass a play operator along the trajectory (see [`Play`]), so an up-sweep
 //!    and a down-sweep differ by `w` in effective pressure.
 //!
+//! # The presets
+//!
+//! [`Preset`] says which pressures the robot is driven through, per load: `small` sweeps chamber 1
+//! from 0 to 1.5 bar in steps of 0.03 (51 rows) with chambers 2–3 at 1.5; `big` sweeps chambers
+//! 1–3 over the grid {0, 0.3, …, 1.5}³ (216 rows) — the thesis's two data sets, on which every
+//! load shares the same input vectors. `trajectory` has no shared grid: as a recording of the
+//! robot driven freely, chambers 1–3 follow a smooth random path, each chamber
+//! `0.75 + Σ_k a_k sin(2π f_k t/216 + φ_k)` bar with three components of random amplitude
+//! (`Σ a_k = 0.75`), frequency (0.5–4 cycles over the path) and phase, drawn from the seed and the
+//! load (216 rows, steps of at most ≈ 0.09 bar). Each load has its own path, so no two loads share
+//! an input vector. Chambers 4–6 stay at 0 in every preset.
+//!
 //! A heavier load bends both sections further down, which stretches cable 4 (on top) by an amount
 //! that grows as chamber 1 straightens the proximal section and lengthens the lever arm: the curves
 //! of the loads are shifted and bent versions of each other, ordered by load.

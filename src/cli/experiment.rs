@@ -15,10 +15,11 @@ fn direction() -> impl clap::builder::TypedValueParser<Value = Direction> {
 /// `mtgp experiment` flags.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ExperimentArgs {
-    /// Which data set: `small` (input p1) or `big` (inputs p1..p3).
+    /// Which data set: `small` (input p1), `big` or `trajectory` (inputs p1..p3).
     #[arg(long, value_parser = super::simulate::preset())]
     pub preset: Preset,
-    /// Forward (c4 from pressures) or inverse (p1 from c4 for small, from c1..c3 for big).
+    /// Forward (c4 from pressures) or inverse (p1 from c4 for small, from c1..c3 for big and
+    /// trajectory).
     #[arg(long, value_parser = direction(), default_value_t = Direction::Forward)]
     pub direction: Direction,
     /// Random draws of the training subset per cell.

@@ -12,8 +12,9 @@ pub(crate) fn preset() -> impl clap::builder::TypedValueParser<Value = Preset> {
 /// `mtgp simulate` flags.
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimulateArgs {
-    /// Which pressures are swept: `small` (chamber 1, 51 rows per load) or `big` (chambers 1–3,
-    /// 216 rows per load).
+    /// Which pressures are swept: `small` (chamber 1, 51 rows per load), `big` (chambers 1–3 on a
+    /// grid, 216 rows per load) or `trajectory` (chambers 1–3 along a seeded smooth random path,
+    /// each load its own, 216 rows per load).
     #[arg(long, value_parser = preset())]
     pub preset: Preset,
     /// Seed of the measurement noise; the same seed gives the same numbers.

@@ -260,14 +260,15 @@ impl Problem {
     }
 
     /// `(inputs, output)` of a row: forward `([p1] or [p1, p2, p3], c4)`, inverse `([c4], p1)`
-    /// (`small`) or `([c1, c2, c3], p1)` (`big`: with three chambers swept, one cable cannot
-    /// tell which chamber moved it, while the three proximal cables determine the pose).
+    /// (`small`) or `([c1, c2, c3], p1)` (`big` and `trajectory`: with three chambers moved, one
+    /// cable cannot tell which chamber moved it, while the three proximal cables determine the
+    /// pose).
     pub fn encode(&self, row: &Row, direction: Direction) -> (Vec<f64>, f64) {
-        match (direction, self.preset) {
-            (Direction::Forward, Preset::Small) => (vec![row.pressures[0]], row.cables[3]),
-            (Direction::Forward, Preset::Big) => (row.pressures[..3].to_vec(), row.cables[3]),
-            (Direction::Inverse, Preset::Small) => (vec![row.cables[3]], row.pressures[0]),
-            (Direction::Inverse, Preset::Big) => (row.cables[..3].to_vec(), row.pressures[0]),
+        let chambers = self.preset.chambers();
+        match direction {
+            Direction::Forward => (row.pressures[..chambers].to_vec(), row.cables[3]),
+            Direction::Inverse if chambers == 1 => (vec![row.cables[3]], row.pressures[0]),
+            Direction::Inverse => (row.cables[..3].to_vec(), row.pressures[0]),
         }
     }
 

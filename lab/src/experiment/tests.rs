@@ -57,6 +57,19 @@ fn training_data_holds_the_previous_tasks_whole_and_the_new_task_last() {
     assert_eq!(inverse.outputs()[last], row.pressures[0]);
     let big = Problem::new(Preset::Big, 0).unwrap();
     assert_eq!(big.dim(Direction::Forward), 3);
+    // trajectory has big's inputs, rows and split.
+    let trajectory = Problem::new(Preset::Trajectory, 0).unwrap();
+    for direction in Direction::ALL {
+        assert_eq!(trajectory.dim(direction), 3);
+    }
+    assert_eq!(
+        (trajectory.validation.len(), trajectory.pool.len()),
+        (54, 162)
+    );
+    let data = trajectory
+        .training_data(Direction::Inverse, 2, &trajectory.training_rows(5, 0))
+        .unwrap();
+    assert_eq!(data.rows_per_task(), [216, 216, 8]);
 }
 
 #[test]

@@ -1,10 +1,11 @@
-//! The `small` and `big` data sets of the thesis (§3 "Dataset"), one task per load.
+//! The `small` and `big` data sets of the thesis (§3 "Dataset") and a `trajectory` set without a
+//! shared grid, one task per load.
 
-use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
 
 use super::SimError;
-use super::params::SimParams;
+use super::params::{MAX_PRESSURE_BAR, SimParams};
 use super::trunk::{Cables, Pressures, Trunk};
 use crate::UnknownName;
 
@@ -20,17 +21,21 @@ pub enum Preset {
     Small,
     /// Chambers 1–3 each from 0 to 1.5 bar in steps of 0.3 (216 rows per load), 4–6 at 0.
     Big,
+    /// Chambers 1–3 along a seeded smooth random path within [0, 1.5] bar, as a recording of the
+    /// robot driven freely (216 rows per load, each load its own path), 4–6 at 0.
+    Trajectory,
 }
 
 impl Preset {
     /// Every preset, in the order the command line lists them.
-    pub const ALL: [Preset; 2] = [Preset::Small, Preset::Big];
+    pub const ALL: [Preset; 3] = [Preset::Small, Preset::Big, Preset::Trajectory];
 
     /// Its name on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Preset::Small => "small",
             Preset::Big => "big",
+            Preset::Trajectory => "trajectory",
         }
     }
 
@@ -43,12 +48,24 @@ impl Preset {
             Preset::Big => {
                 "Chambers 1–3 each from 0 to 1.5 bar in steps of 0.3 (216 rows per load), 4–6 at 0"
             }
+            Preset::Trajectory => {
+                "Chambers 1–3 along a seeded smooth random path within 0..1.5 bar, each load its own (216 rows per load), 4–6 at 0"
+            }
         }
     }
 
-    /// The pressure trajectory of one task, in the order the robot is driven through it (chamber 1
-    /// fastest), which is what the play operator sees.
-    pub fn trajectory(self) -> Vec<Pressures> {
+    /// How many chambers it moves: 1 (`small`, input p1) or 3 (inputs p1..p3).
+    pub fn chambers(self) -> usize {
+        match self {
+            Preset::Small => 1,
+            Preset::Big | Preset::Trajectory => 3,
+        }
+    }
+
+    /// The pressure trajectory of the task of `load_g` with `seed`, in the order the robot is driven
+    /// through it (the sweeps: chamber 1 fastest), which is what the play operator sees. Only
+    /// `trajectory` depends on the seed and the load.
+    pub fn trajectory(self, seed: u64, load_g: u32) -> Vec<Pressures> {
         match self {
             // i·3/100 rather than i·0.03 so the grid values are the doubles nearest 0.03·i.
             Preset::Small => (0..=50)
@@ -66,6 +83,11 @@ impl Preset {
                 }
                 out
             }
+            Preset::Trajectory => {
+                // Its own stream, apart from the task's noise stream.
+                let mut rng = StdRng::seed_from_u64(task_seed(seed, load_g) ^ 0x7a1e_c702);
+                random_path(&mut rng, self.rows_per_task())
+            }
         }
     }
 
@@ -73,7 +95,7 @@ impl Preset {
     pub fn rows_per_task(self) -> usize {
         match self {
             Preset::Small => 51,
-            Preset::Big => 216,
+            Preset::Big | Preset::Trajectory => 216,
         }
     }
 }
@@ -135,9 +157,9 @@ pub fn dataset_with(
         }
     }
     let trunk = Trunk::new(params.clone())?;
-    let trajectory = preset.trajectory();
-    let mut rows = Vec::with_capacity(loads.len() * trajectory.len());
+    let mut rows = Vec::with_capacity(loads.len() * preset.rows_per_task());
     for &load in loads {
+        let trajectory = preset.trajectory(seed, load);
         let mut rng = StdRng::seed_from_u64(task_seed(seed, load));
         let cables = trunk.measure_trajectory(&trajectory, f64::from(load) / 1000.0, &mut rng)?;
         let task = task_name(load);
@@ -148,6 +170,53 @@ pub fn dataset_with(
         }));
     }
     Ok(rows)
+}
+
+/// Components of each chamber's path.
+const PATH_COMPONENTS: usize = 3;
+/// The fastest component's cycles over the whole path: with amplitudes summing to 0.75 bar, a
+/// step between rows is at most `0.75 · 2π · 4 / 216` ≈ 0.09 bar.
+const PATH_MAX_CYCLES: f64 = 4.0;
+
+/// `n` pressures of chambers 1–3, each `0.75 + Σ_k a_k sin(2π f_k t/n + φ_k)` bar with random
+/// amplitudes `a_k` summing to 0.75, frequencies `f_k` in [0.5, 4] cycles over the path and
+/// phases `φ_k`: smooth, within [0, 1.5] bar, and a path of its own for every draw.
+fn random_path(rng: &mut StdRng, n: usize) -> Vec<Pressures> {
+    let chambers: [Vec<(f64, f64, f64)>; 3] = [0, 1, 2].map(|_| {
+        let weights: Vec<f64> = (0..PATH_COMPONENTS)
+            .map(|_| rng.random_range(0.2..1.0))
+            .collect();
+        let total: f64 = weights.iter().sum();
+        weights
+            .into_iter()
+            .map(|w| {
+                let cycles = rng.random_range(0.5..=PATH_MAX_CYCLES);
+                let phase = rng.random_range(0.0..std::f64::consts::TAU);
+                (0.75 * w / total, cycles, phase)
+            })
+            .collect()
+    });
+    (0..n)
+        .map(|t| {
+            let at = |parts: &Vec<(f64, f64, f64)>| {
+                let wave: f64 = parts
+                    .iter()
+                    .map(|&(a, f, phi)| {
+                        a * (std::f64::consts::TAU * f * t as f64 / n as f64 + phi).sin()
+                    })
+                    .sum();
+                (0.75 + wave).clamp(0.0, MAX_PRESSURE_BAR)
+            };
+            [
+                at(&chambers[0]),
+                at(&chambers[1]),
+                at(&chambers[2]),
+                0.0,
+                0.0,
+                0.0,
+            ]
+        })
+        .collect()
 }
 
 /// SplitMix64 of `seed` and the load: a well-spread, reproducible seed per task.

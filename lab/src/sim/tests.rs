@@ -91,9 +91,9 @@ fn a_heavier_load_stretches_cable_4_smoothly_and_monotonically() {
     // curve is smooth: second differences are small next to first differences.
     let trunk = noise_free();
     let pressures = Preset::Small
-        .trajectory()
+        .trajectory(0, 0)
         .into_iter()
-        .chain(Preset::Big.trajectory());
+        .chain(Preset::Big.trajectory(0, 0));
     for p in pressures {
         let c4: Vec<f64> = (0..=60)
             .map(|k| trunk.equilibrium(&p, f64::from(k) / 100.0).unwrap().cables[3])
@@ -275,4 +275,54 @@ fn deflection_is_hookean_near_zero_and_never_reaches_the_stops() {
         .map(|i| deflection(f64::from(i), k, free, lo, hi))
         .collect();
     assert!(values.windows(2).all(|w| w[1] > w[0]));
+}
+
+#[test]
+fn the_trajectory_preset_is_a_smooth_path_in_bounds_of_its_own_per_load_and_seed() {
+    let rows = dataset(Preset::Trajectory, 5, &DEFAULT_LOADS).unwrap();
+    assert_eq!(rows.len(), 6 * 216);
+    let per_load: Vec<&[Row]> = rows.chunks(216).collect();
+    for (block, load) in per_load.iter().zip(DEFAULT_LOADS) {
+        assert!(block.iter().all(|r| r.task == task_name(load)));
+        for r in block.iter() {
+            assert!(r.pressures[..3].iter().all(|p| (0.0..=1.5).contains(p)));
+            assert_eq!(r.pressures[3..], [0.0; 3]);
+        }
+        // Smooth: a bounded step between consecutive rows.
+        for w in block.windows(2) {
+            for k in 0..3 {
+                let step = (w[1].pressures[k] - w[0].pressures[k]).abs();
+                assert!(step <= 0.1, "{load} g: step {step} bar in p{}", k + 1);
+            }
+        }
+        // It moves: each chamber spans a good part of its range.
+        for k in 0..3 {
+            let (lo, hi) = block.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| {
+                (lo.min(r.pressures[k]), hi.max(r.pressures[k]))
+            });
+            assert!(hi - lo > 0.3, "{load} g: p{} spans {lo}..{hi}", k + 1);
+        }
+    }
+    // No input vector of one load is that of another, bit for bit.
+    let bits = |r: &Row| r.pressures.map(f64::to_bits);
+    let mut seen = std::collections::HashMap::new();
+    for r in &rows {
+        if let Some(other) = seen.insert(bits(r), r.task.clone()) {
+            assert_eq!(
+                other, r.task,
+                "{:?} is shared by {other} and {}",
+                r.pressures, r.task
+            );
+        }
+    }
+    // Deterministic for a seed, another path for another seed, a load's path independent of the
+    // other loads asked for.
+    assert_eq!(
+        dataset(Preset::Trajectory, 5, &DEFAULT_LOADS).unwrap(),
+        rows
+    );
+    let other = dataset(Preset::Trajectory, 6, &DEFAULT_LOADS).unwrap();
+    assert_ne!(other[0].pressures, rows[0].pressures);
+    let alone = dataset(Preset::Trajectory, 5, &[430]).unwrap();
+    assert_eq!(alone[..], rows[4 * 216..5 * 216]);
 }

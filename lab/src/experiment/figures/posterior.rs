@@ -1,6 +1,6 @@
 //! Fig. 3.9: the new task's posterior with the smallest amount of its data.
 //!
-//! A 1-D input (`small`) is drawn over its range. The 3-D inputs of `big` are drawn along a slice:
+//! A 1-D input (`small`) is drawn over its range. 3-D inputs (`big`, `trajectory`) are drawn along a slice:
 //! `p1` swept with `p2, p3` held at those of the first training row of the new task (so at least
 //! one training point lies on the slice); inverse models are fed the noise-free cables along
 //! that slice and their predicted `p1` is drawn against the true one.
