@@ -8,9 +8,7 @@
 
 pub mod cli;
 pub mod config;
-pub mod experiment;
 pub mod float_mode;
-pub mod sim;
 pub mod telemetry;
 
 use mtgp_core::Core;

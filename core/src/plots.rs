@@ -134,16 +134,7 @@ impl Plots {
         let features = fitted
             .task_features()
             .ok_or_else(|| CoreError::invalid("output", "this model has no task features"))?;
-        let tasks = fitted
-            .data()
-            .task_names()
-            .iter()
-            .zip(features)
-            .map(|(name, features)| TaskFeatures {
-                name: name.clone(),
-                features,
-            })
-            .collect();
+        let tasks = TaskFeatures::of_tasks(fitted.data().task_names(), features);
         let plot = FeaturesPlot {
             title: format!("task features for {output}"),
             tasks,

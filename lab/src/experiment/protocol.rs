@@ -10,6 +10,7 @@ use mtgp_gp::{
     TaskSimilarity, TrainingData,
 };
 
+use crate::UnknownName;
 use crate::sim::{self, Preset, Row, SimParams};
 
 /// The new task, g.
@@ -22,7 +23,7 @@ pub const AMOUNTS_PCT: [u32; 5] = [5, 10, 20, 70, 90];
 pub const VALIDATION_FRACTION: f64 = 0.25;
 
 /// Which map is learned.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Direction {
     /// Cable 4 from the pressures (p1 for `small`, p1..p3 for `big`).
     Forward,
@@ -31,12 +32,40 @@ pub enum Direction {
 }
 
 impl Direction {
-    /// Its name in `results.csv`.
+    /// Both directions, in the order the command line lists them.
+    pub const ALL: [Direction; 2] = [Direction::Forward, Direction::Inverse];
+
+    /// Its name in `results.csv` and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Direction::Forward => "forward",
             Direction::Inverse => "inverse",
         }
+    }
+
+    /// What is learned from what, in one line (the command line's help for the name).
+    pub fn about(self) -> &'static str {
+        match self {
+            Direction::Forward => "Cable 4 from the pressures (p1 for `small`, p1..p3 for `big`)",
+            Direction::Inverse => {
+                "Pressure p1 from cable 4 (`small`) or from the proximal cables c1..c3 (`big`)"
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for Direction {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Direction {
+    type Err = UnknownName;
+
+    /// The direction of that [`Direction::name`].
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        crate::by_name("direction", &Direction::ALL, Direction::name, name)
     }
 }
 
@@ -231,14 +260,15 @@ impl Problem {
     }
 
     /// `(inputs, output)` of a row: forward `([p1] or [p1, p2, p3], c4)`, inverse `([c4], p1)`
-    /// (`small`) or `([c1, c2, c3], p1)` (`big`: with three chambers swept, one cable cannot
-    /// tell which chamber moved it, while the three proximal cables determine the pose).
+    /// (`small`) or `([c1, c2, c3], p1)` (`big` and `trajectory`: with three chambers moved, one
+    /// cable cannot tell which chamber moved it, while the three proximal cables determine the
+    /// pose).
     pub fn encode(&self, row: &Row, direction: Direction) -> (Vec<f64>, f64) {
-        match (direction, self.preset) {
-            (Direction::Forward, Preset::Small) => (vec![row.pressures[0]], row.cables[3]),
-            (Direction::Forward, Preset::Big) => (row.pressures[..3].to_vec(), row.cables[3]),
-            (Direction::Inverse, Preset::Small) => (vec![row.cables[3]], row.pressures[0]),
-            (Direction::Inverse, Preset::Big) => (row.cables[..3].to_vec(), row.pressures[0]),
+        let chambers = self.preset.chambers();
+        match direction {
+            Direction::Forward => (row.pressures[..chambers].to_vec(), row.cables[3]),
+            Direction::Inverse if chambers == 1 => (vec![row.cables[3]], row.pressures[0]),
+            Direction::Inverse => (row.cables[..3].to_vec(), row.pressures[0]),
         }
     }
 
