@@ -7,16 +7,18 @@ WORKDIR /src
 # Dependencies first, so source edits don't rebuild them.
 COPY Cargo.toml Cargo.lock ./
 COPY gp/Cargo.toml gp/Cargo.toml
+COPY store/Cargo.toml store/Cargo.toml
+COPY core/Cargo.toml core/Cargo.toml
+COPY http/Cargo.toml http/Cargo.toml
 COPY plot/Cargo.toml plot/Cargo.toml
 COPY lab/Cargo.toml lab/Cargo.toml
-RUN mkdir -p src gp/src gp/benches plot/src lab/src \
- && echo 'fn main() {}' > src/main.rs && echo '' > src/lib.rs \
- && echo '' > plot/src/lib.rs && echo '' > lab/src/lib.rs \
- && echo '' > gp/src/lib.rs && echo 'fn main() {}' > gp/benches/objective.rs \
- && echo 'fn main() {}' > gp/benches/model.rs \
+# Stub sources of every crate (and the benches gp declares) build the dependencies alone.
+RUN for c in gp store core http plot lab; do mkdir -p $c/src && echo '' > $c/src/lib.rs; done \
+ && mkdir -p src gp/benches && echo 'fn main() {}' > src/main.rs && echo '' > src/lib.rs \
+ && for b in objective model fit_timing; do echo 'fn main() {}' > gp/benches/$b.rs; done \
  && cargo build --release --locked --bin mtgp || true
 COPY . .
-RUN touch src/main.rs src/lib.rs gp/src/lib.rs plot/src/lib.rs lab/src/lib.rs \
+RUN touch src/main.rs src/lib.rs */src/lib.rs \
  && cargo build --release --locked --bin mtgp \
  && strip target/release/mtgp
 

@@ -76,7 +76,14 @@ mod tests {
     use serde::Deserialize;
 
     use super::*;
-    use crate::adapt::AdaptMode;
+
+    /// An enum field as the request bodies have them (`AdaptMode`).
+    #[derive(Debug, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    enum Mode {
+        NewTask,
+        None,
+    }
 
     #[derive(Debug, Deserialize)]
     #[allow(dead_code)]
@@ -118,7 +125,7 @@ mod tests {
     #[derive(Debug, Deserialize)]
     #[allow(dead_code)]
     struct WithEnum {
-        mode: AdaptMode,
+        mode: Mode,
     }
 
     #[test]

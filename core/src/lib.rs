@@ -23,6 +23,7 @@ pub mod jobs;
 pub mod json;
 mod limits;
 pub mod loaded;
+mod model_config;
 pub mod models;
 mod names;
 pub mod plots;

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use mtgp_gp::{FittedModel, Parallelism, Posterior, TaskId};
 use mtgp_store::{ModelStatus, Store};
 
-use crate::models::{ModelConfig, TaskSimilarityConfig};
+use crate::model_config::{ModelConfig, TaskSimilarityConfig};
 use crate::{CoreError, CoreResult, blocking};
 use cache::ModelCache;
 

@@ -2,7 +2,6 @@
 //! with progress, the list, cancel and delete; the learned tasks of a ready model; the stream of
 //! a model's state changes.
 
-mod config;
 mod events;
 mod progress;
 mod tasks;
@@ -17,7 +16,9 @@ use mtgp_store::observations::{NewObservation, NewTaskRow};
 use serde_json::{Value, json};
 use tokio::sync::Mutex;
 
-pub use config::{HyperparametersConfig, ModelConfig, ObjectiveConfig, TaskSimilarityConfig};
+pub use crate::model_config::{
+    HyperparametersConfig, ModelConfig, ObjectiveConfig, TaskSimilarityConfig,
+};
 pub use events::{HOLD, ModelEvent, NextEvent, POLL};
 pub use mtgp_store::ModelStatus;
 pub use validate::{Selection, training_data};

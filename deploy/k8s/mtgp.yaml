@@ -1,6 +1,6 @@
 # mtgp on Kubernetes, single replica with SQLite on a PersistentVolumeClaim.
 # SQLite allows one writer process, so the Deployment uses the Recreate strategy and one replica;
-# several replicas need the PostgreSQL backend (DESIGN.md §5).
+# several replicas need the PostgreSQL backend (README, "Separate workers").
 #   kubectl apply -f deploy/k8s/mtgp.yaml
 # Changes need a `write` token (reads, predictions and the probes stay open); make one with
 #   kubectl exec deploy/mtgp -- mtgp token create --scope write --name admin

@@ -1,4 +1,4 @@
-//! Every bad input of DESIGN §3 gets its 4xx, names the field, and writes nothing.
+//! Every bad input of the HTTP contract (`openapi/openapi.json`) gets its 4xx, names the field, and writes nothing.
 //!
 //! The requests themselves are listed in `bad_input/cases.rs`; this file sends each and checks the
 //! answer and that nothing was written.

@@ -12,8 +12,8 @@ use mtgp_store::Store;
 use mtgp_store::observations::Observation;
 use mtgp_store::tasks::Task;
 
-use super::config::{ModelConfig, TaskSimilarityConfig};
 use crate::jobs::{OutputSnapshot, TrainingSnapshot};
+use crate::model_config::{ModelConfig, TaskSimilarityConfig};
 use crate::{CoreError, CoreResult, FieldError, Limits};
 
 /// Checks that `names` are distinct columns of `columns`.

@@ -1,4 +1,4 @@
-//! The bad requests of DESIGN §3, each with the status it must get and the field its problem must
+//! The bad requests of the HTTP contract (`openapi/openapi.json`), each with the status it must get and the field its problem must
 //! name: malformed bodies, unknown datasets, models and columns, duplicate names, non-finite and
 //! unrepresentable values, empty sets, out-of-range settings, unknown tasks, models not ready,
 //! bodies over the limit and content types an endpoint does not take.

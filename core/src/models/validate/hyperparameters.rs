@@ -2,7 +2,7 @@
 
 use mtgp_gp::{DataKernel, Hyperparameters, ModelHyperparameters, ModelKind, TrainingData};
 
-use crate::models::config::{ModelConfig, TaskSimilarityConfig};
+use crate::model_config::{ModelConfig, TaskSimilarityConfig};
 use crate::{CoreError, CoreResult};
 
 /// The config's hyperparameters for `output`, with task-keyed values put in task-index order.

@@ -6,7 +6,7 @@ use mtgp_gp::{FitOptions, FreeFormParametrization, ModelSpec, Objective, TaskSim
 use mtgp_store::{ModelStatus, Store};
 
 use super::Selection;
-use crate::models::config::{ModelConfig, ObjectiveConfig, TaskSimilarityConfig};
+use crate::model_config::{ModelConfig, ObjectiveConfig, TaskSimilarityConfig};
 use crate::{CoreError, CoreResult, FieldError};
 
 /// The spec a config asks for, before the data is read; problems are pushed to `errors`.
