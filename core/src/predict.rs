@@ -58,9 +58,12 @@ enum TaskRef {
     Unseen(Vec<f64>),
 }
 
-/// The prediction use cases.
+/// The prediction use cases; a copy shares them (one reference count: every prediction request
+/// takes one).
 #[derive(Clone)]
-pub struct Predictor {
+pub struct Predictor(Arc<Inner>);
+
+struct Inner {
     store: Store,
     loaded: LoadedModels,
     batcher: Arc<Batcher>,
@@ -113,19 +116,19 @@ impl Predictor {
                 None
             }
         };
-        Self {
+        Self(Arc::new(Inner {
             store,
             loaded,
             batcher: Arc::new(Batcher::new(helper.clone())),
             helper,
             limits: limits.clone(),
-        }
+        }))
     }
 
     /// `POST /v1/models/{id}/predict`.
     pub async fn predict(&self, id: &str, req: PredictRequest) -> CoreResult<PredictResponse> {
-        self.limits.check_points("inputs", req.inputs.len())?;
-        let model = self.loaded.get(id).await?;
+        self.0.limits.check_points("inputs", req.inputs.len())?;
+        let model = self.0.loaded.get(id).await?;
         let points = flatten_points(&req.inputs, model.inputs().len())?;
         if req.full_covariance && req.inputs.len() > MAX_COVARIANCE_POINTS {
             return Err(CoreError::invalid(
@@ -180,8 +183,8 @@ impl Predictor {
         } else {
             0
         };
-        self.limits.check_points(shape_field, rows)?;
-        let model = self.loaded.get(id).await?;
+        self.0.limits.check_points(shape_field, rows)?;
+        let model = self.0.loaded.get(id).await?;
         let d = model.inputs().len();
         if width != d as i64 || points.is_empty() || points.len() % d != 0 {
             return Err(CoreError::invalid(
@@ -211,9 +214,9 @@ impl Predictor {
         if let TaskRef::Known(t) = task
             && batch::fits(&model, &points, full_covariance)
         {
-            return self.batcher.predict(model, t, points).await;
+            return self.0.batcher.predict(model, t, points).await;
         }
-        let helper = self.helper.clone();
+        let helper = self.0.helper.clone();
         blocking(move || {
             let options = PredictOptions {
                 full_covariance,
@@ -239,6 +242,7 @@ impl Predictor {
             return Err(unknown_task(field, task));
         };
         let Some(stored) = self
+            .0
             .store
             .tasks(dataset)
             .await?
@@ -266,16 +270,17 @@ impl Predictor {
 
     /// `POST /v1/models/{id}/evaluate`: held-out nLL and RMSE per output.
     pub async fn evaluate(&self, id: &str, req: EvaluateRequest) -> CoreResult<EvaluateResponse> {
-        self.limits
+        self.0
+            .limits
             .check_points("observations", req.observations.len())?;
-        let model = self.loaded.get(id).await?;
+        let model = self.0.loaded.get(id).await?;
         if req.observations.is_empty() {
             return Err(CoreError::invalid("observations", "must not be empty"));
         }
         let task = model
             .task(&req.task)
             .ok_or_else(|| unknown_task("task", &req.task))?;
-        let helper = self.helper.clone();
+        let helper = self.0.helper.clone();
         let mut columns = model.inputs().to_vec();
         columns.extend(model.output_names());
         let mut errors = Vec::new();
@@ -329,24 +334,24 @@ impl Predictor {
 
     /// The input columns and output names of a ready model.
     pub async fn signature(&self, id: &str) -> CoreResult<(Vec<String>, Vec<String>)> {
-        let model = self.loaded.get(id).await?;
+        let model = self.0.loaded.get(id).await?;
         Ok((model.inputs().to_vec(), model.output_names()))
     }
 
     /// The ready model `id` (for callers that predict several tasks of it, like the dashboard).
     pub async fn model(&self, id: &str) -> CoreResult<Arc<LoadedModel>> {
-        self.loaded.get(id).await
+        self.0.loaded.get(id).await
     }
 
     /// Holds every batch back until the guard drops (requests queue up meanwhile): lets a test
     /// or a diagnosis hold predictions in flight.
     pub fn pause(&self) -> std::sync::RwLockWriteGuard<'_, ()> {
-        self.batcher.pause()
+        self.0.batcher.pause()
     }
 
     /// Requests of model `id` waiting for a batch (not counting one being solved).
     pub fn queued(&self, id: &str) -> usize {
-        self.batcher.queued(id)
+        self.0.batcher.queued(id)
     }
 }
 

@@ -1,13 +1,19 @@
 //! What the handlers share: the use cases of `mtgp-core`, each a handler's `State` by `FromRef`,
 //! and the metrics recorder `/metrics` renders.
 
+use std::sync::Arc;
+
 use axum::extract::FromRef;
 use metrics_exporter_prometheus::PrometheusHandle;
 use mtgp_core::{Adapter, Core, Datasets, Health, Models, Plots, Predictor};
 
-/// The router's state; cheap to clone.
+/// The router's state. Every request's handler gets its own copy, so it is one shared pointer:
+/// a copy of the services themselves would be dozens of reference counts touched from both cores
+/// on every request.
 #[derive(Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+struct Shared {
     core: Core,
     metrics: PrometheusHandle,
 }
@@ -15,7 +21,7 @@ pub struct AppState {
 impl AppState {
     /// The state of an app over `core`.
     pub fn new(core: Core, metrics: PrometheusHandle) -> Self {
-        Self { core, metrics }
+        Self(Arc::new(Shared { core, metrics }))
     }
 }
 
@@ -23,7 +29,7 @@ macro_rules! from_core {
     ($ty:ty, $get:ident) => {
         impl FromRef<AppState> for $ty {
             fn from_ref(state: &AppState) -> Self {
-                state.core.$get().clone()
+                state.0.core.$get().clone()
             }
         }
     };
@@ -38,6 +44,6 @@ from_core!(Plots, plots);
 
 impl FromRef<AppState> for PrometheusHandle {
     fn from_ref(state: &AppState) -> Self {
-        state.metrics.clone()
+        state.0.metrics.clone()
     }
 }

@@ -133,6 +133,9 @@ fn no_crate_has_a_circle_between_its_modules() {
         };
         let circles: Vec<&(String, String)> =
             arrows.iter().filter(|(a, b)| reaches(b, a)).collect();
-        assert!(circles.is_empty(), "{krate}: modules in a circle: {circles:?}");
+        assert!(
+            circles.is_empty(),
+            "{krate}: modules in a circle: {circles:?}"
+        );
     }
 }
