@@ -26,34 +26,20 @@ pub fn keep_alive_sse() -> String {
 
 #[cfg(test)]
 mod tests {
-    use mtgp_core::models::views::ModelView;
     use serde_json::{Value, json};
 
     use super::*;
 
-    fn view(status: &str, progress: Option<Value>) -> ModelView {
-        ModelView {
-            id: "m1".into(),
-            name: None,
-            status: status.parse().unwrap(),
-            dataset: None,
-            parent: None,
-            config: json!({}),
-            progress,
-            error: None,
-            training: None,
-            created_at: String::new(),
-            updated_at: String::new(),
-        }
-    }
-
     #[test]
     fn an_event_is_one_sse_block_whose_data_parses_back() {
-        let v = view(
-            "training",
-            Some(json!({"iteration": 7, "best_objective": -1.5})),
-        );
-        let e = ModelEvent::of(&v);
+        // The SSE framing only: which event a model's state makes is core's (and tested there).
+        let data = json!({"id": "m1", "status": "training",
+            "progress": {"iteration": 7, "best_objective": -1.5}, "error": null});
+        let e = ModelEvent {
+            id: "5d0c7e7f3a9b2e41".into(),
+            kind: "progress",
+            data: data.clone(),
+        };
         let wire = to_sse(&e);
         assert!(wire.ends_with("\n\n") && !wire[..wire.len() - 2].contains("\n\n"));
         let field = |name: &str| {
@@ -64,12 +50,8 @@ mod tests {
         assert_eq!(field("retry: "), Some(RETRY_MS.to_string()));
         assert_eq!(field("id: "), Some(e.id.clone()));
         assert_eq!(field("event: ").as_deref(), Some("progress"));
-        let data: Value = serde_json::from_str(&field("data: ").unwrap()).unwrap();
-        assert_eq!(
-            data,
-            json!({"id": "m1", "status": "training",
-            "progress": {"iteration": 7, "best_objective": -1.5}, "error": null})
-        );
+        let parsed: Value = serde_json::from_str(&field("data: ").unwrap()).unwrap();
+        assert_eq!(parsed, data);
         assert!(!keep_alive_sse().contains("data:"));
     }
 }
