@@ -62,7 +62,7 @@ fn yes() -> bool {
 /// `objective`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-#[schema(example = json!({"type": "cross_validation", "folds": 4}))]
+#[schema(example = json!({"type": "marginal_likelihood"}))]
 pub enum ObjectiveConfig {
     /// `log p(y | X)`.
     MarginalLikelihood,
@@ -100,7 +100,7 @@ pub struct HyperparametersConfig {
 /// `POST /v1/models`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-#[schema(example = json!({"dataset": "bha-small", "name": "fwd-c4", "inputs": ["p1"], "outputs": ["c4"], "tasks": null, "kind": "multitask", "kernel": "se_ard", "task_similarity": {"type": "features", "dim": 2}, "objective": {"type": "cross_validation", "folds": 4}, "restarts": 10, "seed": 7, "max_iterations": 200, "normalize": true, "hyperparameters": null, "optimize": true}))]
+#[schema(example = json!({"dataset": "bha-small", "name": "fwd-c4", "inputs": ["p1"], "outputs": ["c4"], "tasks": null, "kind": "multitask", "kernel": "se_ard", "task_similarity": {"type": "features", "dim": 2}, "objective": {"type": "marginal_likelihood"}, "restarts": 10, "seed": 7, "max_iterations": 200, "normalize": true, "hyperparameters": null, "optimize": true}))]
 pub struct ModelConfig {
     /// Dataset id or name.
     pub dataset: String,
@@ -129,8 +129,9 @@ pub struct ModelConfig {
     #[serde(default = "shared")]
     #[schema(value_type = String, example = "shared")]
     pub noise: NoiseModel,
-    /// Default `{"type": "cross_validation", "folds": 4}`.
-    #[serde(default = "cv")]
+    /// Default `{"type": "marginal_likelihood"}` (README, "Model options": as good as 4-fold
+    /// cross-validation or better on the simulator, and far cheaper).
+    #[serde(default = "marginal_likelihood")]
     pub objective: ObjectiveConfig,
     /// Random restarts, ≥ 1 (default 10).
     #[serde(default = "ten")]
@@ -186,6 +187,6 @@ fn features() -> TaskSimilarityConfig {
 fn shared() -> NoiseModel {
     NoiseModel::Shared
 }
-fn cv() -> ObjectiveConfig {
-    ObjectiveConfig::CrossValidation { folds: 4 }
+fn marginal_likelihood() -> ObjectiveConfig {
+    ObjectiveConfig::MarginalLikelihood
 }

@@ -53,7 +53,7 @@ fn one_view(h: &Hyperparameters, task_names: &[String]) -> Value {
 }
 
 /// `training.outputs.<output>` of a fitted output: `{hyperparameters, objective,
-/// log_marginal_likelihood, n, seconds, restarts}`.
+/// log_marginal_likelihood, n, seconds, restarts, inference}`.
 pub fn output_report(model: &FittedModel, report: &FitReport, seconds: f64) -> Value {
     let names = model.data().task_names();
     let restarts: Vec<Value> = report
@@ -63,9 +63,18 @@ pub fn output_report(model: &FittedModel, report: &FitReport, seconds: f64) -> V
             json!({
                 "task": r.task,
                 "start": one_view(&r.start, names),
+                "origin": r.origin,
                 "final_objective": r.final_objective,
                 "iterations": r.iterations,
                 "converged": r.converged,
+                "stop": r.stop,
+                "phase": r.phase,
+                "screening": r.screening.as_ref().map(|s| json!({
+                    "rows": s.rows,
+                    "objective": s.objective.map(finite_or_null),
+                    "iterations": s.iterations,
+                    "stop": s.stop,
+                })),
                 "jitter": r.jitter,
                 "error": r.error,
             })
@@ -78,6 +87,19 @@ pub fn output_report(model: &FittedModel, report: &FitReport, seconds: f64) -> V
         "n": model.data().len(),
         "seconds": seconds,
         "restarts": restarts,
+        "inference": report.inference.iter().map(|i| json!({
+            "task": i.task,
+            "path": i.path,
+            "grid": i.grid.as_ref().map(|g| json!({
+                "tasks": g.tasks,
+                "points": g.points,
+                "off_grid_rows": g.off_grid_rows,
+                "factorial": g.factorial,
+                "pays": g.pays,
+            })),
+            "kronecker_evaluations": i.kronecker_evaluations,
+            "dense_evaluations": i.dense_evaluations,
+        })).collect::<Vec<_>>(),
     })
 }
 

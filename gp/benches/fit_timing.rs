@@ -1,20 +1,20 @@
 //! Timings of a full fit with 10 restarts (marginal likelihood, task features of dimension 2) on
-//! the sets of the model bench: 6 × 51 rows in 1-D (n = 306) and, with `MTGP_FIT_N1296=1`,
-//! 6 × 216 rows in 3-D (n = 1296). Printed, not sampled (one fit at n = 1296 takes minutes).
+//! the sets of the model bench: 6 × 51 rows in 1-D (n = 306); 6 × 216 rows in 3-D (n = 1296) on a
+//! full factorial grid (as the simulator's `big`, the structured path of docs/design.md §1.10);
+//! and, with `MTGP_FIT_N1296=1`, 6 × 216 rows at drawn inputs (no grid, the dense path). Printed,
+//! not sampled.
 //!
-//! Besides `fit` itself, the same restarts are replayed through `optimize::maximize_restarts`
-//! with a counting objective: evaluations per iteration and time per evaluation show where a
-//! fit's time goes. `cargo bench -p mtgp-gp --bench fit_timing`. Both with the thread settings
-//! tuned for two cores.
+//! Beside the fit's time: every restart's phase (screened, polished, optimized), iterations and
+//! why it stopped, and the time of one evaluation, which together show where a fit's time goes.
+//! `cargo bench -p mtgp-gp --bench fit_timing`, with the thread settings tuned for two cores.
 
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use mtgp_gp::testkit::objective::{Workspace, evaluate_in};
-use mtgp_gp::testkit::optimize::{Settings, Tracker, maximize_restarts, starts};
-use mtgp_gp::testkit::synthetic::{bench_data as synthetic, bench_spec as spec};
+use mtgp_gp::testkit::synthetic::{bench_data as synthetic, bench_spec as spec, factorial_problem};
 use mtgp_gp::testkit::{Layout, two_cores};
-use mtgp_gp::{Normalization, Objective, Progress, TrainingData, fit};
+use mtgp_gp::{Normalization, Objective, TrainingData, fit};
 
 fn time_fit(label: &str, data: &TrainingData) {
     let s = spec(Objective::MarginalLikelihood);
@@ -39,46 +39,42 @@ fn time_fit(label: &str, data: &TrainingData) {
         r.len()
     );
 
-    // The same restarts through the optimizer, counting evaluations.
+    let phases: Vec<String> = r
+        .iter()
+        .map(|r| {
+            let screening = r.screening.as_ref().map_or(String::new(), |s| {
+                format!("screen {} rows {} its {} → ", s.rows, s.iterations, s.stop)
+            });
+            format!("{}{} {} its {}", screening, r.phase, r.iterations, r.stop)
+        })
+        .collect();
+    println!("{label}: restarts {phases:#?}");
+    println!("{label}: inference {:?}", f.report.inference);
+
+    // The cost of one evaluation (value and gradient) at the default start, for scale.
     let normalized = Normalization::for_spec(data, s.kernel, true)
         .apply(data)
         .unwrap();
     let layout = Layout::new(&s, &normalized).unwrap();
     let theta0 = layout.to_theta(&layout.default_hyperparameters()).unwrap();
-    let bounds = layout.bounds();
-    let all = starts(&theta0, &bounds, s.options.restarts, s.options.seed);
     let mut workspace = Workspace::new(two_cores());
-    let mut count = 0usize;
-    let mut evaluate = |theta: &[f64]| {
-        count += 1;
-        evaluate_in(&mut workspace, &s, &layout, &normalized, None, theta, true)
-    };
-    let settings = Settings {
-        max_iterations: s.options.max_iterations,
-        scale: normalized.len() as f64,
-    };
-    let mut progress = |_: &Progress| {};
-    let cancel = AtomicBool::new(false);
-    let mut tracker = Tracker {
-        done: 0,
-        total: all.len(),
-        best: None,
-        progress: &mut progress,
-        cancel: &cancel,
-    };
+    let repeats = 10;
     let started = Instant::now();
-    let runs = maximize_restarts(&mut evaluate, &all, &bounds, settings, &mut tracker).unwrap();
-    let seconds = started.elapsed().as_secs_f64();
-    let iterations: usize = runs
-        .iter()
-        .filter_map(|r| r.result.as_ref().ok())
-        .map(|o| o.iterations)
-        .sum();
+    for _ in 0..repeats {
+        evaluate_in(
+            &mut workspace,
+            &s,
+            &layout,
+            &normalized,
+            None,
+            &theta0,
+            true,
+        )
+        .unwrap();
+    }
     println!(
-        "{label}: optimizer alone {seconds:.2} s, {count} evaluations in {iterations} iterations \
-         ({:.2} per iteration), {:.1} ms per evaluation",
-        count as f64 / iterations.max(1) as f64,
-        1e3 * seconds / count.max(1) as f64
+        "{label}: {:.1} ms per evaluation",
+        1e3 * started.elapsed().as_secs_f64() / f64::from(repeats)
     );
 }
 
@@ -87,6 +83,7 @@ fn main() {
         return;
     }
     time_fit("n306", &synthetic(6, 51, 1));
+    time_fit("n1296_grid", &factorial_problem((6, 6, 3), 0, 0, 7));
     if std::env::var_os("MTGP_FIT_N1296").is_some() {
         time_fit("n1296", &synthetic(6, 216, 3));
     }

@@ -1,5 +1,7 @@
 //! Model benchmarks: a full fit (10 restarts) at n = 306, adaptation with k = 2 and 8 new rows
-//! against n_old = 1080, and prediction of 1 and 1,000 points at n = 1296 and 1 point at n = 306.
+//! against n_old = 1080, and prediction of 1 and 1,000 points at n = 1296 and 1 point at n = 306;
+//! the same prediction and adaptation with the tasks on a full factorial grid (as the simulator's
+//! `big`), whose posterior keeps the grid's structure (docs/design.md §1.10).
 //!
 //! `MTGP_BENCH_BIG_FIT=1` also times one full fit at n = 1296 (printed, not sampled). Everything
 //! runs with the thread settings tuned for two cores; a single caller's few-point predictions
@@ -10,7 +12,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mtgp_gp::testkit::synthetic::{Lcg, bench_data as synthetic, bench_spec as spec};
+use mtgp_gp::testkit::synthetic::{
+    Lcg, bench_data as synthetic, bench_spec as spec, factorial_problem,
+};
 use mtgp_gp::testkit::{helper_split, task_id, two_cores};
 use mtgp_gp::{
     AdaptOptions, FittedModel, HelperThread, Hyperparameters, ModelHyperparameters, NewTask,
@@ -236,9 +240,48 @@ fn bench_predict(c: &mut Criterion) {
     group.finish();
 }
 
+/// Prediction and adaptation when the model's rows are one full factorial grid (n = 1296).
+fn bench_grid(c: &mut Criterion) {
+    let grid = posterior(factorial_problem((6, 6, 3), 0, 0, 7), 6);
+    assert_eq!(
+        grid.structured(),
+        vec![true],
+        "the grid's posterior keeps its structure"
+    );
+    let one3 = [1.1, 0.4, 2.0];
+    let many: Vec<f64> = (0..3000).map(|i| (i as f64 * 0.37) % 2.0).collect();
+    let task = task_id(&grid, 2);
+    let opts = PredictOptions::default();
+    let mut group = c.benchmark_group("grid_n1296");
+    group.bench_function("factor", |b| {
+        b.iter(|| black_box(grid.model().posterior_with(two_cores()).unwrap()))
+    });
+    group.bench_function("predict_1_point", |b| {
+        b.iter(|| grid.predict(task, black_box(&one3), opts).unwrap())
+    });
+    group.bench_function("predict_1000_points", |b| {
+        b.iter(|| grid.predict(task, black_box(&many), opts).unwrap())
+    });
+    for k in [2, 8] {
+        let mut rng = Lcg(5);
+        let inputs: Vec<f64> = (0..3 * k).map(|_| 2.0 * rng.unit()).collect();
+        let new = NewTask {
+            name: "new".into(),
+            attributes: vec![150.0],
+            inputs,
+            outputs: (0..k).map(|i| (i as f64).sin()).collect(),
+        };
+        group.bench_function(format!("adapt_k{k}"), |b| {
+            b.iter(|| grid.adapt(new.clone(), AdaptOptions::default()).unwrap())
+        });
+    }
+    group.finish();
+}
+
 criterion_group!(
     benches,
     bench_predict,
+    bench_grid,
     bench_adapt,
     bench_adapt_outputs,
     bench_fit

@@ -1,6 +1,9 @@
 //! Objective + gradient for each objective and each task similarity, beside one faer Cholesky of
 //! the same size, on two synthetic sets: 6 tasks × 51 rows in 1-D (n = 306) and 6 × 216 rows in
-//! 3-D (n = 1296); the evaluations with the thread settings tuned for two cores.
+//! 3-D (n = 1296); then the same sizes with the tasks on one grid (docs/design.md §1.10), drawn or
+//! full factorial (6 × 6 × 6 levels, as the simulator's `big`), the marginal likelihood on the
+//! structured and the dense path, with and without rows off the grid.
+//! The evaluations with the thread settings tuned for two cores.
 
 use std::hint::black_box;
 
@@ -9,8 +12,10 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::{Mat, Par};
 use mtgp_gp::testkit::covariance::train_covariance;
-use mtgp_gp::testkit::objective::{Workspace, evaluate_in};
-use mtgp_gp::testkit::synthetic::{objective_bench_data, similarities_with};
+use mtgp_gp::testkit::objective::{Structure, Workspace, evaluate_in};
+use mtgp_gp::testkit::synthetic::{
+    factorial_problem, grid_problem, objective_bench_data, similarities_with,
+};
 use mtgp_gp::testkit::{Layout, two_cores};
 use mtgp_gp::{ModelKind, ModelSpec, Objective, TaskSimilarity, TrainingData};
 
@@ -109,9 +114,74 @@ fn bench_set(c: &mut Criterion, label: &str, data: &TrainingData) {
     group.finish();
 }
 
+/// The marginal likelihood with the tasks on one grid: structured and dense, for two task
+/// similarities; cross-validation (dense whatever the rows) beside them.
+fn bench_grid(c: &mut Criterion, label: &str, data: &TrainingData) {
+    let n = data.len();
+    let mut group = c.benchmark_group(format!("grid_{label}_n{n}"));
+    group.sample_size(10);
+    let all = similarities();
+    for (name, objective, structure) in [
+        (
+            "mll_features",
+            Objective::MarginalLikelihood,
+            Structure::WhenItPays,
+        ),
+        (
+            "mll_features_dense",
+            Objective::MarginalLikelihood,
+            Structure::Never,
+        ),
+        (
+            "mll_cholesky",
+            Objective::MarginalLikelihood,
+            Structure::WhenItPays,
+        ),
+        (
+            "cv_features",
+            Objective::CrossValidation { folds: 4 },
+            Structure::WhenItPays,
+        ),
+    ] {
+        let similarity = if name.contains("cholesky") {
+            "cholesky"
+        } else {
+            "features"
+        };
+        let (_, kind, task_similarity) = all.iter().find(|s| s.0 == similarity).expect("known");
+        let spec = ModelSpec {
+            kind: *kind,
+            task_similarity: task_similarity.clone(),
+            objective,
+            ..ModelSpec::default()
+        };
+        let layout = Layout::new(&spec, data).expect("layout");
+        let theta = layout
+            .to_theta(&layout.default_hyperparameters())
+            .expect("theta");
+        let mut workspace = Workspace::new(two_cores()).with_structure(structure);
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                black_box(
+                    evaluate_in(&mut workspace, &spec, &layout, data, None, &theta, true).unwrap(),
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
 fn objectives(c: &mut Criterion) {
     bench_set(c, "1d", &objective_bench_data(51, 1));
     bench_set(c, "3d", &objective_bench_data(216, 3));
+    bench_grid(c, "1d", &grid_problem((6, 51, 1), 0, 0, 7));
+    bench_grid(c, "3d", &grid_problem((6, 216, 3), 0, 0, 7));
+    bench_grid(c, "3d_factorial", &factorial_problem((6, 6, 3), 0, 0, 7));
+    bench_grid(
+        c,
+        "3d_factorial_8_off",
+        &factorial_problem((6, 6, 3), 7, 0, 7),
+    );
 }
 
 criterion_group!(benches, objectives);

@@ -2,7 +2,8 @@
 //! `L Lᵀ = K + jitter·I`, `α = K⁻¹ y`, the task matrix `K_t` and the per-task noise; the
 //! prediction of docs/design.md §1.3 against it and its log marginal likelihood.
 //!
-//! * [`lower`]: `L`, dense, or a parent's factor bordered by a child's new rows;
+//! * [`lower`]: `L`, dense, or a parent's factor bordered by a child's new rows, or the factor of
+//!   a grid's block in its eigenbasis bordered by the rows off the grid (docs/design.md §1.10);
 //! * [`inverse`]: the kept `L⁻¹` of predictions of a few points, and its pending extension;
 //! * [`extend`]: the factor extended by new rows without refactoring.
 
@@ -18,6 +19,9 @@ use crate::covariance;
 use crate::error::GpError;
 use crate::hyperparameters::Hyperparameters;
 use crate::kernel::input::{correlation, scale_inputs, sq_dist};
+use crate::kronecker::Structure;
+use crate::kronecker::blocks::Rows;
+use crate::kronecker::grid::{self, Grid};
 use crate::parallelism::{InverseSplit, Parallelism};
 use crate::spec::{ModelKind, ModelSpec, TaskSimilarity};
 use crate::training_data::TrainingData;
@@ -35,8 +39,11 @@ const INVERSE_MAX_POINTS: usize = 32;
 pub(crate) struct FactoredGp {
     /// The spec of this GP (for `independent`, the per-task spec).
     pub spec: ModelSpec,
-    /// Training rows in normalized units.
+    /// Training rows in normalized units, in the factor's order.
     pub data: TrainingData,
+    /// The factor's row order as indices into the GP's rows, when it is not theirs (a grid's rows
+    /// first; docs/design.md §1.10).
+    order: Option<Arc<[usize]>>,
     /// Hyperparameters in normalized units, frozen features filled in.
     pub h: Hyperparameters,
     /// Rows per task.
@@ -79,14 +86,26 @@ fn with_frozen_features(spec: &ModelSpec, mut h: Hyperparameters) -> Hyperparame
 }
 
 impl FactoredGp {
-    /// Factors `K` of `spec` on normalized `data` at normalized `h`, the Cholesky factorization
-    /// on `parallelism`'s threads.
-    pub fn factor(
+    /// Factors `K` of `spec` on normalized `data` at normalized `h`: in the grid's structure when
+    /// the rows hold one and `structure` says to use it, else by a Cholesky factorization on
+    /// `parallelism`'s threads.
+    pub fn factor_with(
         spec: ModelSpec,
         data: TrainingData,
         h: Hyperparameters,
         parallelism: Parallelism,
+        structure: Structure,
     ) -> Result<Self, GpError> {
+        let grid = match structure {
+            Structure::Never => None,
+            Structure::WheneverFound => grid::find(&data),
+            Structure::WhenItPays => grid::find(&data).filter(|g| g.pays(spec.kernel)),
+        };
+        if let Some(grid) = grid
+            && let Some(gp) = Self::factor_grid(&spec, &data, &h, &grid, parallelism)?
+        {
+            return Ok(gp);
+        }
         let k = covariance::train_covariance(&spec, &data, &h);
         let cholesky = covariance::cholesky(&k, parallelism.for_rows(k.nrows()))?;
         let task_matrix = covariance::task_matrix(&spec, &data, &h);
@@ -94,6 +113,7 @@ impl FactoredGp {
         Ok(Self::new(
             spec,
             data,
+            None,
             h,
             task_matrix,
             l,
@@ -102,11 +122,59 @@ impl FactoredGp {
         ))
     }
 
+    /// The factor in the grid's structure: rows in grid order, the grid block's factor bordered
+    /// by the rows off it. `None` when the structure does not hold at `h`.
+    fn factor_grid(
+        spec: &ModelSpec,
+        data: &TrainingData,
+        h: &Hyperparameters,
+        grid: &Grid,
+        parallelism: Parallelism,
+    ) -> Result<Option<Self>, GpError> {
+        let data = data.select(&grid.order)?;
+        let task_matrix = covariance::task_matrix(spec, &data, h);
+        let noise = covariance::task_noise(spec, &data, h);
+        let row_noise: Vec<f64> = data.tasks().iter().map(|&t| noise[t]).collect();
+        let s = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
+        let rows = Rows {
+            grid,
+            s: &s,
+            dim: data.dim(),
+            tasks: data.tasks(),
+            row_noise: &row_noise,
+            kt: &task_matrix,
+            signal_variance: h.signal_variance,
+            kernel: spec.kernel,
+        };
+        let (_, off) = rows.counts();
+        let Some(blocks) = rows.factor(parallelism.for_rows(data.len())) else {
+            return Ok(None);
+        };
+        let root = LowerFactor::from_grid(blocks.f);
+        let l = if off > 0 {
+            LowerFactor::bordered(root, blocks.b, blocks.ls)
+        } else {
+            root
+        };
+        Ok(Some(Self::new(
+            spec.clone(),
+            data,
+            Some(grid.order.clone().into()),
+            h.clone(),
+            task_matrix,
+            l,
+            0.0,
+            None,
+        )))
+    }
+
     /// The one constructor: `α`, the rows per task and the scaled inputs follow from `l`, `data`
-    /// and `h`.
+    /// (in the factor's order, `order` when that is not the GP's) and `h`.
+    #[allow(clippy::too_many_arguments)]
     fn new(
         spec: ModelSpec,
         data: TrainingData,
+        order: Option<Arc<[usize]>>,
         h: Hyperparameters,
         task_matrix: Mat<f64>,
         l: Arc<LowerFactor>,
@@ -120,6 +188,7 @@ impl FactoredGp {
         Self {
             spec,
             data,
+            order,
             h,
             counts,
             task_matrix,
@@ -146,7 +215,8 @@ impl FactoredGp {
     /// side keeps the solve busy enough that the inverse gains nothing, and the solve needs no
     /// inversion).
     fn solve_lower(&self, b: Mat<f64>, split: InverseSplit<'_>) -> Mat<f64> {
-        if b.ncols() <= INVERSE_MAX_POINTS {
+        // A grid's factor solves through its structure, cheaper than any inverse.
+        if b.ncols() <= INVERSE_MAX_POINTS && self.l.triangular() {
             let mut out = Mat::<f64>::zeros(b.nrows(), b.ncols());
             self.inverse().apply(b.as_ref(), out.as_mut(), split);
             out
@@ -203,8 +273,12 @@ impl FactoredGp {
         let f = std::mem::size_of::<f64>();
         let n = self.len();
         let m = self.task_matrix.nrows();
-        let inverse = n * (n + BLOCK_ROWS) / 2;
-        (n * n + inverse) * f + n * f + m * m * f + self.data.memory_bytes()
+        let factor = if self.l.triangular() {
+            n * n + n * (n + BLOCK_ROWS) / 2
+        } else {
+            self.l.structured_len()
+        };
+        factor * f + n * f + m * m * f + self.data.memory_bytes()
     }
 
     /// `K_on`: the cross covariance of the training rows and the row-major normalized points `x`

@@ -1,7 +1,10 @@
 //! `fit`: normalize, split the model into its GPs, optimize each from seeded restarts, report
 //! every restart, and return the description in original units (docs/design.md §1.6, §1.7).
 
+mod gauge;
+mod informed;
 pub(crate) mod restarts;
+mod screen;
 
 use std::sync::atomic::AtomicBool;
 
@@ -10,24 +13,30 @@ use serde::{Deserialize, Serialize};
 use crate::error::GpError;
 use crate::folds;
 use crate::hyperparameters::{Hyperparameters, ModelHyperparameters};
-use crate::layout::Layout;
+use crate::kronecker::grid;
+use crate::layout::{Layout, TaskForm};
 use crate::model::{FittedModel, Part, split, validate};
 use crate::normalize::Normalization;
-use crate::objective::{self, Workspace};
-use crate::optimize::Settings;
+use crate::objective::{self, PathCounts, Workspace};
+use crate::optimize::Stop;
 use crate::parallelism::Parallelism;
 use crate::spec::{ModelKind, ModelSpec, Objective};
 use crate::training_data::TrainingData;
 
-use restarts::{Tracker, best, maximize_restarts, starts};
+use restarts::{Tracker, starts};
 
 /// Where a fit is, for progress reports.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
-    /// The restart running, 1-based.
+    /// The optimization run, 1-based: with more starts than are polished, every start's screening
+    /// run, then the polishing runs (docs/design.md §1.6).
     pub restart: usize,
-    /// Restarts in all (for `independent`, summed over tasks).
+    /// Runs in all (for `independent`, summed over tasks).
     pub restarts: usize,
+    /// `screening`, `polishing` or `optimizing` (a start optimized on all rows without screening);
+    /// empty when nothing is optimized.
+    #[serde(default)]
+    pub phase: String,
     /// L-BFGS iteration within the restart.
     pub iteration: usize,
     /// Best objective found so far over all restarts.
@@ -41,16 +50,76 @@ pub struct RestartReport {
     pub task: Option<String>,
     /// The start, in original units.
     pub start: Hyperparameters,
+    /// Where the start came from: `given` (the options' initial values), `default`, `similarity`
+    /// (task features from the tasks' output correlations) or `random` (drawn around the first).
+    #[serde(default)]
+    pub origin: String,
     /// The objective reached (None when the restart failed).
     pub final_objective: Option<f64>,
-    /// L-BFGS iterations.
+    /// L-BFGS iterations (of the polishing run, for a polished restart).
     pub iterations: usize,
     /// Whether a convergence criterion was met (not the iteration cap).
     pub converged: bool,
+    /// Why the optimization stopped: `gradient`, `objective_change` (the two convergence
+    /// criteria), `nothing_free`, `iteration_cap`, `line_search` or `evaluation_failed`.
+    #[serde(default)]
+    pub stop: String,
+    /// `screened` (a cheap run to find the start's basin, not polished), `polished` (screened,
+    /// then optimized on all rows) or `optimized` (optimized on all rows from the start).
+    #[serde(default)]
+    pub phase: String,
+    /// For a screened or polished restart, what the screening found.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub screening: Option<Screening>,
     /// The largest jitter a factorization needed.
     pub jitter: f64,
     /// Why the restart failed, if it did.
     pub error: Option<String>,
+}
+
+/// The screening run of a restart.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Screening {
+    /// The rows it ran on (all of them, or a subset of each task's).
+    pub rows: usize,
+    /// The objective it reached on them (comparable with the polished objective only when all
+    /// rows were used).
+    pub objective: Option<f64>,
+    /// L-BFGS iterations.
+    pub iterations: usize,
+    /// Why it stopped (as [`RestartReport::stop`]).
+    pub stop: String,
+}
+
+/// How one GP of a fit was evaluated (docs/design.md §1.10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InferenceReport {
+    /// For `independent`, the task of this GP.
+    pub task: Option<String>,
+    /// `kronecker` (every evaluation on the grid's structure), `dense` (none), or `mixed` (the
+    /// structure gave way to the dense path at some values).
+    pub path: String,
+    /// The grid in its rows, if there is one.
+    pub grid: Option<GridReport>,
+    /// Evaluations on the grid's structure.
+    pub kronecker_evaluations: usize,
+    /// Evaluations on the dense path.
+    pub dense_evaluations: usize,
+}
+
+/// The grid found in a GP's rows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridReport {
+    /// Tasks on the grid.
+    pub tasks: usize,
+    /// Input vectors every one of them has.
+    pub points: usize,
+    /// Rows off the grid.
+    pub off_grid_rows: usize,
+    /// Whether the vectors are every combination of per-input levels (a full factorial design).
+    pub factorial: bool,
+    /// Whether the structure is cheaper than the dense path for these rows (else it is not used).
+    pub pays: bool,
 }
 
 /// The outcome of a fit besides the model.
@@ -63,6 +132,9 @@ pub struct FitReport {
     pub log_marginal_likelihood: f64,
     /// Every restart.
     pub restarts: Vec<RestartReport>,
+    /// How each GP was evaluated.
+    #[serde(default)]
+    pub inference: Vec<InferenceReport>,
 }
 
 /// A fitted model and its report.
@@ -95,7 +167,7 @@ pub fn fit(
     let parts = split(spec, &normalization.apply(&data)?)?;
     let initial = initial_per_part(spec, data.task_count(), parts.len())?;
     let restarts_each = if spec.options.optimize {
-        spec.options.restarts
+        screen::runs(spec.options.restarts)
     } else {
         0
     };
@@ -105,9 +177,11 @@ pub fn fit(
         best: None,
         progress,
         cancel,
+        phase: "optimizing",
     };
     let mut objective_total = 0.0;
     let mut reports = Vec::new();
+    let mut inference = Vec::with_capacity(parts.len());
     let mut found = Vec::with_capacity(parts.len());
     let shared = Shared {
         data: &data,
@@ -118,7 +192,8 @@ pub fn fit(
         let start = initial[index]
             .as_ref()
             .map(|h| normalization.hyperparameters_to_normalized(h));
-        let (h, value) = fit_part(part, index, start, &shared, &mut tracker, &mut reports)?;
+        let (h, value, paths) = fit_part(part, index, start, &shared, &mut tracker, &mut reports)?;
+        inference.push(inference_report(part, &data, paths));
         objective_total += value;
         found.push(normalization.hyperparameters_to_original(&h));
     }
@@ -134,8 +209,32 @@ pub fn fit(
             objective: objective_total,
             log_marginal_likelihood,
             restarts: reports,
+            inference,
         },
     })
+}
+
+/// The inference report of a part evaluated `paths` times on each path.
+fn inference_report(part: &Part, data: &TrainingData, paths: PathCounts) -> InferenceReport {
+    let grid = grid::find(&part.data).map(|g| GridReport {
+        tasks: g.tasks.len(),
+        points: g.points,
+        off_grid_rows: g.off_rows(),
+        factorial: g.levels.is_some(),
+        pays: g.pays(part.spec.kernel),
+    });
+    let path = match (paths.kronecker, paths.dense) {
+        (0, _) => "dense",
+        (_, 0) => "kronecker",
+        _ => "mixed",
+    };
+    InferenceReport {
+        task: part.task.map(|t| data.task_names()[t].clone()),
+        path: path.into(),
+        grid,
+        kronecker_evaluations: paths.kronecker,
+        dense_evaluations: paths.dense,
+    }
 }
 
 /// The note of a part whose outputs are constant.
@@ -197,7 +296,7 @@ fn fit_part(
     shared: &Shared<'_>,
     tracker: &mut Tracker<'_>,
     reports: &mut Vec<RestartReport>,
-) -> Result<(Hyperparameters, f64), GpError> {
+) -> Result<(Hyperparameters, f64, PathCounts), GpError> {
     let Shared {
         data,
         normalization,
@@ -205,6 +304,7 @@ fn fit_part(
     } = *shared;
     let spec = &part.spec;
     let layout = Layout::new(spec, &part.data)?;
+    let start_given = start.is_some();
     let h0 = start.unwrap_or_else(|| layout.default_hyperparameters());
     let theta0 = layout.to_theta(&h0)?;
     // Parts get distinct, seed-determined streams (starts) but the same folds rule.
@@ -219,22 +319,11 @@ fn fit_part(
         )),
         Objective::MarginalLikelihood => None,
     };
-    let mut workspace = Workspace::new(parallelism);
-    let mut evaluate = |theta: &[f64]| {
-        objective::evaluate_in(
-            &mut workspace,
-            spec,
-            &layout,
-            &part.data,
-            fold_index.as_deref(),
-            theta,
-            true,
-        )
-    };
     // The start alone, without gradient, in buffers of its own.
-    let evaluate_start = || {
+    let mut start_workspace = Workspace::new(parallelism);
+    let mut evaluate_start = || {
         objective::evaluate_in(
-            &mut Workspace::new(parallelism),
+            &mut start_workspace,
             spec,
             &layout,
             &part.data,
@@ -250,75 +339,201 @@ fn fit_part(
         // into their bounds and leaves a covariance singular to rounding (and every later
         // adaptation with it). The start stands, and the report says why.
         let e = evaluate_start()?;
-        tracker.done += spec.options.restarts;
+        tracker.done += screen::runs(spec.options.restarts);
         reports.push(RestartReport {
             task: task_name,
             start: normalization.hyperparameters_to_original(&h0),
+            origin: if start_given { "given" } else { "default" }.into(),
             final_objective: Some(e.value),
             iterations: 0,
             converged: true,
+            stop: Stop::NothingFree.name().into(),
+            phase: "optimized".into(),
+            screening: None,
             jitter: e.jitter,
             error: Some(CONSTANT_OUTPUTS.into()),
         });
-        return Ok((h0, e.value));
+        return Ok((h0, e.value, start_workspace.paths()));
     }
     if !spec.options.optimize {
         (tracker.progress)(&Progress {
             restart: 0,
             restarts: 0,
+            phase: String::new(),
             iteration: 0,
             best_objective: None,
         });
         let e = evaluate_start()?;
         // "As given": the start itself, not its round trip through θ (which clamps and rounds).
-        return Ok((h0, e.value));
+        return Ok((h0, e.value, start_workspace.paths()));
     }
-    let bounds = layout.bounds();
     let count = if layout.is_empty() {
         1
     } else {
         spec.options.restarts
     };
-    let starts = starts(&theta0, &bounds, count, part_seed);
-    let settings = Settings {
-        max_iterations: spec.options.max_iterations,
-        scale: part.data.len() as f64,
+    let gauge = gauge::Gauge::new(&layout, &theta0);
+    let coordinates = Coordinates {
+        gauge: gauge.as_ref(),
     };
-    let runs = maximize_restarts(&mut evaluate, &starts, &bounds, settings, tracker)?;
-    for run in &runs {
-        let start = normalization.hyperparameters_to_original(&layout.from_theta(&run.start));
+    let bounds = coordinates.bounds(&layout.bounds());
+    let first = coordinates.reduce(&theta0);
+    let mut starts = starts(&first, &bounds, count, part_seed);
+    let mut origins = vec!["random"; starts.len()];
+    origins[0] = if start_given { "given" } else { "default" };
+    // The second start: the features the tasks' output correlations suggest.
+    if let (TaskForm::Features { dim }, true) = (layout.task, gauge.is_some() && count >= 2)
+        && let Some(h) = informed::features_start(&part.data, spec.kernel, &h0, dim)
+        && let Ok(theta) = layout.to_theta(&h)
+    {
+        starts[1] = coordinates.reduce(&theta);
+        origins[1] = "similarity";
+    }
+    let problem = screen::Problem {
+        spec,
+        layout: &layout,
+        data: &part.data,
+        folds: fold_index.as_deref(),
+        parallelism,
+        coordinates,
+        seed: part_seed,
+    };
+    let (runs, paths) = screen::screen_and_polish(
+        &problem,
+        &starts,
+        &bounds,
+        spec.options.max_iterations,
+        tracker,
+    )?;
+    // Progress totals planned every start's runs.
+    tracker.done += screen::runs(spec.options.restarts) - screen::runs(count);
+    for (run, origin) in runs.iter().zip(&origins) {
+        let origin = (*origin).to_owned();
+        let start = normalization
+            .hyperparameters_to_original(&layout.from_theta(&coordinates.expand(&run.start)));
+        let screening = run.screening.as_ref().map(|r| Screening {
+            rows: r.rows,
+            objective: r.result.as_ref().ok().map(|o| o.value),
+            iterations: r.result.as_ref().map_or(0, |o| o.iterations),
+            stop: r
+                .result
+                .as_ref()
+                .map_or(Stop::EvaluationFailed.name(), |o| o.stop.name())
+                .into(),
+        });
+        let phase = run.phase.name().into();
         reports.push(match &run.result {
-            Ok(o) => RestartReport {
+            Some(Ok(o)) => RestartReport {
                 task: task_name.clone(),
                 start,
+                origin: origin.clone(),
                 final_objective: Some(o.value),
                 iterations: o.iterations,
-                converged: o.converged,
+                converged: o.stop.converged(),
+                stop: o.stop.name().into(),
+                phase,
+                screening,
                 jitter: o.jitter,
                 error: o.note.clone(),
             },
-            Err(e) => RestartReport {
+            None => {
+                let screened = run.screening.as_ref().and_then(|r| r.result.as_ref().ok());
+                // A screening on all rows reached a value of the fit's own objective.
+                let comparable = run
+                    .screening
+                    .as_ref()
+                    .is_some_and(|r| r.rows == part.data.len());
+                RestartReport {
+                    task: task_name.clone(),
+                    start,
+                    origin: origin.clone(),
+                    final_objective: screened.filter(|_| comparable).map(|o| o.value),
+                    iterations: screened.map_or(0, |o| o.iterations),
+                    converged: screened.is_some_and(|o| o.stop.converged()),
+                    stop: screened
+                        .map_or(Stop::EvaluationFailed, |o| o.stop)
+                        .name()
+                        .into(),
+                    phase,
+                    screening,
+                    jitter: screened.map_or(0.0, |o| o.jitter),
+                    error: run
+                        .screening
+                        .as_ref()
+                        .and_then(|r| r.result.as_ref().err())
+                        .map(|e| e.to_string()),
+                }
+            }
+            Some(Err(e)) => RestartReport {
                 task: task_name.clone(),
                 start,
+                origin: origin.clone(),
                 final_objective: None,
                 iterations: 0,
                 converged: false,
+                stop: Stop::EvaluationFailed.name().into(),
+                phase,
+                screening,
                 jitter: 0.0,
                 error: Some(e.to_string()),
             },
         });
     }
-    match best(&runs) {
-        Some(b) => {
-            let outcome = runs[b].result.as_ref().expect("best is a success");
-            Ok((layout.from_theta(&outcome.theta), outcome.value))
-        }
+    let best = runs
+        .iter()
+        .filter_map(|r| r.result.as_ref().and_then(|o| o.as_ref().ok()))
+        .fold(None::<&crate::optimize::Outcome>, |b, o| match b {
+            Some(b) if b.value >= o.value => Some(b),
+            _ => Some(o),
+        });
+    match best {
+        Some(outcome) => Ok((
+            layout.from_theta(&coordinates.expand(&outcome.theta)),
+            outcome.value,
+            paths,
+        )),
         None => Err(GpError::AllRestartsFailed {
             restarts: runs.len(),
             last: runs
-                .last()
-                .and_then(|r| r.result.as_ref().err())
-                .map_or_else(|| "no restart ran".into(), |e| e.to_string()),
+                .iter()
+                .rev()
+                .find_map(|r| match &r.result {
+                    Some(Err(e)) => Some(e.to_string()),
+                    _ => r
+                        .screening
+                        .as_ref()
+                        .and_then(|s| s.result.as_ref().err())
+                        .map(|e| e.to_string()),
+                })
+                .unwrap_or_else(|| "no restart ran".into()),
         }),
+    }
+}
+
+/// The coordinates a fit optimizes in: `θ` itself, or the reduced coordinates of the task
+/// features' gauge (`gauge.rs`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Coordinates<'a> {
+    gauge: Option<&'a gauge::Gauge>,
+}
+
+impl Coordinates<'_> {
+    pub(crate) fn reduce(&self, theta: &[f64]) -> Vec<f64> {
+        self.gauge
+            .map_or_else(|| theta.to_vec(), |g| g.reduce(theta))
+    }
+    pub(crate) fn expand(&self, omega: &[f64]) -> Vec<f64> {
+        self.gauge
+            .map_or_else(|| omega.to_vec(), |g| g.expand(omega))
+    }
+    pub(crate) fn gradient(&self, omega: &[f64], theta_gradient: Vec<f64>) -> Vec<f64> {
+        match self.gauge {
+            Some(g) => g.gradient(omega, &theta_gradient),
+            None => theta_gradient,
+        }
+    }
+    fn bounds(&self, theta_bounds: &[(f64, f64)]) -> Vec<(f64, f64)> {
+        self.gauge
+            .map_or_else(|| theta_bounds.to_vec(), |g| g.bounds(theta_bounds))
     }
 }

@@ -28,6 +28,7 @@ mod fit;
 mod folds;
 mod hyperparameters;
 mod kernel;
+mod kronecker;
 mod layout;
 mod metrics;
 mod model;
@@ -43,7 +44,9 @@ mod training_data;
 
 pub use adapt::{AdaptOptions, AdaptReport, Adapted, NewTask};
 pub use error::GpError;
-pub use fit::{Fit, FitReport, Progress, RestartReport, fit};
+pub use fit::{
+    Fit, FitReport, GridReport, InferenceReport, Progress, RestartReport, Screening, fit,
+};
 pub use hyperparameters::{Hyperparameters, ModelHyperparameters};
 pub use metrics::{nll, rmse};
 pub use model::FittedModel;

@@ -8,6 +8,7 @@
 
 mod cv;
 mod gradient;
+mod kronecker;
 mod mll;
 
 use faer::Mat;
@@ -16,9 +17,11 @@ use crate::covariance::{assemble_lower, factor_in_place, task_matrix};
 use crate::error::GpError;
 use crate::folds;
 use crate::kernel::input::{gram_lower_into, scale_inputs};
+pub use crate::kronecker::Structure;
+use crate::kronecker::grid::{self, Grid};
 use crate::layout::Layout;
 use crate::parallelism::Parallelism;
-use crate::spec::{ModelSpec, Objective};
+use crate::spec::{DataKernel, ModelSpec, Objective};
 use crate::training_data::{TrainingData, check_finite};
 
 use gradient::{Inputs, contract, full_gradient, threads};
@@ -49,6 +52,39 @@ pub struct Workspace {
     scratch: Mat<f64>,
     /// `G` (CV).
     g: Mat<f64>,
+    /// When a grid in the rows is used (docs/design.md §1.10).
+    structure: Structure,
+    /// The grid of the rows last evaluated, with those rows' inputs and tasks.
+    grid: Option<GridCache>,
+    /// Evaluations on each path so far.
+    paths: PathCounts,
+}
+
+/// The grid found in a set of rows, kept with the rows it was found in.
+#[derive(Debug)]
+struct GridCache {
+    inputs: Vec<f64>,
+    tasks: Vec<usize>,
+    grid: Option<Grid>,
+}
+
+/// How many evaluations of a [`Workspace`] took each path.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PathCounts {
+    /// On the grid's structure.
+    pub kronecker: usize,
+    /// Dense.
+    pub dense: usize,
+}
+
+impl std::ops::Add for PathCounts {
+    type Output = Self;
+    fn add(self, other: Self) -> Self {
+        Self {
+            kronecker: self.kronecker + other.kronecker,
+            dense: self.dense + other.dense,
+        }
+    }
 }
 
 impl Default for Workspace {
@@ -67,7 +103,45 @@ impl Workspace {
             k: empty(),
             scratch: empty(),
             g: empty(),
+            structure: Structure::WhenItPays,
+            grid: None,
+            paths: PathCounts::default(),
         }
+    }
+
+    /// This workspace with another rule for when a grid is used (the tests and benchmarks of the
+    /// structured path).
+    #[cfg_attr(not(feature = "testkit"), allow(dead_code))]
+    pub fn with_structure(mut self, structure: Structure) -> Self {
+        self.structure = structure;
+        self
+    }
+
+    /// The evaluations on each path so far.
+    pub fn paths(&self) -> PathCounts {
+        self.paths
+    }
+
+    /// The grid of `data`'s rows when the rule says to use it (found once per set of rows).
+    fn grid(&mut self, data: &TrainingData, kernel: DataKernel) -> Option<&Grid> {
+        if self.structure == Structure::Never {
+            return None;
+        }
+        let same = self.grid.as_ref().is_some_and(|c| {
+            c.inputs.as_slice() == data.inputs() && c.tasks.as_slice() == data.tasks()
+        });
+        if !same {
+            self.grid = Some(GridCache {
+                inputs: data.inputs().to_vec(),
+                tasks: data.tasks().to_vec(),
+                grid: grid::find(data),
+            });
+        }
+        let pays_only = self.structure == Structure::WhenItPays;
+        self.grid
+            .as_ref()
+            .and_then(|c| c.grid.as_ref())
+            .filter(|g| !pays_only || g.pays(kernel))
     }
 
     /// Sizes every buffer to `n × n` (contents are whatever they were).
@@ -138,6 +212,13 @@ pub fn evaluate_in(
     let h = values.hyperparameters(layout);
     let kt = task_matrix(spec, data, &h);
 
+    if spec.objective == Objective::MarginalLikelihood
+        && let Some(evaluation) = structured(workspace, layout, data, &values, &kt, with_gradient)?
+    {
+        workspace.paths.kronecker += 1;
+        return Ok(evaluation);
+    }
+    workspace.paths.dense += 1;
     let (order, blocks) = match spec.objective {
         Objective::MarginalLikelihood => ((0..n).collect(), Vec::new()),
         Objective::CrossValidation { folds: j } => match folds {
@@ -216,6 +297,57 @@ pub fn evaluate_in(
         gradient,
         jitter,
     })
+}
+
+/// The marginal likelihood on the grid's structure, when the rows hold a grid that pays and the
+/// structure holds at these values (`None`: take the dense path).
+fn structured(
+    workspace: &mut Workspace,
+    layout: &Layout,
+    data: &TrainingData,
+    values: &crate::layout::Values,
+    kt: &Mat<f64>,
+    with_gradient: bool,
+) -> Result<Option<Evaluation>, GpError> {
+    let par = workspace.parallelism.for_rows(data.len());
+    let Some(grid) = workspace.grid(data, layout.kernel) else {
+        return Ok(None);
+    };
+    let dim = data.dim();
+    let x: Vec<f64> = grid
+        .order
+        .iter()
+        .flat_map(|&i| data.input(i).iter().copied())
+        .collect();
+    let tasks: Vec<usize> = grid.order.iter().map(|&i| data.tasks()[i]).collect();
+    let y: Vec<f64> = grid.order.iter().map(|&i| data.outputs()[i]).collect();
+    let s = scale_inputs(layout.kernel, &values.lengthscales, &x, dim);
+    let row_noise: Vec<f64> = tasks.iter().map(|&t| values.task_noise[t]).collect();
+    let rows = crate::kronecker::blocks::Rows {
+        grid,
+        s: &s,
+        dim,
+        tasks: &tasks,
+        row_noise: &row_noise,
+        kt,
+        signal_variance: values.signal_variance,
+        kernel: layout.kernel,
+    };
+    let Some((value, contraction)) = kronecker::evaluate(&rows, &y, with_gradient, par) else {
+        return Ok(None);
+    };
+    let gradient = match contraction {
+        Some(c) => full_gradient(layout, values, data, kt, &c)?,
+        None => Vec::new(),
+    };
+    if gradient.iter().any(|g| !g.is_finite()) {
+        return Ok(None);
+    }
+    Ok(Some(Evaluation {
+        value,
+        gradient,
+        jitter: 0.0,
+    }))
 }
 
 /// Cross-validation sorts the rows by fold so each fold is one contiguous block: the row order

@@ -20,12 +20,17 @@
 //!
 //! **Scaling.** The objective is divided by `Settings::scale` (the number of rows) so that its
 //! gradient is O(1) and the line search's first unit step is a sensible length.
+//!
+//! **Stopping.** After every iteration, on the free coordinates `z` of the scaled objective: the
+//! largest gradient component below [`Tolerance::gradient`] (the box map makes it a projected
+//! gradient: its slope vanishes at a bound), or the objective's change relative to its size below
+//! [`Tolerance::relative_change`]; else the iteration cap, or a line search that finds no step.
+//! [`Outcome::stop`] says which.
 
 use std::cell::RefCell;
 
 use argmin::core::{
     CostFunction, Error as ArgminError, Gradient, IterState, Problem, Solver, State,
-    TerminationReason, TerminationStatus,
 };
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
@@ -38,10 +43,28 @@ pub type ObjectiveFn<'a> = dyn FnMut(&[f64]) -> Result<Evaluation, GpError> + 'a
 
 /// L-BFGS history length (see the module docs).
 const MEMORY: usize = 100;
-/// Convergence: gradient norm of the scaled objective (per row) below this.
-const TOLERANCE_GRAD: f64 = 1e-5;
-/// Convergence: change of the scaled objective (per row) in one iteration below this.
-const TOLERANCE_COST: f64 = 1e-8;
+
+/// When a run has converged (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    /// The largest component of the scaled objective's gradient in the free coordinates.
+    pub gradient: f64,
+    /// `|f_k − f_{k−1}| / max(|f_k|, |f_{k−1}|, 1)` of the scaled objective over one iteration.
+    pub relative_change: f64,
+}
+
+impl Tolerance {
+    /// The tolerances of a fit's final optimization.
+    pub const TIGHT: Self = Self {
+        gradient: 1e-5,
+        relative_change: 1e-10,
+    };
+    /// The tolerances of a screening run, which only has to find its basin.
+    pub const LOOSE: Self = Self {
+        gradient: 1e-3,
+        relative_change: 1e-6,
+    };
+}
 
 /// Settings of one run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +73,47 @@ pub struct Settings {
     pub max_iterations: usize,
     /// The objective is divided by this before optimizing (the row count).
     pub scale: f64,
+    /// When it has converged.
+    pub tolerance: Tolerance,
+}
+
+/// Why a run stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// The gradient's largest free component fell below the tolerance.
+    Gradient,
+    /// The objective's relative change over an iteration fell below the tolerance.
+    RelativeChange,
+    /// Nothing is free: the start was evaluated and is the result.
+    NothingFree,
+    /// The iteration cap.
+    IterationCap,
+    /// The line search found no step that improves the objective.
+    LineSearch,
+    /// An evaluation failed after some progress; the run ends at the best point so far.
+    EvaluationFailed,
+}
+
+impl Stop {
+    /// Whether a convergence criterion ended the run.
+    pub fn converged(self) -> bool {
+        matches!(
+            self,
+            Stop::Gradient | Stop::RelativeChange | Stop::NothingFree
+        )
+    }
+
+    /// The name a fit report gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stop::Gradient => "gradient",
+            Stop::RelativeChange => "objective_change",
+            Stop::NothingFree => "nothing_free",
+            Stop::IterationCap => "iteration_cap",
+            Stop::LineSearch => "line_search",
+            Stop::EvaluationFailed => "evaluation_failed",
+        }
+    }
 }
 
 /// What one run found.
@@ -61,8 +125,8 @@ pub struct Outcome {
     pub value: f64,
     /// L-BFGS iterations done.
     pub iterations: usize,
-    /// A convergence criterion was met (not the iteration cap, not a line-search failure).
-    pub converged: bool,
+    /// Why the run stopped.
+    pub stop: Stop,
     /// The largest jitter any evaluation needed.
     pub jitter: f64,
     /// Why the run stopped early, when an evaluation failed after some progress.
@@ -234,7 +298,7 @@ pub fn maximize(
                 theta,
                 value,
                 iterations: 0,
-                converged: true,
+                stop: Stop::NothingFree,
                 jitter: record.jitter,
                 note: None,
             }),
@@ -246,43 +310,44 @@ pub fn maximize(
     }
 
     let mut problem = Problem::new(problem_fn);
+    // argmin's own tests are off (zero tolerances never hold): the loop below applies ours.
     let mut solver: Lbfgs = LBFGS::new(MoreThuenteLineSearch::new(), MEMORY)
-        .with_tolerance_grad(TOLERANCE_GRAD)
-        .and_then(|s| s.with_tolerance_cost(TOLERANCE_COST))
+        .with_tolerance_grad(0.0)
+        .and_then(|s| s.with_tolerance_cost(0.0))
         .expect("tolerances are non-negative");
     let state = LbfgsState::new()
         .param(z0)
         .max_iters(settings.max_iterations as u64);
-    let mut converged = false;
+    let tolerance = settings.tolerance;
+    let mut stop = Stop::IterationCap;
     let mut iterations = 0;
     let mut note = None;
     match Solver::init(&mut solver, &mut problem, state) {
-        Err(e) => note = Some(e.to_string()),
+        Err(e) => {
+            stop = Stop::LineSearch;
+            note = Some(e.to_string());
+        }
         Ok((mut state, _)) => {
             state.update();
+            let mut previous = state.get_cost();
             loop {
-                if !state.terminated()
-                    && let TerminationStatus::Terminated(reason) =
-                        Solver::<ArgminProblem, LbfgsState>::terminate_internal(&mut solver, &state)
-                {
-                    state = state.terminate_with(reason);
-                }
-                if state.terminated() {
-                    converged = matches!(
-                        state.get_termination_reason(),
-                        Some(TerminationReason::SolverConverged)
-                    );
-                    if let Some(TerminationReason::SolverExit(why)) = state.get_termination_reason()
-                        && record.borrow().failure.is_some()
-                    {
-                        note = Some(why.clone());
-                    }
+                if let Some(reached) = converged(&state, previous, tolerance) {
+                    stop = reached;
                     break;
                 }
+                if state.get_iter() >= settings.max_iterations as u64 {
+                    break;
+                }
+                previous = state.get_cost();
                 match solver.next_iter(&mut problem, state) {
                     Ok((next, _)) => state = next,
                     Err(e) => {
-                        note = Some(e.to_string());
+                        stop = if record.borrow().failure.is_some() {
+                            Stop::EvaluationFailed
+                        } else {
+                            Stop::LineSearch
+                        };
+                        note = record.borrow().failure.as_ref().map(|_| e.to_string());
                         break;
                     }
                 }
@@ -300,8 +365,22 @@ pub fn maximize(
         theta,
         value,
         iterations,
-        converged,
+        stop,
         jitter: record.jitter,
         note,
     })
+}
+
+/// The convergence criterion `state` meets, if any: `previous` is the scaled objective before the
+/// last iteration (equal to the current one before the first).
+fn converged(state: &LbfgsState, previous: f64, tolerance: Tolerance) -> Option<Stop> {
+    let gradient = state.get_gradient().map_or(f64::INFINITY, |g| {
+        g.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+    });
+    if gradient < tolerance.gradient {
+        return Some(Stop::Gradient);
+    }
+    let cost = state.get_cost();
+    let change = (previous - cost).abs() / previous.abs().max(cost.abs()).max(1.0);
+    (state.get_iter() > 0 && change < tolerance.relative_change).then_some(Stop::RelativeChange)
 }

@@ -4,6 +4,7 @@
 use crate::covariance;
 use crate::error::GpError;
 use crate::factor::{FactoredGp, RawPrediction};
+use crate::kronecker::Structure;
 use crate::model::FittedModel;
 use crate::parallelism::{InverseSplit, Parallelism};
 use crate::spec::{ModelKind, TaskSimilarity};
@@ -54,11 +55,23 @@ impl FittedModel {
     /// [`FittedModel::posterior`] with the factorization on `parallelism`'s threads. The posterior
     /// keeps `parallelism` for the children it refactors ([`Posterior::condition`]).
     pub fn posterior_with(&self, parallelism: Parallelism) -> Result<Posterior, GpError> {
+        self.posterior_structured(parallelism, Structure::WhenItPays)
+    }
+
+    /// [`FittedModel::posterior_with`] with the rule for when a grid in the rows is used
+    /// (docs/design.md §1.10).
+    pub(crate) fn posterior_structured(
+        &self,
+        parallelism: Parallelism,
+        structure: Structure,
+    ) -> Result<Posterior, GpError> {
         let parts = self
             .parts()?
             .into_iter()
             .zip(self.part_hyperparameters()?)
-            .map(|(part, h)| FactoredGp::factor(part.spec, part.data, h, parallelism))
+            .map(|(part, h)| {
+                FactoredGp::factor_with(part.spec, part.data, h, parallelism, structure)
+            })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Posterior::from_parts(self.clone(), parts, parallelism))
     }
@@ -103,10 +116,16 @@ impl Posterior {
     pub fn model(&self) -> &FittedModel {
         &self.model
     }
-    /// The lower Cholesky factors, one per GP of the model (one, or one per task for
-    /// `independent`), in normalized units, column-major `n × n`.
+    /// The factors `F` with `F Fᵀ = K`, one per GP of the model (one, or one per task for
+    /// `independent`), in normalized units, column-major `n × n`, rows in the factor's order: lower
+    /// Cholesky factors, or for a grid's structure its eigenbasis factor bordered by the rows off
+    /// the grid (docs/design.md §1.10).
     pub fn factors(&self) -> Vec<faer::MatRef<'_, f64>> {
         self.parts.iter().map(|p| p.l.dense()).collect()
+    }
+    /// Whether each GP of the model is factored in a grid's structure (docs/design.md §1.10).
+    pub fn structured(&self) -> Vec<bool> {
+        self.parts.iter().map(|p| !p.l.triangular()).collect()
     }
     /// The largest jitter a factorization needed.
     pub fn jitter(&self) -> f64 {

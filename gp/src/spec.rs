@@ -152,7 +152,7 @@ impl Default for ModelSpec {
             kernel: DataKernel::SeArd,
             task_similarity: TaskSimilarity::Features { dim: 2 },
             noise: NoiseModel::Shared,
-            objective: Objective::CrossValidation { folds: 4 },
+            objective: Objective::MarginalLikelihood,
             options: FitOptions::default(),
         }
     }

@@ -25,6 +25,7 @@ use std::sync::atomic::AtomicBool;
 use crate::adapt::{NewTask, NewTaskObjective};
 use crate::error::GpError;
 use crate::fit::{Fit, fit};
+use crate::model::FittedModel;
 use crate::parallelism::{HelperThread, InverseSplit, Parallelism};
 use crate::predict::{Posterior, TaskId};
 use crate::spec::ModelSpec;
@@ -40,15 +41,25 @@ pub mod covariance {
 
 /// The objectives and their gradients.
 pub mod objective {
-    pub use crate::objective::{Evaluation, Workspace, evaluate, evaluate_in};
+    pub use crate::objective::{
+        Evaluation, PathCounts, Structure, Workspace, evaluate, evaluate_in,
+    };
 }
 
 /// L-BFGS in a box and the seeded restarts of a fit.
 pub mod optimize {
     pub use crate::fit::restarts::{
-        Restart, START_SPREAD, Tracker, best, maximize_restarts, starts,
+        Restart, START_SPREAD, Tracker, best_first, maximize_restarts, starts,
     };
-    pub use crate::optimize::{Outcome, Settings, maximize};
+    pub use crate::optimize::{Outcome, Settings, Stop, Tolerance, maximize};
+}
+
+/// `model`'s posterior with the rule for when a grid is used.
+pub fn posterior_with_structure(
+    model: &FittedModel,
+    structure: crate::kronecker::Structure,
+) -> Result<Posterior, GpError> {
+    model.posterior_structured(Parallelism::SEQUENTIAL, structure)
 }
 
 /// Cross-validation folds.

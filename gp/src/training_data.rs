@@ -143,6 +143,22 @@ impl TrainingData {
         let f = std::mem::size_of::<f64>();
         self.len() * (self.dim() + 1) * f + self.len() * 8
     }
+    /// The rows `rows` (indices, in that order), with the same tasks and attributes.
+    pub(crate) fn select(&self, rows: &[usize]) -> Result<Self, GpError> {
+        let mut inputs = Vec::with_capacity(rows.len() * self.dim);
+        for &i in rows {
+            inputs.extend_from_slice(self.input(i));
+        }
+        Self::new(
+            inputs,
+            self.dim,
+            rows.iter().map(|&i| self.tasks[i]).collect(),
+            rows.iter().map(|&i| self.outputs[i]).collect(),
+            self.task_names.clone(),
+            self.task_attributes.clone(),
+        )
+    }
+
     /// Rows per task, in task-index order.
     pub fn rows_per_task(&self) -> Vec<usize> {
         let mut counts = vec![0; self.task_count()];

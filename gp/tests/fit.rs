@@ -145,11 +145,24 @@ fn the_same_seed_gives_bit_identical_results_and_another_seed_other_starts() {
     assert_eq!(a.model, b.model);
     assert_eq!(a.report, b.report);
     assert_ne!(a.model, cv_a.model);
+    // The default start, then the one from the tasks' similarity, then random draws: only the
+    // draws depend on the seed.
     let mut other = s.clone();
     other.options.seed = 4;
-    let c = quiet(d, &other).unwrap();
-    assert_ne!(a.report.restarts[1].start, c.report.restarts[1].start);
+    other.options.restarts = 3;
+    let mut three = s.clone();
+    three.options.restarts = 3;
+    let (a, c) = (quiet(d.clone(), &three).unwrap(), quiet(d, &other).unwrap());
+    let origins: Vec<&str> = a
+        .report
+        .restarts
+        .iter()
+        .map(|r| r.origin.as_str())
+        .collect();
+    assert_eq!(origins, ["default", "similarity", "random"]);
     assert_eq!(a.report.restarts[0].start, c.report.restarts[0].start);
+    assert_eq!(a.report.restarts[1].start, c.report.restarts[1].start);
+    assert_ne!(a.report.restarts[2].start, c.report.restarts[2].start);
 }
 
 #[test]
@@ -166,21 +179,52 @@ fn every_restart_and_iteration_is_reported() {
         &AtomicBool::new(false),
     )
     .unwrap();
-    // Independent: 3 restarts for each of 2 tasks, numbered 1..=6 of 6.
+    // Independent: 3 starts for each of 2 tasks, each start screened and the best 2 polished:
+    // 5 runs per task, numbered 1..=10 of 10, screening before polishing.
     assert_eq!(f.report.restarts.len(), 6);
     assert_eq!(f.report.restarts[0].task.as_deref(), Some("load0"));
     assert_eq!(f.report.restarts[5].task.as_deref(), Some("load1"));
-    assert!(seen.iter().all(|p| p.restarts == 6));
-    for r in 1..=6 {
+    assert!(seen.iter().all(|p| p.restarts == 10));
+    for r in 1..=10 {
+        let phase = if (r - 1) % 5 < 3 {
+            "screening"
+        } else {
+            "polishing"
+        };
         assert!(
-            seen.iter().any(|p| p.restart == r && p.iteration > 0),
+            seen.iter().any(|p| p.restart == r && p.phase == phase),
             "{r}"
         );
     }
+    assert!(seen.iter().any(|p| p.iteration > 0));
     let best: Vec<f64> = seen.iter().filter_map(|p| p.best_objective).collect();
     assert!(best.windows(2).all(|w| w[1] >= w[0]));
-    for r in &f.report.restarts {
-        assert!(r.final_objective.is_some() && r.error.is_none(), "{r:?}");
+    for task in f.report.restarts.chunks(3) {
+        let phases: Vec<&str> = task.iter().map(|r| r.phase.as_str()).collect();
+        assert_eq!(
+            phases.iter().filter(|p| **p == "polished").count(),
+            2,
+            "{phases:?}"
+        );
+        assert_eq!(
+            phases.iter().filter(|p| **p == "screened").count(),
+            1,
+            "{phases:?}"
+        );
+        for r in task {
+            // Screened on all 12 rows: every objective is the fit's own.
+            assert_eq!(r.screening.as_ref().map(|s| s.rows), Some(12), "{r:?}");
+            assert!(r.final_objective.is_some() && r.error.is_none(), "{r:?}");
+            assert!(!r.stop.is_empty(), "{r:?}");
+        }
+        // The polished are the two best screenings, and polishing never loses ground.
+        let screened =
+            |r: &mtgp_gp::RestartReport| r.screening.as_ref().unwrap().objective.unwrap();
+        let left = task.iter().find(|r| r.phase == "screened").unwrap();
+        for r in task.iter().filter(|r| r.phase == "polished") {
+            assert!(screened(r) >= screened(left), "{task:?}");
+            assert!(r.final_objective.unwrap() >= screened(r) - 1e-9, "{r:?}");
+        }
     }
     assert!(matches!(f.model.hyperparameters(), ModelHyperparameters::PerTask(v) if v.len() == 2));
 }
@@ -314,5 +358,47 @@ fn evaluations_in_a_reused_workspace_equal_fresh_ones() {
             let fresh = evaluate(&s, &layout, &d, None, &t, true).unwrap();
             assert_eq!(reused, fresh, "{rows} {objective:?} {shift}");
         }
+    }
+}
+
+#[test]
+fn a_polished_optimum_is_the_one_a_full_optimization_from_its_start_reaches() {
+    // 450 rows: every start is screened on a subset of about 400, the best two polished on all.
+    let d = data(3, 150, 1, 21);
+    let mut s = spec(ModelKind::Multitask, true);
+    s.options.restarts = 4;
+    s.options.max_iterations = 200;
+    let f = quiet(d.clone(), &s).unwrap();
+    let polished: Vec<_> = f
+        .report
+        .restarts
+        .iter()
+        .filter(|r| r.phase == "polished")
+        .collect();
+    assert_eq!(polished.len(), 2, "{:?}", f.report.restarts);
+    for r in &polished {
+        let screening = r.screening.as_ref().unwrap();
+        assert!(
+            screening.rows < d.len() && screening.rows >= 390,
+            "{screening:?}"
+        );
+        assert!(r.converged, "{r:?}");
+        // A single start is optimized on all rows directly, from the start as given.
+        let mut direct = s.clone();
+        direct.options.restarts = 1;
+        direct.options.initial = Some(ModelHyperparameters::Shared(r.start.clone()));
+        let g = quiet(d.clone(), &direct).unwrap();
+        assert_eq!(g.report.restarts[0].phase, "optimized");
+        assert!(g.report.restarts[0].screening.is_none());
+        let (a, b) = (
+            r.final_objective.unwrap(),
+            g.report.restarts[0].final_objective.unwrap(),
+        );
+        assert!((a - b).abs() <= 1e-6 * a.abs().max(1.0), "{a} vs {b}");
+    }
+    // Screened starts that were not polished have no objective on all rows to report.
+    for r in f.report.restarts.iter().filter(|r| r.phase == "screened") {
+        assert_eq!(r.final_objective, None, "{r:?}");
+        assert!(r.screening.as_ref().unwrap().objective.is_some(), "{r:?}");
     }
 }

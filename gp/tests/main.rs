@@ -10,6 +10,7 @@ mod battery_numerics;
 mod cv;
 mod degenerate;
 mod fit;
+mod kronecker;
 mod optimize;
 mod predict;
 mod tasks;

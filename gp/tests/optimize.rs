@@ -5,7 +5,9 @@ use std::sync::atomic::AtomicBool;
 
 use mtgp_gp::GpError;
 use mtgp_gp::testkit::objective::Evaluation;
-use mtgp_gp::testkit::optimize::{Settings, Tracker, best, maximize, maximize_restarts, starts};
+use mtgp_gp::testkit::optimize::{
+    Settings, Stop, Tolerance, Tracker, best_first, maximize, maximize_restarts, starts,
+};
 
 /// Minus the Rosenbrock function (maximum 0 at (1, 1)).
 fn neg_rosenbrock(t: &[f64]) -> Result<Evaluation, GpError> {
@@ -25,6 +27,7 @@ fn neg_rosenbrock(t: &[f64]) -> Result<Evaluation, GpError> {
 const SETTINGS: Settings = Settings {
     max_iterations: 500,
     scale: 1.0,
+    tolerance: Tolerance::TIGHT,
 };
 
 #[test]
@@ -36,6 +39,51 @@ fn rosenbrock_maximum_is_found_inside_a_box() {
     assert!((out.theta[1] - 1.0).abs() < 1e-4, "{:?}", out);
     assert!(out.value > -1e-8);
     assert!(out.iterations > 5);
+    assert!(out.stop.converged(), "{:?}", out.stop);
+}
+
+#[test]
+fn every_run_says_why_it_stopped() {
+    let bounds = [(-5.0, 5.0), (-5.0, 5.0)];
+    let run = |max_iterations, tolerance| {
+        let settings = Settings {
+            max_iterations,
+            scale: 1.0,
+            tolerance,
+        };
+        maximize(
+            &mut neg_rosenbrock,
+            &[-1.2, 1.0],
+            &bounds,
+            settings,
+            &mut |_, _| Ok(()),
+        )
+        .unwrap()
+    };
+    let capped = run(3, Tolerance::TIGHT);
+    assert_eq!((capped.stop, capped.iterations), (Stop::IterationCap, 3));
+    assert!(!capped.stop.converged());
+    let tight = run(500, Tolerance::TIGHT);
+    let loose = run(500, Tolerance::LOOSE);
+    assert!(tight.stop.converged() && loose.stop.converged());
+    assert!(loose.iterations < tight.iterations, "{loose:?} {tight:?}");
+    // The gradient at the tight stop is below its tolerance, or the objective stopped moving.
+    let g = neg_rosenbrock(&tight.theta).unwrap().gradient;
+    let largest = g.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    assert!(
+        largest < 1e-4 || tight.stop == Stop::RelativeChange,
+        "{largest} {tight:?}"
+    );
+    // Nothing free: the start, evaluated once.
+    let mut constant = |_: &[f64]| {
+        Ok(Evaluation {
+            value: 2.5,
+            gradient: vec![],
+            jitter: 0.0,
+        })
+    };
+    let none = maximize(&mut constant, &[], &[], SETTINGS, &mut |_, _| Ok(())).unwrap();
+    assert_eq!((none.stop, none.value), (Stop::NothingFree, 2.5));
 }
 
 #[test]
@@ -84,10 +132,11 @@ fn restarts_are_seeded_reported_and_the_best_wins() {
         best: None,
         progress: &mut progress,
         cancel: &cancel,
+        phase: "optimizing",
     };
-    let runs = maximize_restarts(&mut f, &s, &bounds, SETTINGS, &mut tracker).unwrap();
+    let runs = maximize_restarts(&mut f, &s, &bounds, SETTINGS, true, &mut tracker).unwrap();
     assert_eq!(runs.len(), 6);
-    let b = best(&runs).unwrap();
+    let b = best_first(&runs)[0];
     let x = runs[b].result.as_ref().unwrap().theta[0];
     // Stationary point of the global maximum: 4x(x²-1) = 0.3 near x ≈ 1.036.
     assert!(
@@ -109,12 +158,14 @@ fn cancel_stops_with_the_typed_error() {
         best: None,
         progress: &mut progress,
         cancel: &cancel,
+        phase: "optimizing",
     };
     let err = maximize_restarts(
         &mut f,
         &[vec![0.0, 0.0]],
         &[(-5.0, 5.0); 2],
         SETTINGS,
+        true,
         &mut tracker,
     )
     .unwrap_err();
@@ -143,12 +194,14 @@ fn failing_starts_are_skipped_with_their_error() {
         best: None,
         progress: &mut progress,
         cancel: &cancel,
+        phase: "optimizing",
     };
     let runs = maximize_restarts(
         &mut f,
         &[vec![-1.0], vec![0.5]],
         &[(-2.0, 2.0)],
         SETTINGS,
+        true,
         &mut tracker,
     )
     .unwrap();
@@ -159,5 +212,5 @@ fn failing_starts_are_skipped_with_their_error() {
     let ok = runs[1].result.as_ref().unwrap();
     assert!((ok.theta[0] - 1.0).abs() < 1e-5);
     assert_eq!(ok.jitter, 1e-9);
-    assert_eq!(best(&runs), Some(1));
+    assert_eq!(best_first(&runs), vec![1]);
 }

@@ -139,13 +139,18 @@ fn restart_iteration(progress: &str) -> Option<(u64, u64)> {
             .parse()
             .ok()
     };
-    Some((after("restart ")?, after("iteration ")?))
+    Some((
+        after("run ").or_else(|| after("restart "))?,
+        after("iteration ")?,
+    ))
 }
 
 /// A model that trains for a long while (cancelled by the test), once it reports an iteration.
 async fn long_training_model(app: &TestApp) -> String {
+    // Cross-validation, whose evaluations cost several times the default objective's.
     let config = json!({"name": "long-c4", "dataset": "bha-small", "inputs": ["p1"], "outputs": ["c4"],
-        "restarts": 50, "max_iterations": 1000, "seed": 3});
+        "objective": {"type": "cross_validation", "folds": 4},
+        "restarts": 200, "max_iterations": 1000, "seed": 3});
     let id = app.post_json("/v1/models", &config, 202).await["id"]
         .as_str()
         .unwrap()
@@ -203,7 +208,8 @@ async fn the_browser_shows_models_status_progress_and_an_svg_band() {
     let progress = element(long_row, "span", &["model-progress"]).expect("a progress element");
     let first = restart_iteration(&text(progress))
         .unwrap_or_else(|| panic!("no restart/iteration in {progress}"));
-    assert!(text(progress).contains("of 50"), "{progress}");
+    // 200 starts screened, then the best two polished.
+    assert!(text(progress).contains("of 202"), "{progress}");
 
     // Once the service has moved on, the page shows the newer progress.
     wait_progress(&app, &long, Some(first)).await;

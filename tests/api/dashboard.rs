@@ -348,10 +348,17 @@ async fn events_carry_training_progress_then_the_final_status() {
         .filter(|p| p["iteration"].is_u64())
         .collect();
     assert!(!training.is_empty(), "no training progress in {seen:?}");
+    // Three starts: three screening runs, then two polishing runs.
     for p in &training {
-        assert_eq!(p["restarts"], 3, "{p}");
+        assert_eq!(p["restarts"], 5, "{p}");
         let restart = p["restart"].as_u64().unwrap();
-        assert!((1..=3).contains(&restart), "{p}");
+        assert!((1..=5).contains(&restart), "{p}");
+        let phase = if restart <= 3 {
+            "screening"
+        } else {
+            "polishing"
+        };
+        assert_eq!(p["phase"], phase, "{p}");
     }
     // The model's own view agrees with the final event.
     let model = app.get_json(&format!("/v1/models/{id}"), 200).await;

@@ -28,12 +28,13 @@ fn progress_of(jobs: &[JobRecord]) -> Value {
     let mut v = json!({
         "outputs_done": done,
         "outputs_total": jobs.len(),
-        "restart": null, "restarts": null, "iteration": null, "best_objective": null,
+        "restart": null, "restarts": null, "phase": null, "iteration": null, "best_objective": null,
         "attempts": jobs.iter().map(|j| j.attempts).max().unwrap_or(0),
     });
     if let Some(p) = current {
         v["restart"] = json!(p.restart);
         v["restarts"] = json!(p.restarts);
+        v["phase"] = json!(p.phase);
         v["iteration"] = json!(p.iteration);
         v["best_objective"] = p.best_objective.map_or(Value::Null, finite_or_null);
     }

@@ -7,7 +7,7 @@ use rand::{RngExt, SeedableRng};
 use super::AdaptOptions;
 use crate::error::GpError;
 use crate::objective::Evaluation;
-use crate::optimize::{Settings, maximize};
+use crate::optimize::{Settings, Tolerance, maximize};
 
 /// How far (per feature dimension) the new task's features may go beyond the known ones.
 const FEATURE_MARGIN: f64 = 3.0;
@@ -57,6 +57,7 @@ pub(super) fn choose_features(
         let settings = Settings {
             max_iterations: options.max_iterations.max(1),
             scale: 1.0,
+            tolerance: Tolerance::TIGHT,
         };
         for start in &starts {
             let mut f = |phi: &[f64]| objective(phi);

@@ -74,18 +74,23 @@ impl SchurPieces {
             }
         }
         // `B_m` is zero above task m's first row, and so is `W_m = L⁻¹B_m`: each block's solve
-        // starts there (with rows grouped by task, about 2.4× fewer flops for six tasks).
-        let l = gp.l.dense();
-        for t in 0..m {
-            let Some(first) = tasks.iter().position(|&x| x == t) else {
-                continue;
-            };
-            let rest = n - first;
-            solve_lower_triangular_in_place(
-                l.submatrix(first, first, rest, rest),
-                w.as_mut().submatrix_mut(first, t * k, rest, k),
-                Par::Seq,
-            );
+        // starts there (with rows grouped by task, about 2.4× fewer flops for six tasks). A grid's
+        // factor is not triangular and solves through its structure instead.
+        if gp.l.triangular() {
+            let l = gp.l.dense();
+            for t in 0..m {
+                let Some(first) = tasks.iter().position(|&x| x == t) else {
+                    continue;
+                };
+                let rest = n - first;
+                solve_lower_triangular_in_place(
+                    l.submatrix(first, first, rest, rest),
+                    w.as_mut().submatrix_mut(first, t * k, rest, k),
+                    Par::Seq,
+                );
+            }
+        } else {
+            gp.l.solve_lower_in_place(w.as_mut());
         }
         let r = thin_r(&w);
         let mut beta = Mat::from_fn(n, 1, |i, _| gp.data.outputs()[i]);

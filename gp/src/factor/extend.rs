@@ -57,6 +57,21 @@ impl FactoredGp {
                 l22: border.l22.clone(),
             })
         });
-        Self::new(spec, data, h, task_matrix, l, self.jitter, pending)
+        // A factor in its own row order keeps it: the parent's rows in theirs, then the new rows.
+        let (data, order) = match &self.order {
+            Some(parent) => {
+                let order: Vec<usize> = parent
+                    .iter()
+                    .copied()
+                    .chain(parent.len()..data.len())
+                    .collect();
+                let data = data
+                    .select(&order)
+                    .expect("a permutation of the child's rows");
+                (data, Some(order.into()))
+            }
+            None => (data, None),
+        };
+        Self::new(spec, data, order, h, task_matrix, l, self.jitter, pending)
     }
 }

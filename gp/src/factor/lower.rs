@@ -9,6 +9,13 @@
 //! log-determinant run through the border (`O(n²)` on the parent, as on a dense factor); code that
 //! needs the dense matrix asks for it with [`LowerFactor::dense`], which assembles it once, and
 //! from then on the border and the parent reference are dropped.
+//!
+//! When the rows hold a grid (docs/design.md §1.10) the root is the grid block's factor in its
+//! eigenbasis, `F` with `F Fᵀ = K_gg` ([`GridFactor`]), and the rows off the grid border it. `F`
+//! is not triangular, so such a chain never trades its structure for the dense matrix: its solves
+//! always run through the grid and the borders ([`LowerFactor::triangular`] says which kind a
+//! factor is), and [`LowerFactor::dense`] only assembles the matrix for a caller that wants to
+//! see it.
 
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -17,6 +24,8 @@ use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
 use faer::{Accum, Mat, MatMut, MatRef, Par};
+
+use crate::kronecker::factor::GridFactor;
 
 /// The new rows of a bordered factor.
 #[derive(Debug)]
@@ -28,13 +37,18 @@ struct Border {
     l22: Mat<f64>,
 }
 
-/// A lower-triangular factor, dense or bordered (see the module docs).
+/// A factor `F` with `F Fᵀ = K`: lower-triangular (dense or bordered), or a grid block's
+/// eigenbasis factor and its borders (see the module docs).
 #[derive(Debug)]
 pub(crate) struct LowerFactor {
     n: usize,
     dense: OnceLock<Mat<f64>>,
-    /// `Some` until the dense matrix is assembled.
+    /// `Some` until the dense matrix is assembled (of a triangular chain; always, of a grid's).
     border: Mutex<Option<Arc<Border>>>,
+    /// The root of a grid's chain.
+    grid: Option<GridFactor>,
+    /// Whether the chain's root is triangular (dense), not a grid's.
+    triangular: bool,
 }
 
 impl LowerFactor {
@@ -44,7 +58,26 @@ impl LowerFactor {
             n: l.nrows(),
             dense: OnceLock::from(l),
             border: Mutex::new(None),
+            grid: None,
+            triangular: true,
         })
+    }
+
+    /// The factor of a grid block.
+    pub fn from_grid(grid: GridFactor) -> Arc<Self> {
+        Arc::new(Self {
+            n: grid.len(),
+            dense: OnceLock::new(),
+            border: Mutex::new(None),
+            grid: Some(grid),
+            triangular: false,
+        })
+    }
+
+    /// Whether this is a lower-triangular factor (not a grid's chain): only then are its
+    /// entries above the diagonal zero and its dense matrix usable by triangular solves.
+    pub fn triangular(&self) -> bool {
+        self.triangular
     }
 
     /// `[parent 0; vᵀ l22]`, without copying `parent`.
@@ -53,10 +86,13 @@ impl LowerFactor {
             v.nrows() == parent.len() && v.ncols() == l22.nrows() && l22.nrows() == l22.ncols(),
             "a border is n × k beside a k × k block"
         );
+        let triangular = parent.triangular;
         Arc::new(Self {
             n: parent.len() + l22.nrows(),
             dense: OnceLock::new(),
             border: Mutex::new(Some(Arc::new(Border { parent, v, l22 }))),
+            grid: None,
+            triangular,
         })
     }
 
@@ -65,9 +101,25 @@ impl LowerFactor {
         self.n
     }
 
-    /// The border, while the dense matrix has not been assembled.
+    /// Numbers a grid's chain holds (its root's eigenbases and every border), for memory bounds.
+    pub fn structured_len(&self) -> usize {
+        if let Some(grid) = &self.grid {
+            return grid.stored_len();
+        }
+        let border = self
+            .border
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .clone();
+        match border {
+            Some(b) => b.parent.structured_len() + b.v.nrows() * b.v.ncols() + b.l22.nrows().pow(2),
+            None => self.n * self.n,
+        }
+    }
+
+    /// The border, while the dense matrix has not been assembled (of a grid's chain: always).
     fn border(&self) -> Option<Arc<Border>> {
-        if self.dense.get().is_some() {
+        if self.triangular && self.dense.get().is_some() {
             return None;
         }
         self.border
@@ -76,9 +128,13 @@ impl LowerFactor {
             .clone()
     }
 
-    /// The dense `n × n` factor (strict upper triangle zero), assembled on first use.
+    /// The dense `n × n` factor, assembled on first use (strict upper triangle zero when
+    /// [`LowerFactor::triangular`]).
     pub fn dense(&self) -> MatRef<'_, f64> {
         let l = self.dense.get_or_init(|| {
+            if let Some(grid) = &self.grid {
+                return grid.dense();
+            }
             let b = self
                 .border()
                 .expect("a factor without a dense matrix has a border");
@@ -95,16 +151,22 @@ impl LowerFactor {
                 .copy_from(b.l22.as_ref());
             l
         });
-        // The border's parent reference kept the parent's factor alive; the dense copy replaces it.
-        self.border
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner())
-            .take();
+        // The border's parent reference kept the parent's factor alive; the dense copy replaces it
+        // (a grid's chain keeps solving through its structure).
+        if self.triangular {
+            self.border
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner())
+                .take();
+        }
         l.as_ref()
     }
 
-    /// `Σ log L_ii`.
+    /// `Σ log L_ii`, i.e. `½ log det K`.
     pub fn log_det(&self) -> f64 {
+        if let Some(grid) = &self.grid {
+            return grid.half_log_det();
+        }
         match self.border() {
             Some(b) => {
                 b.parent.log_det() + (0..b.l22.nrows()).map(|i| b.l22[(i, i)].ln()).sum::<f64>()
@@ -118,6 +180,9 @@ impl LowerFactor {
 
     /// `b ← L⁻¹ b` for `b` of `n × p`.
     pub fn solve_lower_in_place(&self, mut b: MatMut<'_, f64>) {
+        if let Some(grid) = &self.grid {
+            return grid.solve_lower_in_place(b, Par::Seq);
+        }
         match self.border() {
             Some(border) => {
                 let np = border.parent.len();
@@ -139,6 +204,9 @@ impl LowerFactor {
 
     /// `b ← L⁻ᵀ b` for `b` of `n × p`.
     pub fn solve_upper_in_place(&self, mut b: MatMut<'_, f64>) {
+        if let Some(grid) = &self.grid {
+            return grid.solve_upper_in_place(b, Par::Seq);
+        }
         match self.border() {
             Some(border) => {
                 let np = border.parent.len();

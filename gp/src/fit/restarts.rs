@@ -56,6 +56,8 @@ pub struct Tracker<'a> {
     pub progress: &'a mut dyn FnMut(&Progress),
     /// Polled before each restart and after each iteration.
     pub cancel: &'a AtomicBool,
+    /// What the runs are doing, for [`Progress::phase`].
+    pub phase: &'static str,
 }
 
 impl Tracker<'_> {
@@ -67,6 +69,7 @@ impl Tracker<'_> {
         (self.progress)(&Progress {
             restart,
             restarts: self.total,
+            phase: self.phase.into(),
             iteration,
             best_objective: best,
         });
@@ -81,12 +84,15 @@ impl Tracker<'_> {
 }
 
 /// Runs [`maximize`] from every start, sequentially (so the same seed gives bit-identical results).
-/// Errors only with [`GpError::Cancelled`]; failed restarts are returned as such.
+/// `comparable`: whether the objective is the fit's own (all rows), so that its values count
+/// towards the best objective reported; a screening subset's do not. Errors only with
+/// [`GpError::Cancelled`]; failed restarts are returned as such.
 pub fn maximize_restarts(
     objective: &mut ObjectiveFn<'_>,
     starts: &[Vec<f64>],
     bounds: &[(f64, f64)],
     settings: Settings,
+    comparable: bool,
     tracker: &mut Tracker<'_>,
 ) -> Result<Vec<Restart>, GpError> {
     let mut out = Vec::with_capacity(starts.len());
@@ -96,7 +102,7 @@ pub fn maximize_restarts(
         tracker.report(restart, 0, None);
         let result = {
             let mut on_iteration = |iteration: usize, best: f64| {
-                tracker.report(restart, iteration, Some(best));
+                tracker.report(restart, iteration, comparable.then_some(best));
                 tracker.check_cancel()
             };
             maximize(objective, start, bounds, settings, &mut on_iteration)
@@ -104,7 +110,9 @@ pub fn maximize_restarts(
         if let Err(GpError::Cancelled) = result {
             return Err(GpError::Cancelled);
         }
-        if let Ok(outcome) = &result {
+        if let Ok(outcome) = &result
+            && comparable
+        {
             tracker.best = Some(tracker.best.map_or(outcome.value, |b| b.max(outcome.value)));
         }
         tracker.done += 1;
@@ -116,15 +124,13 @@ pub fn maximize_restarts(
     Ok(out)
 }
 
-/// The index of the best successful restart (ties: the first).
-pub fn best(restarts: &[Restart]) -> Option<usize> {
-    let mut best: Option<(usize, f64)> = None;
-    for (i, r) in restarts.iter().enumerate() {
-        if let Ok(o) = &r.result
-            && best.is_none_or(|(_, v)| o.value > v)
-        {
-            best = Some((i, o.value));
-        }
-    }
-    best.map(|b| b.0)
+/// The indices of the successful restarts, best objective first (ties: the earlier start).
+pub fn best_first(restarts: &[Restart]) -> Vec<usize> {
+    let mut ok: Vec<(usize, f64)> = restarts
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.result.as_ref().ok().map(|o| (i, o.value)))
+        .collect();
+    ok.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    ok.into_iter().map(|(i, _)| i).collect()
 }

@@ -15,13 +15,29 @@ use crate::training_data::TrainingData;
 
 /// The `O(n²)` contractions of `G` (lower triangle) with the derivatives of `K`.
 pub(super) struct Contraction {
-    signal: f64,
+    pub signal: f64,
     /// Per scaled input dimension `d`: `⟨G, K_f ⊙ w Δ_d²⟩`.
-    lengthscale: Vec<f64>,
+    pub lengthscale: Vec<f64>,
     /// Per task: `Σ_{t_i = t} G_ii`.
-    diagonal: Vec<f64>,
+    pub diagonal: Vec<f64>,
     /// `G_t`, symmetric `M × M`.
-    gt: Mat<f64>,
+    pub gt: Mat<f64>,
+}
+
+impl Contraction {
+    /// Adds the contractions of another block of `G`.
+    pub fn add(&mut self, other: &Contraction) {
+        self.signal += other.signal;
+        self.lengthscale
+            .iter_mut()
+            .zip(&other.lengthscale)
+            .for_each(|(p, q)| *p += q);
+        self.diagonal
+            .iter_mut()
+            .zip(&other.diagonal)
+            .for_each(|(p, q)| *p += q);
+        self.gt += &other.gt;
+    }
 }
 
 /// What [`contract`] reads.
@@ -64,6 +80,50 @@ pub(super) fn contract(x: &Inputs<'_>, threads: usize) -> Contraction {
     let m = c.gt.nrows();
     c.gt = Mat::from_fn(m, m, |p, q| 0.5 * (c.gt[(p, q)] + c.gt[(q, p)]));
     c
+}
+
+/// The contractions of an off-diagonal block `G_AB` (`g`, `|A| × |B|`) of a symmetric `G`, which
+/// stands for `G_BA` too: rows `a` and `b` as `(scaled inputs, tasks)`.
+pub(super) fn contract_rectangular(
+    g: faer::MatRef<'_, f64>,
+    a: (&[f64], &[usize]),
+    b: (&[f64], &[usize]),
+    dim: usize,
+    kt: &Mat<f64>,
+    signal_variance: f64,
+    kernel: DataKernel,
+) -> Contraction {
+    let m = kt.nrows();
+    let mut t_acc = Mat::<f64>::zeros(m, m);
+    let mut signal = 0.0;
+    let mut ls = vec![0.0; dim];
+    for (j, &tj) in b.1.iter().enumerate() {
+        let sj = &b.0[j * dim..(j + 1) * dim];
+        for (i, &ti) in a.1.iter().enumerate() {
+            let si = &a.0[i * dim..(i + 1) * dim];
+            let r2 = sq_dist(si, sj);
+            let k = crate::kernel::input::correlation(kernel, r2);
+            let gk = 2.0 * g[(i, j)] * signal_variance * k;
+            t_acc[(ti, tj)] += gk;
+            let ktij = kt[(ti, tj)];
+            signal += gk * ktij;
+            let w = match kernel {
+                DataKernel::Matern52 => lengthscale_weight(kernel, r2, k),
+                _ => k,
+            };
+            let gw = 2.0 * g[(i, j)] * signal_variance * ktij * w;
+            for d in 0..dim {
+                let delta = si[d] - sj[d];
+                ls[d] += gw * delta * delta;
+            }
+        }
+    }
+    Contraction {
+        signal,
+        lengthscale: ls,
+        diagonal: vec![0.0; m],
+        gt: Mat::from_fn(m, m, |p, q| 0.5 * (t_acc[(p, q)] + t_acc[(q, p)])),
+    }
 }
 
 /// The contractions over columns `cols` of the lower triangle.

@@ -139,6 +139,97 @@ pub fn problem(tasks: usize, rows: usize, dim: usize, seed: u64) -> TrainingData
     rows.data(names("task", tasks), attributes(tasks, 20.0))
 }
 
+/// Rows on one grid: `points` input vectors drawn in `dim` inputs on [0, 2] and shared by `tasks`
+/// tasks (see [`rows_on_grid`] for the rows off it).
+pub fn grid_problem(
+    (tasks, points, dim): (usize, usize, usize),
+    extra: usize,
+    missing: usize,
+    seed: u64,
+) -> TrainingData {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let grid: Vec<Vec<f64>> = (0..points)
+        .map(|_| (0..dim).map(|_| rng.uniform(0.0..2.0)).collect())
+        .collect();
+    rows_on_grid(&grid, tasks, extra, missing, &mut rng)
+}
+
+/// Rows on a full factorial grid: `levels` equally spaced values on [0, 2] in each of `dim`
+/// inputs (`levels^dim` vectors, the first input fastest, as the simulator's `big`), shared by
+/// `tasks` tasks (see [`rows_on_grid`] for the rows off it).
+pub fn factorial_problem(
+    (tasks, levels, dim): (usize, usize, usize),
+    extra: usize,
+    missing: usize,
+    seed: u64,
+) -> TrainingData {
+    let count = levels.pow(dim as u32);
+    let grid: Vec<Vec<f64>> = (0..count)
+        .map(|mut c| {
+            (0..dim)
+                .map(|_| {
+                    let level = c % levels;
+                    c /= levels;
+                    2.0 * level as f64 / (levels - 1).max(1) as f64
+                })
+                .collect()
+        })
+        .collect();
+    rows_on_grid(
+        &grid,
+        tasks,
+        extra,
+        missing,
+        &mut StdRng::seed_from_u64(seed),
+    )
+}
+
+/// Every task a row at every vector of `grid`, task after task, the outputs of [`problem`]; then,
+/// off the grid: `extra` rows of task 0 at fresh inputs and one repeat of its first row, and the
+/// last task's rows at its first `len − missing` vectors only.
+pub fn rows_on_grid(
+    grid: &[Vec<f64>],
+    tasks: usize,
+    extra: usize,
+    missing: usize,
+    rng: &mut StdRng,
+) -> TrainingData {
+    let dim = grid[0].len();
+    let output = |p: &[f64], task: usize| {
+        (1.5 * p[0] + 0.3 * task as f64).sin() + 0.3 * p.iter().sum::<f64>()
+    };
+    let (mut x, mut t, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    let mut push = |p: &[f64], task: usize, rng: &mut StdRng| {
+        x.extend_from_slice(p);
+        t.push(task);
+        y.push(output(p, task) + small_noise(rng));
+    };
+    for task in 0..tasks {
+        let count = if task + 1 == tasks {
+            grid.len() - missing
+        } else {
+            grid.len()
+        };
+        for p in &grid[..count] {
+            push(p, task, rng);
+        }
+    }
+    for _ in 0..extra {
+        let p: Vec<f64> = (0..dim).map(|_| rng.uniform(0.0..2.0)).collect();
+        push(&p, 0, rng);
+    }
+    if extra > 0 {
+        push(&grid[0], 0, rng);
+    }
+    Rows {
+        inputs: x,
+        tasks: t,
+        outputs: y,
+        dim,
+    }
+    .data(names("task", tasks), attributes(tasks, 20.0))
+}
+
 /// The model tests' data: `tasks × rows` rows in `dim` inputs on [0, 3]; related sine-shaped
 /// tasks with a little noise, offset from zero so normalization matters, and one attribute per
 /// task.

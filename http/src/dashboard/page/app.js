@@ -50,7 +50,8 @@ function fmtValue(v) {
   return fmtNum(v);
 }
 
-/** "restart 3 of 10 · iteration 42 · best −12.3", from a model's `progress`. */
+/** "run 3 of 12 (screening) · iteration 42 · best −12.3" ("restart 3 of 10" without a phase),
+ * from a model's `progress`: a fit screens every start, then polishes the best (docs/design.md §1.6). */
 function formatProgress(p) {
   if (!p || typeof p !== 'object') return '';
   const parts = [];
@@ -59,7 +60,12 @@ function formatProgress(p) {
   if (typeof total === 'number' && total > 1) parts.push(`output ${Math.min(total, (pick(p, 'outputs_done') || 0) + 1)} of ${total}`);
   const restart = pick(p, 'restart', 'current_restart');
   const restarts = pick(p, 'restarts', 'total_restarts', 'of');
-  if (restart !== undefined) parts.push(restarts !== undefined ? `restart ${restart} of ${restarts}` : `restart ${restart}`);
+  const phase = typeof p.phase === 'string' && p.phase ? p.phase : null;
+  const word = phase ? 'run' : 'restart';
+  if (restart !== undefined) {
+    const count = restarts !== undefined ? `${word} ${restart} of ${restarts}` : `${word} ${restart}`;
+    parts.push(phase ? `${count} (${phase})` : count);
+  }
   const it = pick(p, 'iteration', 'iterations');
   if (it !== undefined) parts.push(`iteration ${it}`);
   const best = pick(p, 'best_objective', 'best');

@@ -153,6 +153,7 @@ out(formatFixed({ p2: '1.5', p3: 2 }));
 out(route('#/models/abc%20d'));
 out(route('#/'));
 out(formatProgress({ restart: 3, restarts: 10, iteration: 42, best_objective: -12.345678 }));
+out(formatProgress({ restart: 11, restarts: 12, phase: 'polishing', iteration: 7, best_objective: 2 }));
 out(formatProgress({ outputs_done: 2, outputs_total: 6, restart: 1, restarts: 4, iteration: null, best_objective: null }));
 out(restartRow({ task: null, start: { signal_variance: 1 }, final_objective: -3.5, iterations: 12, converged: true }));
 out(restartRow(-7));
@@ -178,6 +179,7 @@ out(taskNames({ tasks: ['x', 'y'] }, 'c4'));
         serde_json::json!({ "view": "model", "id": "abc d" }),
         serde_json::json!({ "view": "overview" }),
         "restart 3 of 10 · iteration 42 · best -12.346".into(),
+        "run 11 of 12 (polishing) · iteration 7 · best 2".into(),
         "output 3 of 6 · restart 1 of 4".into(),
         serde_json::json!({ "objective": -3.5, "task": null, "iterations": 12, "converged": true }),
         serde_json::json!({ "objective": -7 }),
