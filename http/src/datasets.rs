@@ -27,7 +27,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Create a dataset.
 #[utoipa::path(post, path = "/v1/datasets", tag = "datasets", request_body = CreateDataset,
-    responses((status = 201, body = DatasetView), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem)))]
+    responses((status = 201, description = "the dataset was created", body = DatasetView), (status = 409, description = "a dataset of that name exists", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, description = "the body is invalid; `errors[]` names the fields", body = Problem)))]
 async fn create_dataset(
     State(s): State<Datasets>,
     Json(req): Json<CreateDataset>,
@@ -36,7 +36,7 @@ async fn create_dataset(
 }
 
 /// Every dataset.
-#[utoipa::path(get, path = "/v1/datasets", tag = "datasets", responses((status = 200, body = DatasetList)))]
+#[utoipa::path(get, path = "/v1/datasets", tag = "datasets", responses((status = 200, description = "every dataset", body = DatasetList)))]
 async fn list_datasets(State(s): State<Datasets>) -> ApiResult<axum::Json<DatasetList>> {
     Ok(axum::Json(DatasetList {
         datasets: s.list().await?,
@@ -46,7 +46,7 @@ async fn list_datasets(State(s): State<Datasets>) -> ApiResult<axum::Json<Datase
 /// A dataset by id or name.
 #[utoipa::path(get, path = "/v1/datasets/{dataset}", tag = "datasets",
     params(("dataset" = String, Path, description = "Dataset id or name")),
-    responses((status = 200, body = DatasetView), (status = 404, body = Problem)))]
+    responses((status = 200, description = "the dataset", body = DatasetView), (status = 404, description = "no dataset has that id or name", body = Problem)))]
 async fn get_dataset(
     State(s): State<Datasets>,
     Path(key): Path<String>,
@@ -57,7 +57,7 @@ async fn get_dataset(
 /// Delete a dataset with its tasks and rows (models keep their own copies).
 #[utoipa::path(delete, path = "/v1/datasets/{dataset}", tag = "datasets",
     params(("dataset" = String, Path, description = "Dataset id or name")),
-    responses((status = 204), (status = 404, body = Problem), (status = 409, body = Problem, description = "models are training on it")))]
+    responses((status = 204, description = "the dataset, its tasks and its rows were deleted"), (status = 404, description = "no dataset has that id or name", body = Problem), (status = 409, body = Problem, description = "models are training on it")))]
 async fn delete_dataset(
     State(s): State<Datasets>,
     Path(key): Path<String>,
@@ -69,8 +69,8 @@ async fn delete_dataset(
 /// Create a task.
 #[utoipa::path(post, path = "/v1/datasets/{dataset}/tasks", tag = "datasets", request_body = CreateTask,
     params(("dataset" = String, Path, description = "Dataset id or name")),
-    responses((status = 201, body = TaskView), (status = 404, body = Problem), (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
-        (status = 422, body = Problem)))]
+    responses((status = 201, description = "the task was created", body = TaskView), (status = 404, description = "no dataset has that id or name", body = Problem), (status = 409, description = "the dataset has a task of that name", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, description = "the body is invalid; `errors[]` names the fields", body = Problem)))]
 async fn create_task(
     State(s): State<Datasets>,
     Path(key): Path<String>,
@@ -85,7 +85,7 @@ async fn create_task(
 /// The tasks of a dataset with their row counts.
 #[utoipa::path(get, path = "/v1/datasets/{dataset}/tasks", tag = "datasets",
     params(("dataset" = String, Path, description = "Dataset id or name")),
-    responses((status = 200, body = TaskList), (status = 404, body = Problem)))]
+    responses((status = 200, description = "the dataset's tasks with their row counts", body = TaskList), (status = 404, description = "no dataset has that id or name", body = Problem)))]
 async fn list_tasks(
     State(s): State<Datasets>,
     Path(key): Path<String>,
@@ -102,8 +102,8 @@ async fn list_tasks(
         (ObservationsUpload = "application/json"),
         (String = "text/csv", example = json!("task,p1,c4\n0g,0.0,0.1213\n0g,0.03,0.1219\n"))
     )),
-    responses((status = 201, body = Inserted), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 415, body = Problem),
+    responses((status = 201, description = "every row was stored", body = Inserted), (status = 400, description = "the body does not parse (JSON or CSV)", body = Problem), (status = 404, description = "no dataset has that id or name", body = Problem),
+        (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 415, description = "the body is neither `application/json` nor `text/csv`", body = Problem),
         (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
 async fn upload_observations(
     State(s): State<Datasets>,
@@ -122,7 +122,7 @@ async fn upload_observations(
 /// A page of rows, oldest first.
 #[utoipa::path(get, path = "/v1/datasets/{dataset}/observations", tag = "datasets",
     params(("dataset" = String, Path, description = "Dataset id or name"), ObservationQuery),
-    responses((status = 200, body = ObservationPage), (status = 404, body = Problem), (status = 422, body = Problem)))]
+    responses((status = 200, description = "a page of rows and the cursor of the next", body = ObservationPage), (status = 404, description = "no dataset has that id or name", body = Problem), (status = 422, description = "a query parameter is invalid (the cursor, the limit or the task), named in `errors[].field`", body = Problem)))]
 async fn list_observations(
     State(s): State<Datasets>,
     Path(key): Path<String>,

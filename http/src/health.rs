@@ -20,14 +20,14 @@ pub fn router() -> OpenApiRouter<AppState> {
 }
 
 /// The process is alive.
-#[utoipa::path(get, path = "/healthz", tag = "health", responses((status = 200, body = Object, example = json!({"status": "ok"}))))]
+#[utoipa::path(get, path = "/healthz", tag = "health", responses((status = 200, description = "the process is up", body = Object, example = json!({"status": "ok"}))))]
 async fn healthz() -> axum::Json<Value> {
     axum::Json(json!({"status": "ok"}))
 }
 
 /// The database answers and the workers run.
 #[utoipa::path(get, path = "/readyz", tag = "health",
-    responses((status = 200, body = Object, example = json!({"status": "ready"})), (status = 503, body = Object, example = json!({"status": "unavailable"}))))]
+    responses((status = 200, description = "the database answers and the service takes requests", body = Object, example = json!({"status": "ready"})), (status = 503, description = "the database does not answer or the service is shutting down", body = Object, example = json!({"status": "unavailable"}))))]
 async fn readyz(State(s): State<Health>) -> impl IntoResponse {
     if s.ready().await {
         (StatusCode::OK, axum::Json(json!({"status": "ready"})))
@@ -41,7 +41,7 @@ async fn readyz(State(s): State<Health>) -> impl IntoResponse {
 
 /// Prometheus text exposition.
 #[utoipa::path(get, path = "/metrics", tag = "health",
-    responses((status = 200, content_type = "text/plain", body = String, example = json!("# TYPE mtgp_http_requests_total counter\n"))))]
+    responses((status = 200, description = "the metrics in Prometheus' text format", content_type = "text/plain", body = String, example = json!("# TYPE mtgp_http_requests_total counter\n"))))]
 async fn metrics(
     State(s): State<Health>,
     State(handle): State<PrometheusHandle>,

@@ -31,8 +31,8 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Queue a model for training: one MTGP per output.
 #[utoipa::path(post, path = "/v1/models", tag = "models", request_body = ModelConfig,
-    responses((status = 202, body = ModelView, description = "queued"), (status = 400, body = Problem),
-        (status = 404, body = Problem),
+    responses((status = 202, body = ModelView, description = "queued"), (status = 400, description = "the body does not parse", body = Problem),
+        (status = 404, description = "the dataset is unknown", body = Problem),
         (status = 409, body = Problem, description = "the dataset has --max-training-per-dataset models queued or training"),
         (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem, description = "invalid, or restarts/max_iterations over --max-restarts/--max-iterations")))]
 async fn create_model(
@@ -43,7 +43,7 @@ async fn create_model(
 }
 
 /// Every model.
-#[utoipa::path(get, path = "/v1/models", tag = "models", responses((status = 200, body = ModelList)))]
+#[utoipa::path(get, path = "/v1/models", tag = "models", responses((status = 200, description = "every model", body = ModelList)))]
 async fn list_models(State(s): State<Models>) -> ApiResult<axum::Json<ModelList>> {
     Ok(axum::Json(ModelList {
         models: s.list().await?,
@@ -52,7 +52,7 @@ async fn list_models(State(s): State<Models>) -> ApiResult<axum::Json<ModelList>
 
 /// A model: status, progress, config, parent, error, training report.
 #[utoipa::path(get, path = "/v1/models/{id}", tag = "models", params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = ModelView), (status = 404, body = Problem)))]
+    responses((status = 200, description = "the model, with its progress while it trains", body = ModelView), (status = 404, description = "no model has that id", body = Problem)))]
 async fn get_model(
     State(s): State<Models>,
     Path(id): Path<String>,
@@ -62,7 +62,7 @@ async fn get_model(
 
 /// Delete a model that is not training.
 #[utoipa::path(delete, path = "/v1/models/{id}", tag = "models", params(("id" = String, Path, description = "Model id")),
-    responses((status = 204), (status = 404, body = Problem), (status = 409, body = Problem)))]
+    responses((status = 204, description = "the model was deleted"), (status = 404, description = "no model has that id", body = Problem), (status = 409, description = "the model is queued or training: cancel it first", body = Problem)))]
 async fn delete_model(State(s): State<Models>, Path(id): Path<String>) -> ApiResult<StatusCode> {
     s.delete(&id).await?;
     Ok(StatusCode::NO_CONTENT)
@@ -70,7 +70,7 @@ async fn delete_model(State(s): State<Models>, Path(id): Path<String>) -> ApiRes
 
 /// Cancel a queued or training model (a running fit stops at its next heartbeat).
 #[utoipa::path(post, path = "/v1/models/{id}/cancel", tag = "models", params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = ModelView), (status = 404, body = Problem), (status = 409, body = Problem)))]
+    responses((status = 200, description = "the model, now cancelled", body = ModelView), (status = 404, description = "no model has that id", body = Problem), (status = 409, description = "the model is neither queued nor training", body = Problem)))]
 async fn cancel_model(
     State(s): State<Models>,
     Path(id): Path<String>,
@@ -80,7 +80,7 @@ async fn cancel_model(
 
 /// Per output: tasks, features, similarity matrix, rows per task.
 #[utoipa::path(get, path = "/v1/models/{id}/tasks", tag = "models", params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = ModelTasks), (status = 404, body = Problem), (status = 409, body = Problem)))]
+    responses((status = 200, description = "per output: the tasks, their features and similarity matrix", body = ModelTasks), (status = 404, description = "no model has that id", body = Problem), (status = 409, description = "the model is not ready", body = Problem)))]
 async fn model_tasks(
     State(s): State<Models>,
     Path(id): Path<String>,
@@ -91,8 +91,8 @@ async fn model_tasks(
 /// Predict a task at points: mean and variance per output.
 #[utoipa::path(post, path = "/v1/models/{id}/predict", tag = "models", request_body = PredictRequest,
     params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = PredictResponse), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+    responses((status = 200, description = "per output: the mean and the variances at every point", body = PredictResponse), (status = 400, description = "the body does not parse", body = Problem), (status = 404, description = "no model has that id", body = Problem),
+        (status = 409, description = "the model is not ready, or the task is not one it knows", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
         (status = 422, body = Problem, description = "invalid, or more points than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn predict(
     State(s): State<Predictor>,
@@ -107,7 +107,7 @@ async fn predict(
 #[utoipa::path(post, path = "/v1/models/{id}/adapt", tag = "models", request_body = AdaptRequest,
     params(("id" = String, Path, description = "Model id")),
     responses((status = 201, body = ModelView, description = "ready child"), (status = 202, body = ModelView, description = "queued retrain"),
-        (status = 400, body = Problem), (status = 404, body = Problem),
+        (status = 400, description = "the body does not parse", body = Problem), (status = 404, description = "no model has that id", body = Problem),
         (status = 409, body = Problem, description = "the parent is not ready, or (`all`) the dataset has --max-training-per-dataset models queued or training"),
         (status = 413, body = Problem, description = "body over --body-limit-mb"),
         (status = 422, body = Problem, description = "invalid, or more rows than --max-upload-rows")))]
@@ -125,8 +125,8 @@ async fn adapt(
 /// Held-out nLL and RMSE of a task's rows, per output.
 #[utoipa::path(post, path = "/v1/models/{id}/evaluate", tag = "models", request_body = EvaluateRequest,
     params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = EvaluateResponse), (status = 400, body = Problem), (status = 404, body = Problem),
-        (status = 409, body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+    responses((status = 200, description = "per output: the held-out nLL and RMSE of the rows", body = EvaluateResponse), (status = 400, description = "the body does not parse", body = Problem), (status = 404, description = "no model has that id", body = Problem),
+        (status = 409, description = "the model is not ready, or the task is not one it knows", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
         (status = 422, body = Problem, description = "invalid, or more rows than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn evaluate(
     State(s): State<Predictor>,

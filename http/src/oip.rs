@@ -139,26 +139,26 @@ pub struct InferResponse {
 }
 
 /// Liveness.
-#[utoipa::path(get, path = "/v2/health/live", tag = "oip", responses((status = 200, body = Object, example = json!({"live": true}))))]
+#[utoipa::path(get, path = "/v2/health/live", tag = "oip", responses((status = 200, description = "the process is up", body = Object, example = json!({"live": true}))))]
 async fn live() -> axum::Json<Value> {
     axum::Json(json!({"live": true}))
 }
 
 /// Readiness.
-#[utoipa::path(get, path = "/v2/health/ready", tag = "oip", responses((status = 200, body = Object, example = json!({"ready": true}))))]
+#[utoipa::path(get, path = "/v2/health/ready", tag = "oip", responses((status = 200, description = "whether the service takes requests", body = Object, example = json!({"ready": true}))))]
 async fn ready(State(s): State<Health>) -> axum::Json<Value> {
     axum::Json(json!({"ready": s.ready().await}))
 }
 
 /// Server metadata.
-#[utoipa::path(get, path = "/v2", tag = "oip", responses((status = 200, body = Object, example = json!({"name": "mtgp", "version": "0.1.0", "extensions": []}))))]
+#[utoipa::path(get, path = "/v2", tag = "oip", responses((status = 200, description = "the server's name, version and extensions", body = Object, example = json!({"name": "mtgp", "version": "0.1.0", "extensions": []}))))]
 async fn server_metadata() -> axum::Json<Value> {
     axum::Json(json!({"name": "mtgp", "version": env!("CARGO_PKG_VERSION"), "extensions": []}))
 }
 
 /// A ready model's tensors.
 #[utoipa::path(get, path = "/v2/models/{id}", tag = "oip", params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = ModelMetadata), (status = 404, body = OipErrorBody), (status = 409, body = OipErrorBody)))]
+    responses((status = 200, description = "the model's input and output tensors", body = ModelMetadata), (status = 404, description = "no model has that id", body = OipErrorBody), (status = 409, description = "the model is not ready", body = OipErrorBody)))]
 async fn model_metadata(
     State(s): State<Predictor>,
     Path(id): Path<String>,
@@ -188,7 +188,7 @@ async fn model_metadata(
 
 /// Whether a model is ready.
 #[utoipa::path(get, path = "/v2/models/{id}/ready", tag = "oip", params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = Object, example = json!({"name": "5a1c…", "ready": true})), (status = 404, body = OipErrorBody)))]
+    responses((status = 200, description = "whether the model is ready", body = Object, example = json!({"name": "5a1c…", "ready": true})), (status = 404, description = "no model has that id", body = OipErrorBody)))]
 async fn model_ready(
     State(s): State<Models>,
     Path(id): Path<String>,
@@ -295,8 +295,8 @@ impl InferResponse {
 /// Predict: `x` `[n, D]` and `parameters.task`.
 #[utoipa::path(post, path = "/v2/models/{id}/infer", tag = "oip", request_body = InferRequest,
     params(("id" = String, Path, description = "Model id")),
-    responses((status = 200, body = InferResponse), (status = 400, body = OipErrorBody), (status = 404, body = OipErrorBody),
-        (status = 409, body = OipErrorBody), (status = 413, body = OipErrorBody, description = "body over --body-limit-mb"),
+    responses((status = 200, description = "the mean and variances as output tensors", body = InferResponse), (status = 400, description = "the body does not parse", body = OipErrorBody), (status = 404, description = "no model has that id", body = OipErrorBody),
+        (status = 409, description = "the model is not ready, or the task is not one it knows", body = OipErrorBody), (status = 413, body = OipErrorBody, description = "body over --body-limit-mb"),
         (status = 422, body = OipErrorBody, description = "invalid, or more points than --max-predict-points"),
         (status = 503, body = OipErrorBody, description = "over --max-concurrent-predictions; retry after Retry-After seconds",
             headers(("Retry-After" = u64, description = "seconds to wait")))))]

@@ -28,6 +28,26 @@ async fn the_committed_document_is_the_generated_one() {
             "schema {name} has no example"
         );
     }
+    // OpenAPI 3.1 requires a description of every Response Object; client generators refuse a
+    // document without them (scripts/client.sh validates the whole document).
+    for (path, item) in doc["paths"].as_object().unwrap() {
+        for (method, operation) in item.as_object().unwrap() {
+            for (status, response) in operation["responses"].as_object().unwrap() {
+                let response = match response["$ref"].as_str() {
+                    Some(r) => {
+                        let name = r.strip_prefix("#/components/responses/").unwrap();
+                        &doc["components"]["responses"][name]
+                    }
+                    None => response,
+                };
+                let description = response["description"].as_str().unwrap_or_default();
+                assert!(
+                    !description.trim().is_empty(),
+                    "{method} {path}: response {status} has no description"
+                );
+            }
+        }
+    }
     let app = spawn_app(0).await;
     assert_eq!(app.get_json("/openapi.json", 200).await, doc);
     app.stop().await;
