@@ -1,5 +1,6 @@
 //! Logs (tracing, `RUST_LOG` filter, text or JSON) and the Prometheus recorder.
 
+use std::io::IsTerminal;
 use std::sync::OnceLock;
 
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
@@ -16,12 +17,14 @@ pub enum LogFormat {
 }
 
 /// Installs the global subscriber (once; later calls are ignored). The filter comes from
-/// `RUST_LOG`, default `info`.
+/// `RUST_LOG`, default `info`. Text is coloured only on a terminal, never in a file or a pipe.
 pub fn init_logging(format: LogFormat) {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_target(false);
+        .with_target(false)
+        .with_ansi(colour(std::io::stdout().is_terminal(), no_color));
     let _ = match format {
         LogFormat::Text => builder.try_init(),
         LogFormat::Json => builder
@@ -30,6 +33,11 @@ pub fn init_logging(format: LogFormat) {
             .with_current_span(true)
             .try_init(),
     };
+}
+
+/// Whether log lines carry ANSI colour: on a terminal, unless `NO_COLOR` is set (no-color.org).
+fn colour(terminal: bool, no_color: bool) -> bool {
+    terminal && !no_color
 }
 
 /// Latency buckets in seconds: 100 µs to 30 s.

@@ -17,7 +17,7 @@ use serde_json::{Value, json};
 
 pub use views::{AdaptMode, AdaptRequest};
 
-use crate::datasets::ingest::read_values;
+use crate::datasets::ingest::{RowColumns, read_values};
 use crate::jobs::TrainingSnapshot;
 use crate::loaded::LoadedModel;
 use crate::model_config::{ModelConfig, TaskSimilarityConfig};
@@ -135,6 +135,11 @@ impl Adapter {
         if req.observations.is_empty() {
             errors.push(FieldError::new("observations", "must not be empty"));
         }
+        let columns = RowColumns {
+            required: &dataset.columns,
+            ignored: &[],
+            dataset: Some(&dataset.name),
+        };
         let rows: Vec<Vec<f64>> = req
             .observations
             .iter()
@@ -143,7 +148,7 @@ impl Adapter {
                 read_values(
                     &format!("observations[{i}].values"),
                     &o.values,
-                    &dataset.columns,
+                    &columns,
                     &mut errors,
                 )
             })

@@ -32,6 +32,7 @@ mod report;
 pub mod tokens;
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::Context;
 use mtgp_gp::Parallelism;
@@ -66,6 +67,11 @@ pub struct CoreSettings {
     pub limits: Limits,
     /// Threads for the dense work of a fit and of factoring a loaded model.
     pub parallelism: Parallelism,
+    /// Prepare ready models before their first request (`loaded::warm`): a process that serves
+    /// requests wants this, one that only trains does not.
+    pub warm_models: bool,
+    /// How often models made ready by other processes are looked for, to prepare them.
+    pub warm_poll: Duration,
 }
 
 impl CoreSettings {
@@ -78,6 +84,8 @@ impl CoreSettings {
             worker: WorkerSettings::default(),
             limits: Limits::default(),
             parallelism: two_cores(),
+            warm_models: true,
+            warm_poll: Duration::from_secs(1),
         }
     }
 }
@@ -104,7 +112,10 @@ pub struct Core {
     plots: Plots,
     health: Health,
     store: Store,
+    loaded: LoadedModels,
     workers: Arc<WorkerPool>,
+    /// Turned true at shutdown: ends the task preparing ready models.
+    stop: Arc<tokio::sync::watch::Sender<bool>>,
 }
 
 impl Core {
@@ -133,6 +144,19 @@ impl Core {
             settings.model_cache_bytes,
             settings.parallelism,
         );
+        let (stop, stopped) = tokio::sync::watch::channel(false);
+        if settings.warm_models {
+            let (ready, readied) = tokio::sync::mpsc::unbounded_channel();
+            workers.on_ready(move |id| {
+                let _ = ready.send(id);
+            });
+            tokio::spawn(loaded::watch(
+                loaded.clone(),
+                readied,
+                settings.warm_poll,
+                stopped,
+            ));
+        }
         let models = Models::new(store.clone(), workers.clone(), loaded.clone(), limits);
         let predictor = Predictor::new(store.clone(), loaded.clone(), limits);
         Self {
@@ -141,10 +165,12 @@ impl Core {
             predictor,
             adapter: Adapter::new(store.clone(), loaded.clone(), models.clone(), limits),
             tokens: Tokens::new(store.clone()),
-            health: Health::new(store.clone(), workers.clone(), loaded),
+            health: Health::new(store.clone(), workers.clone(), loaded.clone()),
+            loaded,
             models,
             store,
             workers,
+            stop: Arc::new(stop),
         }
     }
 
@@ -176,6 +202,10 @@ impl Core {
     pub fn health(&self) -> &Health {
         &self.health
     }
+    /// The ready models in memory.
+    pub fn loaded(&self) -> &LoadedModels {
+        &self.loaded
+    }
     /// The training workers (tests step them with `workers().worker().run_one()`).
     pub fn workers(&self) -> &Arc<WorkerPool> {
         &self.workers
@@ -184,6 +214,7 @@ impl Core {
     /// Stops the workers (running fits hand their jobs back to the queue) and closes the
     /// database.
     pub async fn shutdown(&self) -> anyhow::Result<()> {
+        self.stop.send_replace(true);
         let pool = self.workers.clone();
         tokio::task::spawn_blocking(move || pool.shutdown()).await?;
         self.store.close().await;

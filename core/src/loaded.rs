@@ -1,7 +1,11 @@
 //! Ready models in memory: each output's factored posterior, rebuilt from the stored fitted
-//! models on a miss (after a restart or an eviction) and kept in a cache bounded by bytes.
+//! models on a miss (after a restart or an eviction) and kept in a cache bounded by bytes;
+//! models are prepared ahead of their first request where the budget allows (`warm`).
 
 mod cache;
+mod warm;
+
+pub(crate) use warm::watch;
 
 use std::sync::Arc;
 
@@ -164,6 +168,15 @@ impl LoadedModels {
     /// Forgets a deleted model.
     pub(crate) fn remove(&self, id: &str) {
         self.cache.remove(id);
+    }
+
+    /// Whether model `id` is in memory with everything its first request would make.
+    pub fn prepared(&self, id: &str) -> bool {
+        self.cache.contains(id)
+            && self
+                .cache
+                .get(id)
+                .is_some_and(|m| m.outputs().iter().all(|(_, p)| p.prepared()))
     }
 
     /// How many models are in memory.

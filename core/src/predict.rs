@@ -15,7 +15,7 @@ pub use mtgp_gp::Prediction;
 use mtgp_gp::{HelperThread, InverseSplit, PredictOptions, TaskId};
 use mtgp_store::Store;
 
-use crate::datasets::ingest::read_values;
+use crate::datasets::ingest::{RowColumns, read_values};
 use crate::loaded::LoadedModel;
 use crate::{CoreError, CoreResult, FieldError, Limits, LoadedModels, blocking};
 use batch::Batcher;
@@ -281,8 +281,28 @@ impl Predictor {
             .task(&req.task)
             .ok_or_else(|| unknown_task("task", &req.task))?;
         let helper = self.0.helper.clone();
-        let mut columns = model.inputs().to_vec();
-        columns.extend(model.output_names());
+        let mut used = model.inputs().to_vec();
+        used.extend(model.output_names());
+        // The robot sends whole rows of its dataset, as to adapt: the columns the model does not
+        // use are skipped; a key that is no column of the dataset is still refused.
+        // The dataset is read only when a row has a key the model does not use.
+        let extra = req
+            .observations
+            .iter()
+            .any(|o| o.values.keys().any(|k| !used.contains(k)));
+        let dataset = match model.dataset_id().filter(|_| extra) {
+            Some(dataset) => match self.0.store.dataset(dataset).await {
+                Ok(dataset) => Some(dataset),
+                Err(mtgp_store::StoreError::NotFound(_)) => None,
+                Err(e) => return Err(e.into()),
+            },
+            None => None,
+        };
+        let columns = RowColumns {
+            required: &used,
+            ignored: dataset.as_ref().map_or(&[][..], |d| &d.columns[..]),
+            dataset: dataset.as_ref().map(|d| d.name.as_str()),
+        };
         let mut errors = Vec::new();
         let rows: Vec<Vec<f64>> = req
             .observations

@@ -210,6 +210,19 @@ impl FactoredGp {
         })
     }
 
+    /// Makes now what the first prediction of a few points would make: the kept `L⁻¹` of a
+    /// triangular factor (a grid's structure solves without one).
+    pub(crate) fn prepare(&self) {
+        if self.l.triangular() {
+            self.inverse();
+        }
+    }
+
+    /// Whether [`FactoredGp::prepare`] has nothing left to make.
+    pub(crate) fn prepared(&self) -> bool {
+        !self.l.triangular() || self.inverse.get().is_some()
+    }
+
     /// `L⁻¹ b` for `b` of `n × p`: through the kept inverse for a few points (independent row
     /// blocks, read as `split` says), a triangular solve in place otherwise (a matrix right-hand
     /// side keeps the solve busy enough that the inverse gains nothing, and the solve needs no

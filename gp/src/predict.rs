@@ -245,6 +245,18 @@ impl Posterior {
         }
     }
 
+    /// Makes now, on the caller's thread, what the first prediction and the first adaptation
+    /// would otherwise make on their request (the kept `L⁻¹` of each triangular factor): a
+    /// service prepares a model before the first request asks. Predictions are the same either way.
+    pub fn prepare(&self) {
+        self.parts.iter().for_each(FactoredGp::prepare);
+    }
+
+    /// Whether [`Posterior::prepare`] has nothing left to make.
+    pub fn prepared(&self) -> bool {
+        self.parts.iter().all(FactoredGp::prepared)
+    }
+
     /// Bytes held (for a bounded cache).
     pub fn memory_bytes(&self) -> usize {
         let parts: usize = self.parts.iter().map(FactoredGp::memory_bytes).sum();

@@ -315,3 +315,36 @@ fn large_ill_conditioned_one_point_predictions_equal_the_dense_formulas() {
         }
     }
 }
+
+#[test]
+fn a_prepared_posterior_predicts_exactly_what_an_unprepared_one_does() {
+    let d = data(3, 12, 2, 1);
+    let h = hyper(3, 2);
+    let model = FittedModel::new(
+        spec(ModelKind::Multitask, true),
+        d,
+        ModelHyperparameters::Shared(h),
+    )
+    .unwrap();
+    let lazy = model.posterior().unwrap();
+    let prepared = model.posterior().unwrap();
+    assert!(!prepared.prepared(), "the kept inverse is made on demand");
+    prepared.prepare();
+    assert!(prepared.prepared());
+    let one = PredictOptions {
+        full_covariance: false,
+        split: InverseSplit::Sequential,
+    };
+    let x = points(2);
+    for task in 0..3 {
+        // One point at a time: the path that uses the kept inverse.
+        for point in x.chunks(2) {
+            let a = lazy.predict(task_id(&lazy, task), point, one).unwrap();
+            let b = prepared
+                .predict(task_id(&prepared, task), point, one)
+                .unwrap();
+            assert_eq!((a.mean, a.latent_variance), (b.mean, b.latent_variance));
+        }
+    }
+    assert!(lazy.prepared(), "a prediction of a few points makes it too");
+}

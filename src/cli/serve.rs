@@ -111,6 +111,7 @@ impl From<&ServeArgs> for Config {
                 worker: a.workers.settings(Duration::from_secs(1)),
                 limits: Limits::from(&a.limits),
                 parallelism: mtgp_core::two_cores(),
+                ..CoreSettings::new(a.database.database_url.clone())
             },
             http: HttpSettings {
                 body_limit: s.body_limit_mb << 20,

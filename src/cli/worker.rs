@@ -74,6 +74,8 @@ pub fn run(args: WorkerCommand) -> anyhow::Result<()> {
         let threads = args.workers.threads().max(1);
         let settings = CoreSettings {
             workers: threads,
+            // This process answers no request: nothing to prepare models for.
+            warm_models: false,
             worker: args
                 .workers
                 .settings(Duration::from_millis(args.poll_ms.max(10))),

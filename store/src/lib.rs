@@ -202,7 +202,12 @@ impl Store {
 
 /// Now, as RFC 3339 text with milliseconds.
 pub fn now_text() -> String {
-    humantime::format_rfc3339_millis(SystemTime::now()).to_string()
+    time_text(SystemTime::now())
+}
+
+/// `t` as RFC 3339 text with milliseconds, as every stored time is written (so they sort as text).
+pub fn time_text(t: SystemTime) -> String {
+    humantime::format_rfc3339_millis(t).to_string()
 }
 
 /// Now, in unix milliseconds.

@@ -182,6 +182,22 @@ impl Store {
         .await?)
     }
 
+    /// The ready models whose status changed at or after `since` (RFC 3339 text, as
+    /// [`crate::now_text`] writes it; `""` for every ready model), newest first, with that time.
+    #[tracing::instrument(skip_all)]
+    pub async fn ready_models_since(
+        &self,
+        since: &str,
+    ) -> Result<Vec<(String, String)>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT id, updated_at FROM models WHERE status = 'ready' AND updated_at >= $1 \
+             ORDER BY updated_at DESC, id",
+        )
+        .bind(since)
+        .fetch_all(self.pool())
+        .await?)
+    }
+
     /// The training rows a model was created with (JSON text).
     #[tracing::instrument(skip_all, fields(id))]
     pub async fn model_snapshot(&self, id: &str) -> Result<String, StoreError> {

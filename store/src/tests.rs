@@ -132,6 +132,7 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted() {
         store.complete_job(&a, "{}", "{\"n\":3}").await.unwrap(),
         Completion::Partial
     );
+    assert!(store.ready_models_since("").await.unwrap().is_empty());
     assert_eq!(
         store.complete_job(&b, "{}", "{\"n\":3}").await.unwrap(),
         Completion::Ready
@@ -141,6 +142,15 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted() {
     let training: serde_json::Value = serde_json::from_str(&m.training.unwrap()).unwrap();
     assert_eq!(training["outputs"]["c4"]["n"], 3);
     assert_eq!(store.model_outputs("m").await.unwrap().len(), 2);
+    // The model is listed as ready from the time it became so, not before.
+    let became = m.updated_at.clone();
+    assert_eq!(
+        store.ready_models_since("").await.unwrap(),
+        [("m".to_owned(), became.clone())]
+    );
+    assert_eq!(store.ready_models_since(&became).await.unwrap().len(), 1);
+    let later = format!("{became}~");
+    assert!(store.ready_models_since(&later).await.unwrap().is_empty());
     // Training models block deleting their dataset; ready ones do not.
     store.delete_dataset(&ds).await.unwrap();
     assert_eq!(store.model("m").await.unwrap().dataset_id, None);

@@ -201,6 +201,34 @@ async fn whole_flow_from_simulator_csv_to_an_adapted_new_load() {
     assert!((m["rmse"].as_f64().unwrap() - rmse(&mean, &y)).abs() < 1e-12);
     assert!((m["nll"].as_f64().unwrap() - nll).abs() < 1e-9 * nll.abs().max(1.0));
 
+    // Whole rows of the dataset, as adapt takes them: the columns the model does not use are
+    // skipped and the metrics are the same; a key that is no column of the dataset is refused.
+    let whole: Vec<Value> = held_out.iter().map(|r| values_row(r, &COLUMNS)).collect();
+    let eval_whole = app
+        .post_json(
+            &format!("/v1/models/{child_id}/evaluate"),
+            &json!({"task": "430g", "observations": whole}),
+            200,
+        )
+        .await;
+    assert_eq!(eval_whole["outputs"], eval["outputs"]);
+    let mut stray = whole.clone();
+    stray[1]["values"]["p9"] = json!(0.5);
+    let refused = app
+        .post_json(
+            &format!("/v1/models/{child_id}/evaluate"),
+            &json!({"task": "430g", "observations": stray}),
+            422,
+        )
+        .await;
+    let errors = refused["errors"].as_array().unwrap();
+    assert_eq!(errors.len(), 1, "{refused}");
+    assert_eq!(errors[0]["field"], "observations[1].values.p9");
+    assert_eq!(
+        errors[0]["message"],
+        "not a column of dataset \"bha-small\""
+    );
+
     // The Open Inference Protocol view gives the same numbers.
     let x: Vec<f64> = inputs.iter().flatten().copied().collect();
     let infer = json!({"id": "r1", "parameters": {"task": "430g"},

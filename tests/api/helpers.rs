@@ -43,6 +43,7 @@ pub fn test_config(db_url: &str, workers: usize) -> Config {
         heartbeat: Duration::from_millis(50),
         poll: Duration::from_millis(100),
     };
+    c.core.warm_poll = Duration::from_millis(100);
     c
 }
 

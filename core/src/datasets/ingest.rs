@@ -13,16 +13,38 @@ use crate::{CoreError, CoreResult, FieldError};
 /// At most this many problems are listed in one response.
 pub const MAX_ERRORS: usize = 20;
 
-/// Reads one value per name of `columns` from `values`: every column present, a finite number,
-/// and no other key. Problems are pushed to `errors` under `field.<column>`.
+/// The columns a row of values is read against.
+pub struct RowColumns<'a> {
+    /// Read in this order: each must be present and a finite number.
+    pub required: &'a [String],
+    /// Allowed and not read (a dataset's columns that a model does not use).
+    pub ignored: &'a [String],
+    /// The dataset whose columns these are, named when a key is none of them.
+    pub dataset: Option<&'a str>,
+}
+
+impl<'a> RowColumns<'a> {
+    /// Exactly `columns`, no other key.
+    pub fn exactly(columns: &'a [String]) -> Self {
+        RowColumns {
+            required: columns,
+            ignored: &[],
+            dataset: None,
+        }
+    }
+}
+
+/// Reads one value per name of `columns.required` from `values`: every one present, a finite
+/// number; keys of `columns.ignored` are skipped, any other key is a problem. Problems are pushed
+/// to `errors` under `field.<column>`.
 pub fn read_values(
     field: &str,
     values: &Map<String, Value>,
-    columns: &[String],
+    columns: &RowColumns<'_>,
     errors: &mut Vec<FieldError>,
 ) -> Vec<f64> {
-    let mut out = Vec::with_capacity(columns.len());
-    for c in columns {
+    let mut out = Vec::with_capacity(columns.required.len());
+    for c in columns.required {
         match values.get(c) {
             None => errors.push(FieldError::new(format!("{field}.{c}"), "missing column")),
             Some(v) => match v.as_f64() {
@@ -35,8 +57,12 @@ pub fn read_values(
         }
     }
     for k in values.keys() {
-        if !columns.contains(k) {
-            errors.push(FieldError::new(format!("{field}.{k}"), "unknown column"));
+        if !columns.required.contains(k) && !columns.ignored.contains(k) {
+            let message = match columns.dataset {
+                Some(dataset) => format!("not a column of dataset {dataset:?}"),
+                None => "unknown column".to_owned(),
+            };
+            errors.push(FieldError::new(format!("{field}.{k}"), message));
         }
     }
     out
@@ -150,7 +176,7 @@ pub fn parse_json_rows(
         let values = read_values(
             &format!("observations[{i}].values"),
             &o.values,
-            columns,
+            &RowColumns::exactly(columns),
             &mut errors,
         );
         rows.push(NewObservation {

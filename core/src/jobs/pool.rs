@@ -4,7 +4,7 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex, OnceLock};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -46,10 +46,14 @@ struct Wakeup {
     signal: Condvar,
 }
 
+/// Called with a model's id when a thread of the pool made it ready.
+type OnReady = Box<dyn Fn(String) + Send + Sync>;
+
 /// `n` worker threads looping over [`Worker::run_one`].
 pub struct WorkerPool {
     worker: Worker,
     wakeup: Arc<Wakeup>,
+    on_ready: Arc<OnceLock<OnReady>>,
     threads: Mutex<Vec<JoinHandle<()>>>,
     size: usize,
     alive: Arc<AtomicUsize>,
@@ -59,17 +63,19 @@ impl WorkerPool {
     /// Starts `n` threads (none for `n == 0`: tests then drive [`Worker::run_one`] themselves).
     pub fn start(worker: Worker, n: usize) -> Self {
         let wakeup = Arc::new(Wakeup::default());
+        let on_ready: Arc<OnceLock<OnReady>> = Arc::default();
         let alive = Arc::new(AtomicUsize::new(0));
         let threads = (0..n)
             .map(|i| {
                 let worker = worker.clone();
                 let wakeup = wakeup.clone();
+                let on_ready = on_ready.clone();
                 let alive = alive.clone();
                 alive.fetch_add(1, Ordering::SeqCst);
                 std::thread::Builder::new()
                     .name(format!("mtgp-worker-{i}"))
                     .spawn(move || {
-                        run_loop(&worker, &wakeup);
+                        run_loop(&worker, &wakeup, &on_ready);
                         alive.fetch_sub(1, Ordering::SeqCst);
                     })
                     .expect("spawning a worker thread")
@@ -78,6 +84,7 @@ impl WorkerPool {
         Self {
             worker,
             wakeup,
+            on_ready,
             threads: Mutex::new(threads),
             size: n,
             alive,
@@ -90,6 +97,12 @@ impl WorkerPool {
             *pending = true;
             self.wakeup.signal.notify_all();
         }
+    }
+
+    /// Sets what is called (on the worker's thread, so it should only hand the id on) with the id
+    /// of each model a thread of this pool makes ready. Set once; later calls are ignored.
+    pub fn on_ready(&self, f: impl Fn(String) + Send + Sync + 'static) {
+        let _ = self.on_ready.set(Box::new(f));
     }
 
     /// Threads configured.
@@ -119,13 +132,13 @@ impl WorkerPool {
     }
 }
 
-fn run_loop(worker: &Worker, wakeup: &Wakeup) {
+fn run_loop(worker: &Worker, wakeup: &Wakeup, on_ready: &OnceLock<OnReady>) {
     // The runtime can only vanish under the loop when its owner forgot to shut the pool down
     // (a test that failed early); end the thread quietly then.
-    let _ = catch_unwind(AssertUnwindSafe(|| loop_steps(worker, wakeup)));
+    let _ = catch_unwind(AssertUnwindSafe(|| loop_steps(worker, wakeup, on_ready)));
 }
 
-fn loop_steps(worker: &Worker, wakeup: &Wakeup) {
+fn loop_steps(worker: &Worker, wakeup: &Wakeup, on_ready: &OnceLock<OnReady>) {
     let mut last_requeue: Option<Instant> = None;
     while !worker.shutdown.load(Ordering::SeqCst) {
         if last_requeue.is_none_or(|t| t.elapsed() >= worker.settings.heartbeat) {
@@ -150,6 +163,15 @@ fn loop_steps(worker: &Worker, wakeup: &Wakeup) {
                         .wait_timeout_while(pending, worker.settings.poll, |p| !*p)
                 {
                     *pending = false;
+                }
+            }
+            Ok(Outcome::Succeeded {
+                model_id,
+                ready: true,
+                ..
+            }) => {
+                if let Some(f) = on_ready.get() {
+                    f(model_id);
                 }
             }
             Ok(_) => {}

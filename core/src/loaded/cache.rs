@@ -39,6 +39,24 @@ impl ModelCache {
         self.entries.lock().ok()?.lru.get(id).cloned()
     }
 
+    /// Whether model `id` is cached (not marking it used).
+    pub fn contains(&self, id: &str) -> bool {
+        self.entries
+            .lock()
+            .map(|e| e.lru.contains_key(id))
+            .unwrap_or(false)
+    }
+
+    /// Bytes of the cached models.
+    pub fn bytes(&self) -> usize {
+        self.entries.lock().map(|e| e.bytes).unwrap_or(0)
+    }
+
+    /// The budget in bytes.
+    pub fn budget(&self) -> usize {
+        self.budget
+    }
+
     /// Adds a model, evicting the least recently used ones beyond the budget.
     pub fn insert(&self, model: Arc<LoadedModel>) {
         let Ok(mut e) = self.entries.lock() else {

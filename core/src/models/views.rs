@@ -9,7 +9,7 @@ use utoipa::ToSchema;
 
 /// A model's status, progress and training report.
 #[derive(Debug, Clone, Serialize, ToSchema)]
-#[schema(example = json!({"id": "5a1c…", "name": "fwd-c4", "status": "training", "dataset": "0b8e…", "parent": null, "config": {"dataset": "bha-small", "inputs": ["p1"], "outputs": ["c4"]}, "progress": {"restart": 3, "restarts": 10, "iteration": 41, "best_objective": 512.3, "outputs_done": 0, "outputs_total": 1}, "error": null, "training": null, "created_at": "2026-12-14T20:00:00.000Z", "updated_at": "2026-12-14T20:00:02.000Z"}))]
+#[schema(example = json!({"id": "5a1c…", "name": "fwd-c4", "status": "training", "dataset": "0b8e…", "parent": null, "config": {"dataset": "bha-small", "inputs": ["p1"], "outputs": ["c4"]}, "progress": {"restart": 3, "restarts": 10, "phase": "polishing", "iteration": 41, "best_objective": 512.3, "outputs_done": 1, "outputs_total": 2, "done": ["c3"], "outputs": [{"output": "c3", "state": "succeeded", "restart": null, "restarts": null, "phase": null, "iteration": null, "best_objective": null}, {"output": "c4", "state": "running", "restart": 3, "restarts": 10, "phase": "polishing", "iteration": 41, "best_objective": 512.3}], "attempts": 1}, "error": null, "training": null, "created_at": "2026-12-14T20:00:00.000Z", "updated_at": "2026-12-14T20:00:02.000Z"}))]
 pub struct ModelView {
     /// Id.
     pub id: String,
@@ -25,7 +25,9 @@ pub struct ModelView {
     /// The config.
     #[schema(value_type = Object)]
     pub config: Value,
-    /// While queued or training: restart i of n, iteration, best objective, outputs done.
+    /// While queued or training: the first running output's restart i of n, phase, iteration and
+    /// best objective; `outputs_done` of `outputs_total`, `done` (their names), and `outputs`: each
+    /// output's state and own progress (several train at once).
     #[schema(value_type = Option<Object>)]
     pub progress: Option<Value>,
     /// Why it failed.

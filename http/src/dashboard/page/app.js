@@ -57,7 +57,8 @@ function formatProgress(p) {
   const parts = [];
   if (p.output) parts.push(String(p.output));
   const total = pick(p, 'outputs_total');
-  if (typeof total === 'number' && total > 1) parts.push(`output ${Math.min(total, (pick(p, 'outputs_done') || 0) + 1)} of ${total}`);
+  // Several outputs train at once: say how many are done, not which one is "current".
+  if (typeof total === 'number' && total > 1) parts.push(`${pick(p, 'outputs_done') || 0} of ${total} outputs done`);
   const restart = pick(p, 'restart', 'current_restart');
   const restarts = pick(p, 'restarts', 'total_restarts', 'of');
   const phase = typeof p.phase === 'string' && p.phase ? p.phase : null;
@@ -74,8 +75,19 @@ function formatProgress(p) {
 }
 
 /** Share of the work finished, 0..1, or null when unknown: finished outputs plus the finished
- * restarts of the running one, over all outputs. */
+ * runs of each running one (`outputs`, as the server sends it), over all outputs; without
+ * `outputs`, the top-level run counts for the first unfinished output. */
 function progressFraction(p) {
+  if (p && Array.isArray(p.outputs) && p.outputs.length > 0) {
+    let sum = 0;
+    for (const o of p.outputs) {
+      if (o && o.state === 'succeeded') sum += 1;
+      else if (o && o.state === 'running' && Number(o.restarts) > 0 && isFinite(Number(o.restart))) {
+        sum += Math.min(1, Math.max(0, (Number(o.restart) - 1) / Number(o.restarts)));
+      }
+    }
+    return Math.min(1, sum / p.outputs.length);
+  }
   const restart = Number(pick(p, 'restart', 'current_restart'));
   const restarts = Number(pick(p, 'restarts', 'total_restarts', 'of'));
   if (!isFinite(restart) || !isFinite(restarts) || restarts <= 0) return null;

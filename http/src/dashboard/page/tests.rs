@@ -160,6 +160,9 @@ out(restartRow(-7));
 out(progressFraction({ restart: 3, restarts: 10 }));
 out(progressFraction({}));
 out(progressFraction({ outputs_done: 1, outputs_total: 2, restart: 3, restarts: 4 }));
+out(progressFraction({ outputs_done: 1, outputs_total: 4, restart: 3, restarts: 4, outputs: [
+  { state: 'succeeded' }, { state: 'running', restart: 3, restarts: 4 },
+  { state: 'running', restart: 2, restarts: 4 }, { state: 'queued' }] }));
 out(shortId('a50eeecf-78b8-4bb1'));
 out(childrenOf([{ id: 'a' }, { id: 'b', parent: 'a' }, { id: 'c', parent: { id: 'a' } }, { id: 'd', parent: 'b' }], 'a').map((m) => m.id));
 out(listOf({ models: [1, 2] }, 'models'));
@@ -180,12 +183,13 @@ out(taskNames({ tasks: ['x', 'y'] }, 'c4'));
         serde_json::json!({ "view": "overview" }),
         "restart 3 of 10 · iteration 42 · best -12.346".into(),
         "run 11 of 12 (polishing) · iteration 7 · best 2".into(),
-        "output 3 of 6 · restart 1 of 4".into(),
+        "2 of 6 outputs done · restart 1 of 4".into(),
         serde_json::json!({ "objective": -3.5, "task": null, "iterations": 12, "converged": true }),
         serde_json::json!({ "objective": -7 }),
         serde_json::json!(0.2),
         serde_json::Value::Null,
         serde_json::json!(0.75),
+        serde_json::json!(0.4375),
         "a50eeecf…".into(),
         serde_json::json!(["b", "c"]),
         serde_json::json!([1, 2]),
