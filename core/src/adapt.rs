@@ -18,6 +18,7 @@ use serde_json::{Value, json};
 pub use views::{AdaptMode, AdaptRequest};
 
 use crate::datasets::ingest::{RowColumns, read_values};
+use crate::idempotency::{RequestKey, answered};
 use crate::jobs::TrainingSnapshot;
 use crate::loaded::LoadedModel;
 use crate::model_config::{ModelConfig, TaskSimilarityConfig};
@@ -115,7 +116,12 @@ impl Adapter {
 
     /// `POST /v1/models/{id}/adapt`.
     #[tracing::instrument(skip_all, fields(model_id = id, task = %req.task))]
-    pub async fn adapt(&self, id: &str, req: AdaptRequest) -> CoreResult<AdaptOutcome> {
+    pub async fn adapt(
+        &self,
+        id: &str,
+        req: AdaptRequest,
+        request: Option<&RequestKey>,
+    ) -> CoreResult<AdaptOutcome> {
         self.limits
             .check_rows("observations", req.observations.len())?;
         let parent = self.loaded.get(id).await?;
@@ -222,9 +228,12 @@ impl Adapter {
                     &snapshot,
                     &new_tasks,
                     &stored,
+                    request,
                 )
                 .await?;
-            return Ok(AdaptOutcome::Queued(self.models.accepted(&new_id).await?));
+            let view = self.models.accepted(&new_id).await?;
+            answered(&self.store, request, &view).await;
+            return Ok(AdaptOutcome::Queued(view));
         }
 
         let optimize = req.optimize == AdaptMode::NewTask;
@@ -250,8 +259,17 @@ impl Adapter {
             )
         })
         .await??;
-        self.store_adapted(&parent, id, &cfg, &dataset.id, records, &new_tasks, &stored)
-            .await
+        let stored_rows = (&new_tasks[..], &stored[..]);
+        self.store_adapted(
+            &parent,
+            id,
+            &cfg,
+            &dataset.id,
+            records,
+            stored_rows,
+            request,
+        )
+        .await
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -262,8 +280,8 @@ impl Adapter {
         cfg: &ModelConfig,
         dataset_id: &str,
         records: AdaptedRecords,
-        new_tasks: &[NewTaskRow],
-        rows: &[NewObservation],
+        (new_tasks, rows): (&[NewTaskRow], &[NewObservation]),
+        request: Option<&RequestKey>,
     ) -> CoreResult<AdaptOutcome> {
         let AdaptedRecords {
             outputs,
@@ -285,8 +303,9 @@ impl Adapter {
             training: json!({ "outputs": reports }).to_string(),
             outputs,
         };
+        let kept = request.map(|k| k.kept(201));
         self.store
-            .create_ready_model(&ready, new_tasks, rows)
+            .create_ready_model(&ready, new_tasks, rows, kept.as_ref())
             .await?;
         self.loaded.insert(Arc::new(LoadedModel::new(
             id.clone(),
@@ -295,7 +314,9 @@ impl Adapter {
             parent.descriptors().map(<[String]>::to_vec),
             posteriors,
         )?));
-        Ok(AdaptOutcome::Ready(self.models.get(&id).await?))
+        let view = self.models.get(&id).await?;
+        answered(&self.store, request, &view).await;
+        Ok(AdaptOutcome::Ready(view))
     }
 }
 

@@ -12,12 +12,13 @@ use mtgp_store::observations::{NewObservation, NewTaskRow};
 use mtgp_store::tasks::Task;
 use serde_json::Map;
 
+use crate::idempotency::{RequestKey, answered};
 use crate::names::{attribute_problems, name_problem};
 use crate::{CoreError, CoreResult, FieldError, Limits};
 use ingest::{MAX_ERRORS, parse_csv, parse_json_rows};
 use views::{
-    CreateDataset, CreateTask, DatasetView, ObservationPage, ObservationQuery, ObservationView,
-    ObservationsUpload, TaskView,
+    CreateDataset, CreateTask, DatasetView, Inserted, ObservationPage, ObservationQuery,
+    ObservationView, ObservationsUpload, TaskView,
 };
 
 /// Largest page of rows.
@@ -79,7 +80,11 @@ impl Datasets {
 
     /// Creates a dataset.
     #[tracing::instrument(skip_all, fields(name = %req.name))]
-    pub async fn create(&self, req: CreateDataset) -> CoreResult<DatasetView> {
+    pub async fn create(
+        &self,
+        req: CreateDataset,
+        key: Option<&RequestKey>,
+    ) -> CoreResult<DatasetView> {
         let mut errors = Vec::new();
         if let Some(p) = name_problem(&req.name) {
             errors.push(FieldError::new("name", p));
@@ -105,11 +110,19 @@ impl Datasets {
         if !errors.is_empty() {
             return Err(CoreError::Invalid(errors));
         }
-        Ok(self
+        let kept = key.map(|k| k.kept(201));
+        let view: DatasetView = self
             .store
-            .create_dataset(&req.name, &req.columns, req.description.as_deref())
+            .create_dataset(
+                &req.name,
+                &req.columns,
+                req.description.as_deref(),
+                kept.as_ref(),
+            )
             .await?
-            .into())
+            .into();
+        answered(&self.store, key, &view).await;
+        Ok(view)
     }
 
     /// Every dataset.
@@ -136,7 +149,12 @@ impl Datasets {
 
     /// Creates a task.
     #[tracing::instrument(skip_all, fields(dataset = key, task = %req.name))]
-    pub async fn create_task(&self, key: &str, req: CreateTask) -> CoreResult<TaskView> {
+    pub async fn create_task(
+        &self,
+        key: &str,
+        req: CreateTask,
+        request: Option<&RequestKey>,
+    ) -> CoreResult<TaskView> {
         let d = self.store.dataset(key).await?;
         let mut errors = attribute_problems("attributes", &req.attributes);
         if let Some(p) = name_problem(&req.name) {
@@ -145,11 +163,14 @@ impl Datasets {
         if !errors.is_empty() {
             return Err(CoreError::Invalid(errors));
         }
-        Ok(self
+        let kept = request.map(|k| k.kept(201));
+        let view: TaskView = self
             .store
-            .create_task(&d.id, &req.name, &req.attributes)
+            .create_task(&d.id, &req.name, &req.attributes, kept.as_ref())
             .await?
-            .into())
+            .into();
+        answered(&self.store, request, &view).await;
+        Ok(view)
     }
 
     /// The tasks of a dataset with their row counts.
@@ -173,6 +194,7 @@ impl Datasets {
         key: &str,
         upload: Upload<'_>,
         create_tasks: bool,
+        request: Option<&RequestKey>,
     ) -> CoreResult<usize> {
         let d = self.store.dataset(key).await?;
         let rows = if upload.media_type == "text/csv" {
@@ -186,7 +208,9 @@ impl Datasets {
             ));
         };
         self.limits.check_rows("observations", rows.len())?;
-        self.insert(&d, rows, create_tasks).await
+        let inserted = self.insert(&d, rows, create_tasks, request).await?;
+        answered(&self.store, request, &Inserted { inserted }).await;
+        Ok(inserted)
     }
 
     async fn insert(
@@ -194,6 +218,7 @@ impl Datasets {
         d: &Dataset,
         rows: Vec<NewObservation>,
         create_tasks: bool,
+        request: Option<&RequestKey>,
     ) -> CoreResult<usize> {
         if rows.is_empty() {
             return Err(CoreError::invalid("observations", "must not be empty"));
@@ -244,9 +269,10 @@ impl Datasets {
                 return Err(CoreError::Invalid(errors));
             }
         }
+        let kept = request.map(|k| k.kept(201));
         Ok(self
             .store
-            .insert_observations(&d.id, &new_tasks, &rows)
+            .insert_observations(&d.id, &new_tasks, &rows, kept.as_ref())
             .await?)
     }
 

@@ -6,6 +6,7 @@
 //! * [`Predictor`]: the one prediction pipeline (v1, the Open Inference Protocol, the dashboard):
 //!   the task resolved once, concurrent small predictions batched, numerics off the runtime;
 //! * [`Adapter`]: a new load from a few rows, against the parent's cached factor;
+//! * [`Idempotency`]: retried storing requests answered once (`Idempotency-Key`);
 //! * [`Tokens`]: issuing, listing, revoking and verifying API tokens;
 //! * [`Plots`]: the dashboard's SVG plots of a ready model, drawn by `mtgp-plot`;
 //! * [`jobs`]: the durable queue's workers;
@@ -19,6 +20,7 @@ mod blocking;
 pub mod datasets;
 mod error;
 mod health;
+pub mod idempotency;
 pub mod jobs;
 pub mod json;
 mod limits;
@@ -43,6 +45,7 @@ pub use blocking::blocking;
 pub use datasets::Datasets;
 pub use error::{CoreError, CoreResult, FieldError};
 pub use health::Health;
+pub use idempotency::Idempotency;
 pub use limits::Limits;
 pub use loaded::LoadedModels;
 pub use models::Models;
@@ -111,6 +114,7 @@ pub struct Core {
     tokens: Tokens,
     plots: Plots,
     health: Health,
+    idempotency: Idempotency,
     store: Store,
     loaded: LoadedModels,
     workers: Arc<WorkerPool>,
@@ -159,8 +163,10 @@ impl Core {
         }
         let models = Models::new(store.clone(), workers.clone(), loaded.clone(), limits);
         let predictor = Predictor::new(store.clone(), loaded.clone(), limits);
+        let datasets = Datasets::new(store.clone(), limits);
         Self {
-            datasets: Datasets::new(store.clone(), limits),
+            idempotency: Idempotency::new(store.clone(), datasets.clone(), models.clone()),
+            datasets,
             plots: Plots::new(predictor.clone(), models.clone()),
             predictor,
             adapter: Adapter::new(store.clone(), loaded.clone(), models.clone(), limits),
@@ -197,6 +203,10 @@ impl Core {
     /// The dashboard's plots.
     pub fn plots(&self) -> &Plots {
         &self.plots
+    }
+    /// Retried storing requests.
+    pub fn idempotency(&self) -> &Idempotency {
+        &self.idempotency
     }
     /// Readiness and the gauges of `/metrics`.
     pub fn health(&self) -> &Health {

@@ -23,6 +23,7 @@ pub use events::{HOLD, ModelEvent, NextEvent, POLL};
 pub use mtgp_store::ModelStatus;
 pub use validate::{Selection, training_data};
 
+use crate::idempotency::{RequestKey, answered};
 use crate::jobs::{TrainingSnapshot, WorkerPool};
 use crate::{CoreError, CoreResult, Limits, LoadedModels, blocking};
 use views::{ModelTasks, ModelView};
@@ -58,7 +59,11 @@ impl Models {
     /// Validates the config, stores the model with its rows and queues one job per output; a 409
     /// when the dataset already has its most models queued or training.
     #[tracing::instrument(skip_all)]
-    pub async fn create(&self, cfg: ModelConfig) -> CoreResult<ModelView> {
+    pub async fn create(
+        &self,
+        cfg: ModelConfig,
+        request: Option<&RequestKey>,
+    ) -> CoreResult<ModelView> {
         let (dataset_id, snapshot) = validate::snapshot(&self.store, &cfg, &self.limits).await?;
         let id = self
             .queue(
@@ -69,9 +74,12 @@ impl Models {
                 &snapshot,
                 &[],
                 &[],
+                request,
             )
             .await?;
-        self.accepted(&id).await
+        let view = self.accepted(&id).await?;
+        answered(&self.store, request, &view).await;
+        Ok(view)
     }
 
     /// Validates `cfg` against its dataset into the training snapshot a job would read.
@@ -100,6 +108,7 @@ impl Models {
         snapshot: &TrainingSnapshot,
         new_tasks: &[NewTaskRow],
         rows: &[NewObservation],
+        request: Option<&RequestKey>,
     ) -> CoreResult<String> {
         let m = NewModel {
             id: mtgp_store::new_id(),
@@ -113,7 +122,10 @@ impl Models {
         // Checked and stored under one guard: concurrent requests cannot both take the last slot.
         let _admitted = self.admission.lock().await;
         self.check_training_capacity(dataset_id).await?;
-        self.store.create_model(&m, new_tasks, rows).await?;
+        let kept = request.map(|k| k.kept(202));
+        self.store
+            .create_model(&m, new_tasks, rows, kept.as_ref())
+            .await?;
         self.workers.notify();
         Ok(m.id)
     }

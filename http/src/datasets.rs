@@ -1,5 +1,6 @@
 //! `/v1/datasets`: datasets, tasks, observations.
 
+use axum::Extension;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
@@ -9,6 +10,7 @@ use mtgp_core::datasets::views::{
     CreateDataset, CreateTask, DatasetList, DatasetView, Inserted, ObservationPage,
     ObservationQuery, ObservationsUpload, TaskList, TaskView, UploadQuery,
 };
+use mtgp_core::idempotency::RequestKey;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -27,12 +29,15 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Create a dataset.
 #[utoipa::path(post, path = "/v1/datasets", tag = "datasets", request_body = CreateDataset,
+    params(("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
     responses((status = 201, description = "the dataset was created", body = DatasetView), (status = 409, description = "a dataset of that name exists", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, description = "the body is invalid; `errors[]` names the fields", body = Problem)))]
 async fn create_dataset(
     State(s): State<Datasets>,
+    key: Option<Extension<RequestKey>>,
     Json(req): Json<CreateDataset>,
 ) -> ApiResult<impl IntoResponse> {
-    Ok((StatusCode::CREATED, axum::Json(s.create(req).await?)))
+    let key = key.as_ref().map(|k| &k.0);
+    Ok((StatusCode::CREATED, axum::Json(s.create(req, key).await?)))
 }
 
 /// Every dataset.
@@ -68,17 +73,19 @@ async fn delete_dataset(
 
 /// Create a task.
 #[utoipa::path(post, path = "/v1/datasets/{dataset}/tasks", tag = "datasets", request_body = CreateTask,
-    params(("dataset" = String, Path, description = "Dataset id or name")),
+    params(("dataset" = String, Path, description = "Dataset id or name"), ("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
     responses((status = 201, description = "the task was created", body = TaskView), (status = 404, description = "no dataset has that id or name", body = Problem), (status = 409, description = "the dataset has a task of that name", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
         (status = 422, description = "the body is invalid; `errors[]` names the fields", body = Problem)))]
 async fn create_task(
     State(s): State<Datasets>,
     Path(key): Path<String>,
+    request: Option<Extension<RequestKey>>,
     Json(req): Json<CreateTask>,
 ) -> ApiResult<impl IntoResponse> {
+    let request = request.as_ref().map(|k| &k.0);
     Ok((
         StatusCode::CREATED,
-        axum::Json(s.create_task(&key, req).await?),
+        axum::Json(s.create_task(&key, req, request).await?),
     ))
 }
 
@@ -97,7 +104,7 @@ async fn list_tasks(
 
 /// Upload rows, all or nothing: JSON, or `text/csv` with header `task,<columns>`.
 #[utoipa::path(post, path = "/v1/datasets/{dataset}/observations", tag = "datasets",
-    params(("dataset" = String, Path, description = "Dataset id or name"), UploadQuery),
+    params(("dataset" = String, Path, description = "Dataset id or name"), UploadQuery, ("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
     request_body(content(
         (ObservationsUpload = "application/json"),
         (String = "text/csv", example = json!("task,p1,c4\n0g,0.0,0.1213\n0g,0.03,0.1219\n"))
@@ -109,13 +116,15 @@ async fn upload_observations(
     State(s): State<Datasets>,
     Path(key): Path<String>,
     Query(q): Query<UploadQuery>,
+    request: Option<Extension<RequestKey>>,
     body: Body,
 ) -> ApiResult<impl IntoResponse> {
     let upload = Upload {
         media_type: &body.media_type,
         bytes: &body.bytes,
     };
-    let inserted = s.upload(&key, upload, q.create_tasks).await?;
+    let request = request.as_ref().map(|k| &k.0);
+    let inserted = s.upload(&key, upload, q.create_tasks, request).await?;
     Ok((StatusCode::CREATED, axum::Json(Inserted { inserted })))
 }
 

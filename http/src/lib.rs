@@ -10,6 +10,7 @@ mod datasets;
 mod error;
 mod extract;
 mod health;
+mod idempotency;
 mod limits;
 mod metrics;
 mod models;
@@ -103,6 +104,10 @@ pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> R
                         settings.retry_after_secs,
                     ),
                     limits::shed_predictions,
+                ))
+                .layer(middleware::from_fn_with_state(
+                    (core.idempotency().clone(), settings.body_limit),
+                    idempotency::replay_retries,
                 ))
                 .layer(DefaultBodyLimit::max(settings.body_limit)),
         )

@@ -1,9 +1,11 @@
 //! `/v1/models`: training, status, prediction, adaptation, evaluation.
 
+use axum::Extension;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use mtgp_core::adapt::{AdaptOutcome, AdaptRequest};
+use mtgp_core::idempotency::RequestKey;
 use mtgp_core::models::ModelConfig;
 use mtgp_core::models::views::{ModelList, ModelTasks, ModelView};
 use mtgp_core::predict::views::{
@@ -31,15 +33,21 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Queue a model for training: one MTGP per output.
 #[utoipa::path(post, path = "/v1/models", tag = "models", request_body = ModelConfig,
+    params(("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
     responses((status = 202, body = ModelView, description = "queued"), (status = 400, description = "the body does not parse", body = Problem),
         (status = 404, description = "the dataset is unknown", body = Problem),
         (status = 409, body = Problem, description = "the dataset has --max-training-per-dataset models queued or training"),
         (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem, description = "invalid, or restarts/max_iterations over --max-restarts/--max-iterations")))]
 async fn create_model(
     State(s): State<Models>,
+    request: Option<Extension<RequestKey>>,
     Json(cfg): Json<ModelConfig>,
 ) -> ApiResult<impl IntoResponse> {
-    Ok((StatusCode::ACCEPTED, axum::Json(s.create(cfg).await?)))
+    let request = request.as_ref().map(|k| &k.0);
+    Ok((
+        StatusCode::ACCEPTED,
+        axum::Json(s.create(cfg, request).await?),
+    ))
 }
 
 /// Every model.
@@ -105,7 +113,7 @@ async fn predict(
 /// Adapt to a new load from a few rows: 201 with a ready child (`new_task`, `none`), 202 with a
 /// queued retrain (`all`). The rows are stored in the dataset.
 #[utoipa::path(post, path = "/v1/models/{id}/adapt", tag = "models", request_body = AdaptRequest,
-    params(("id" = String, Path, description = "Model id")),
+    params(("id" = String, Path, description = "Model id"), ("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
     responses((status = 201, body = ModelView, description = "ready child"), (status = 202, body = ModelView, description = "queued retrain"),
         (status = 400, description = "the body does not parse", body = Problem), (status = 404, description = "no model has that id", body = Problem),
         (status = 409, body = Problem, description = "the parent is not ready, or (`all`) the dataset has --max-training-per-dataset models queued or training"),
@@ -114,9 +122,11 @@ async fn predict(
 async fn adapt(
     State(s): State<Adapter>,
     Path(id): Path<String>,
+    request: Option<Extension<RequestKey>>,
     Json(req): Json<AdaptRequest>,
 ) -> ApiResult<Response> {
-    Ok(match s.adapt(&id, req).await? {
+    let request = request.as_ref().map(|k| &k.0);
+    Ok(match s.adapt(&id, req, request).await? {
         AdaptOutcome::Ready(m) => (StatusCode::CREATED, axum::Json(m)).into_response(),
         AdaptOutcome::Queued(m) => (StatusCode::ACCEPTED, axum::Json(m)).into_response(),
     })

@@ -3,6 +3,7 @@
 use serde::Serialize;
 use sqlx::FromRow;
 
+use super::idempotency::{KeptWrite, keep};
 use super::{Store, StoreError, new_id, now_text, on_unique};
 
 /// A dataset with its row counts.
@@ -67,8 +68,10 @@ impl Store {
         name: &str,
         columns: &[String],
         description: Option<&str>,
+        kept: Option<&KeptWrite>,
     ) -> Result<Dataset, StoreError> {
         let id = new_id();
+        let mut tx = self.write_tx().await?;
         sqlx::query(
             "INSERT INTO datasets (id, name, columns, description, created_at) \
              VALUES ($1, $2, $3, $4, $5)",
@@ -78,9 +81,11 @@ impl Store {
         .bind(serde_json::to_string(columns)?)
         .bind(description)
         .bind(now_text())
-        .execute(self.pool())
+        .execute(&mut *tx)
         .await
         .map_err(|e| on_unique(e, || format!("a dataset named {name:?} already exists")))?;
+        keep(&mut tx, kept, &id).await?;
+        tx.commit().await?;
         self.dataset(&id).await
     }
 

@@ -6,6 +6,7 @@
 //! is covered by a test against an in-memory database.
 
 pub mod datasets;
+pub mod idempotency;
 pub mod jobs;
 pub mod models;
 pub mod observations;

@@ -3,6 +3,7 @@
 use serde::Serialize;
 use sqlx::FromRow;
 
+use super::idempotency::{KeptWrite, keep};
 use super::observations::{NewObservation, NewTaskRow, insert_rows};
 use super::{ModelStatus, Store, StoreError, now_text};
 
@@ -109,8 +110,10 @@ impl Store {
         m: &NewModel,
         new_tasks: &[NewTaskRow],
         rows: &[NewObservation],
+        kept: Option<&KeptWrite>,
     ) -> Result<(), StoreError> {
         let mut tx = self.write_tx().await?;
+        keep(&mut tx, kept, &m.id).await?;
         if let Some(dataset_id) = &m.dataset_id
             && !rows.is_empty()
         {
@@ -141,8 +144,10 @@ impl Store {
         r: &ReadyModel,
         new_tasks: &[NewTaskRow],
         rows: &[NewObservation],
+        kept: Option<&KeptWrite>,
     ) -> Result<(), StoreError> {
         let mut tx = self.write_tx().await?;
+        keep(&mut tx, kept, &r.model.id).await?;
         if let Some(dataset_id) = &r.model.dataset_id {
             insert_rows(&mut tx, dataset_id, new_tasks, rows).await?;
         }

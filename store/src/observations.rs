@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use serde::Serialize;
 use sqlx::{FromRow, QueryBuilder, Sqlite, SqliteConnection};
 
+use super::idempotency::{KeptWrite, keep};
 use super::tasks::{ensure_task, task_ids};
 use super::{Store, StoreError};
 
@@ -85,9 +86,11 @@ impl Store {
         dataset_id: &str,
         new_tasks: &[NewTaskRow],
         rows: &[NewObservation],
+        kept: Option<&KeptWrite>,
     ) -> Result<usize, StoreError> {
         let mut tx = self.write_tx().await?;
         let n = insert_rows(&mut tx, dataset_id, new_tasks, rows).await?;
+        keep(&mut tx, kept, &n.to_string()).await?;
         tx.commit().await?;
         Ok(n)
     }

@@ -3,6 +3,7 @@
 use serde::Serialize;
 use sqlx::{FromRow, SqliteConnection};
 
+use super::idempotency::{KeptWrite, keep};
 use super::{Store, StoreError, now_text, on_unique};
 
 /// A task with its row count.
@@ -122,9 +123,12 @@ impl Store {
         dataset_id: &str,
         name: &str,
         attributes: &serde_json::Map<String, serde_json::Value>,
+        kept: Option<&KeptWrite>,
     ) -> Result<Task, StoreError> {
-        let mut conn = self.pool().acquire().await?;
-        let id = insert_task(&mut conn, dataset_id, name, attributes).await?;
+        let mut tx = self.write_tx().await?;
+        let id = insert_task(&mut tx, dataset_id, name, attributes).await?;
+        keep(&mut tx, kept, &format!("{dataset_id}/{id}")).await?;
+        tx.commit().await?;
         Ok(Task {
             id,
             name: name.to_owned(),

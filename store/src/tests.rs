@@ -13,7 +13,7 @@ fn cols(names: &[&str]) -> Vec<String> {
 
 async fn dataset_with_rows(store: &Store, rows: usize) -> String {
     let d = store
-        .create_dataset("bha", &cols(&["p1", "c4"]), None)
+        .create_dataset("bha", &cols(&["p1", "c4"]), None, None)
         .await
         .unwrap();
     let tasks = [NewTaskRow {
@@ -27,7 +27,7 @@ async fn dataset_with_rows(store: &Store, rows: usize) -> String {
         })
         .collect();
     store
-        .insert_observations(&d.id, &tasks, &rows)
+        .insert_observations(&d.id, &tasks, &rows, None)
         .await
         .unwrap();
     d.id
@@ -49,13 +49,13 @@ fn model(id: &str, dataset_id: &str, outputs: &[&str]) -> NewModel {
 async fn datasets_are_found_by_id_or_name_and_names_are_unique() {
     let store = Store::in_memory().await.unwrap();
     let d = store
-        .create_dataset("bha", &cols(&["p1", "c4"]), Some("x"))
+        .create_dataset("bha", &cols(&["p1", "c4"]), Some("x"), None)
         .await
         .unwrap();
     assert_eq!(store.dataset("bha").await.unwrap().id, d.id);
     assert_eq!(store.dataset(&d.id).await.unwrap().name, "bha");
     assert!(matches!(
-        store.create_dataset("bha", &cols(&["a"]), None).await,
+        store.create_dataset("bha", &cols(&["a"]), None, None).await,
         Err(StoreError::Conflict(_))
     ));
     assert!(matches!(
@@ -87,7 +87,12 @@ async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor() {
         name: "5g".into(),
         attributes: Map::new(),
     }];
-    assert!(store.insert_observations(&id, &tasks, &bad).await.is_err());
+    assert!(
+        store
+            .insert_observations(&id, &tasks, &bad, None)
+            .await
+            .is_err()
+    );
     let d = store.dataset(&id).await.unwrap();
     assert_eq!((d.task_count, d.observation_count), (1, 450));
 
@@ -110,7 +115,7 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[])
+        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None)
         .await
         .unwrap();
     let lease = now_millis() + 60_000;
@@ -161,7 +166,7 @@ async fn expired_leases_are_requeued_until_the_attempts_run_out() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
         .await
         .unwrap();
     for attempt in 1..=MAX_ATTEMPTS {
@@ -184,7 +189,7 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
         .await
         .unwrap();
     let job = store
@@ -234,7 +239,7 @@ async fn a_failed_job_fails_its_model_and_cancels_its_siblings() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[])
+        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None)
         .await
         .unwrap();
     let job = store
@@ -264,7 +269,7 @@ async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
         .await
         .unwrap();
     store.claim_job("w", 1000).await.unwrap().unwrap();
@@ -285,7 +290,7 @@ async fn a_dead_owners_jobs_are_requeued_whatever_their_lease() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[])
+        .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[], None)
         .await
         .unwrap();
     let far = now_millis() + 3_600_000;
@@ -314,7 +319,7 @@ async fn dead_owners_jobs_fail_once_their_attempts_run_out() {
     let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[])
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
         .await
         .unwrap();
     let far = now_millis() + 3_600_000;
@@ -375,7 +380,7 @@ async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task() {
     for v in [1.0, 2.0] {
         assert_eq!(
             store
-                .insert_observations(&id, &new_task, &rows(v))
+                .insert_observations(&id, &new_task, &rows(v), None)
                 .await
                 .unwrap(),
             1
@@ -389,7 +394,99 @@ async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task() {
     assert_eq!(names, [("0g", 2), ("430g", 2)]);
     // Creating it by name is still a conflict.
     assert!(matches!(
-        store.create_task(&id, "430g", &Map::new()).await,
+        store.create_task(&id, "430g", &Map::new(), None).await,
         Err(StoreError::Conflict(_))
     ));
+}
+
+#[tokio::test]
+async fn a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_back() {
+    use super::idempotency::KeptWrite;
+    let store = Store::in_memory().await.unwrap();
+    let ds = dataset_with_rows(&store, 0).await;
+    let kept = KeptWrite {
+        key: "k1".into(),
+        fingerprint: "f1".into(),
+        status: 201,
+    };
+    let row = |i: usize| NewObservation {
+        task: "0g".into(),
+        values: vec![i as f64, 1.0],
+    };
+    assert!(store.kept_answer("k1").await.unwrap().is_none());
+    let n = store
+        .insert_observations(&ds, &[], &[row(1), row(2)], Some(&kept))
+        .await
+        .unwrap();
+    assert_eq!(n, 2);
+    let answer = store.kept_answer("k1").await.unwrap().unwrap();
+    assert_eq!(
+        (
+            answer.fingerprint.as_str(),
+            answer.status,
+            answer.resource.as_str()
+        ),
+        ("f1", 201, "2")
+    );
+    // Committed without its answer (a crash right after the commit), then answered.
+    assert_eq!(answer.body, None);
+    store.keep_answer("k1", "{\"inserted\":2}").await.unwrap();
+    assert_eq!(
+        store
+            .kept_answer("k1")
+            .await
+            .unwrap()
+            .unwrap()
+            .body
+            .as_deref(),
+        Some("{\"inserted\":2}")
+    );
+    // The same key again (a concurrent retry): a conflict, and its rows are not stored.
+    assert!(matches!(
+        store
+            .insert_observations(&ds, &[], &[row(3)], Some(&kept))
+            .await,
+        Err(StoreError::Conflict(_))
+    ));
+    assert_eq!(store.all_observations(&ds).await.unwrap().len(), 2);
+    // Every storing write keeps its key in its own transaction.
+    let other = |key: &str| KeptWrite {
+        key: key.into(),
+        fingerprint: "f".into(),
+        status: 201,
+    };
+    let d = store
+        .create_dataset("kept", &cols(&["a"]), None, Some(&other("k2")))
+        .await
+        .unwrap();
+    assert_eq!(
+        store.kept_answer("k2").await.unwrap().unwrap().resource,
+        d.id
+    );
+    assert!(
+        store
+            .create_dataset("kept-again", &cols(&["a"]), None, Some(&other("k2")))
+            .await
+            .is_err()
+    );
+    assert!(store.dataset("kept-again").await.is_err());
+    let t = store
+        .create_task(&d.id, "t", &Map::new(), Some(&other("k3")))
+        .await
+        .unwrap();
+    assert_eq!(
+        store.kept_answer("k3").await.unwrap().unwrap().resource,
+        format!("{}/{}", d.id, t.id)
+    );
+    store
+        .create_model(&model("m1", &d.id, &["a"]), &[], &[], Some(&other("k4")))
+        .await
+        .unwrap();
+    assert!(
+        store
+            .create_model(&model("m2", &d.id, &["a"]), &[], &[], Some(&other("k4")))
+            .await
+            .is_err()
+    );
+    assert!(store.model("m2").await.is_err());
 }

@@ -8,6 +8,7 @@ mod datasets;
 mod durability;
 mod flow;
 mod helpers;
+mod idempotency;
 mod jobs;
 mod layers;
 mod limits;

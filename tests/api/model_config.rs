@@ -45,9 +45,12 @@ fn fixture() -> &'static Fixture {
             let core = Core::start(settings).await.unwrap();
             let s = core.datasets();
             let columns = [&INPUTS[..], &OUTPUTS[..]].concat();
-            s.create(serde_json::from_value(json!({"name": "d", "columns": columns})).unwrap())
-                .await
-                .unwrap();
+            s.create(
+                serde_json::from_value(json!({"name": "d", "columns": columns})).unwrap(),
+                None,
+            )
+            .await
+            .unwrap();
             for (i, t) in TASKS.iter().chain(&["empty"]).enumerate() {
                 let task = CreateTask {
                     name: (*t).to_owned(),
@@ -56,7 +59,7 @@ fn fixture() -> &'static Fixture {
                         .unwrap()
                         .clone(),
                 };
-                s.create_task("d", task).await.unwrap();
+                s.create_task("d", task, None).await.unwrap();
             }
             let mut csv = format!("task,{}\n", columns.join(","));
             for r in 0..TASKS.len() * ROWS_PER_TASK {
@@ -73,7 +76,7 @@ fn fixture() -> &'static Fixture {
                 media_type: "text/csv",
                 bytes: csv.as_bytes(),
             };
-            s.upload("d", upload, false).await.unwrap();
+            s.upload("d", upload, false, None).await.unwrap();
             core
         });
         Fixture {

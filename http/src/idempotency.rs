@@ -1,0 +1,94 @@
+//! `Idempotency-Key` on the POSTs that store: a retry of a request already stored gets the first
+//! answer again, marked `Idempotent-Replayed: true`, and stores nothing; the same key with
+//! another request is a 422. `mtgp-core`'s `idempotency` keeps the keys with the writes.
+
+use axum::body::Body;
+use axum::extract::{MatchedPath, Request, State};
+use axum::http::{HeaderName, HeaderValue, Method, StatusCode, header};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use mtgp_core::Idempotency;
+use mtgp_core::idempotency::{Operation, RequestKey};
+
+use super::error::ApiError;
+
+/// The request header.
+pub const IDEMPOTENCY_KEY: HeaderName = HeaderName::from_static("idempotency-key");
+/// The header marking a replayed answer.
+pub const REPLAYED: HeaderName = HeaderName::from_static("idempotent-replayed");
+
+/// The storing operations, by route.
+fn operation(route: &str) -> Option<Operation> {
+    Some(match route {
+        "/v1/datasets" => Operation::CreateDataset,
+        "/v1/datasets/{dataset}/tasks" => Operation::CreateTask,
+        "/v1/datasets/{dataset}/observations" => Operation::Upload,
+        "/v1/models" => Operation::CreateModel,
+        "/v1/models/{id}/adapt" => Operation::Adapt,
+        _ => return None,
+    })
+}
+
+/// The middleware (state: the use case and the body limit in bytes).
+pub async fn replay_retries(
+    State((idempotency, body_limit)): State<(Idempotency, usize)>,
+    req: Request,
+    next: Next,
+) -> Response {
+    let op = req
+        .extensions()
+        .get::<MatchedPath>()
+        .and_then(|p| operation(p.as_str()));
+    let (Some(op), true, Some(value)) = (
+        op,
+        req.method() == Method::POST,
+        req.headers().get(IDEMPOTENCY_KEY).cloned(),
+    ) else {
+        return next.run(req).await;
+    };
+    let (mut parts, body) = req.into_parts();
+    // The fingerprint covers the body: read it here (within the limit), hand it on as read.
+    let Ok(bytes) = axum::body::to_bytes(body, body_limit).await else {
+        return ApiError::TooLarge.into_response();
+    };
+    let content_type = parts
+        .headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or_default();
+    let target = parts
+        .uri
+        .path_and_query()
+        .map_or(parts.uri.path(), |p| p.as_str());
+    let key = match value.to_str() {
+        Ok(text) => RequestKey::new(text, "POST", target, content_type, &bytes),
+        Err(_) => RequestKey::new("", "POST", target, content_type, &bytes),
+    };
+    let key = match key {
+        Ok(key) => key,
+        Err(e) => return ApiError::from(e).into_response(),
+    };
+    match idempotency.replay(&key, op).await {
+        Ok(Some(first)) => {
+            let status = StatusCode::from_u16(first.status).unwrap_or(StatusCode::OK);
+            (
+                status,
+                [
+                    (
+                        header::CONTENT_TYPE,
+                        HeaderValue::from_static("application/json"),
+                    ),
+                    (REPLAYED, HeaderValue::from_static("true")),
+                ],
+                first.body,
+            )
+                .into_response()
+        }
+        Ok(None) => {
+            parts.extensions.insert(key);
+            next.run(Request::from_parts(parts, Body::from(bytes)))
+                .await
+        }
+        Err(e) => ApiError::from(e).into_response(),
+    }
+}

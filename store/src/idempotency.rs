@@ -1,0 +1,100 @@
+//! Idempotency keys: a storing request's key, kept in the transaction of the write it answers
+//! (so a retry finds both or neither), and its answer once sent. Kept [`KEEP`].
+
+use std::time::{Duration, SystemTime};
+
+use sqlx::{FromRow, SqliteConnection};
+
+use super::{Store, StoreError, now_text, time_text};
+
+/// How long a key is kept.
+pub const KEEP: Duration = Duration::from_secs(24 * 60 * 60);
+
+/// A key a write keeps with what it made.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeptWrite {
+    /// The `Idempotency-Key` header.
+    pub key: String,
+    /// SHA-256 (hex) of the request: a retry must be the same request.
+    pub fingerprint: String,
+    /// The answer's HTTP status.
+    pub status: u16,
+}
+
+/// A key found within [`KEEP`].
+#[derive(Debug, Clone, PartialEq, Eq, FromRow)]
+pub struct KeptAnswer {
+    /// The first request's fingerprint.
+    pub fingerprint: String,
+    /// The answer's HTTP status.
+    pub status: i64,
+    /// What the write made: a dataset, task or model id, or a row count.
+    pub resource: String,
+    /// The answer sent, unless the process ended between the commit and the answer.
+    pub body: Option<String>,
+}
+
+impl Store {
+    /// The answer kept for `key`, if it was used within [`KEEP`].
+    #[tracing::instrument(skip_all)]
+    pub async fn kept_answer(&self, key: &str) -> Result<Option<KeptAnswer>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT fingerprint, status, resource, body FROM idempotency_keys \
+             WHERE key = $1 AND created_at >= $2",
+        )
+        .bind(key)
+        .bind(cutoff())
+        .fetch_optional(self.pool())
+        .await?)
+    }
+
+    /// Records the answer sent for `key`.
+    #[tracing::instrument(skip_all)]
+    pub async fn keep_answer(&self, key: &str, body: &str) -> Result<(), StoreError> {
+        sqlx::query("UPDATE idempotency_keys SET body = $2 WHERE key = $1")
+            .bind(key)
+            .bind(body)
+            .execute(self.pool())
+            .await?;
+        Ok(())
+    }
+}
+
+/// Keeps `write`'s key with `resource` inside the write's transaction, dropping expired keys.
+/// A key taken meanwhile (a concurrent request with the same key committed first) is a conflict,
+/// which rolls the write back.
+pub(crate) async fn keep(
+    conn: &mut SqliteConnection,
+    write: Option<&KeptWrite>,
+    resource: &str,
+) -> Result<(), StoreError> {
+    let Some(write) = write else {
+        return Ok(());
+    };
+    let cutoff = cutoff();
+    sqlx::query("DELETE FROM idempotency_keys WHERE created_at < $1")
+        .bind(&cutoff)
+        .execute(&mut *conn)
+        .await?;
+    sqlx::query(
+        "INSERT INTO idempotency_keys (key, fingerprint, status, resource, created_at) \
+         VALUES ($1, $2, $3, $4, $5)",
+    )
+    .bind(&write.key)
+    .bind(&write.fingerprint)
+    .bind(i64::from(write.status))
+    .bind(resource)
+    .bind(now_text())
+    .execute(&mut *conn)
+    .await
+    .map_err(|e| {
+        super::on_unique(e, || {
+            "another request with this Idempotency-Key is being stored; retry it".into()
+        })
+    })?;
+    Ok(())
+}
+
+fn cutoff() -> String {
+    time_text(SystemTime::now() - KEEP)
+}
