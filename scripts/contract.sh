@@ -5,6 +5,8 @@
 # a free loopback port, seeded with the simulator's small data set and a ready model so that the
 # path parameters hit real datasets and models (schemathesis dictionaries, not only random strings).
 #
+# A second run gets no dictionaries at all, as a tester who has only the document would.
+#
 # Usage: scripts/contract.sh
 # Environment: MTGP_BIN (default: the debug build, built if missing), MAX_EXAMPLES (per operation
 # and phase, default 40), SEED (schemathesis seed, default 1), WORKERS (schemathesis threads,
@@ -148,6 +150,30 @@ echo "schemathesis finished in $(($(date +%s) - started)) s with status $status"
 # The seeded dataset and model should have served the whole run (DELETE had its own).
 echo "after the run: GET /v1/datasets/bha-small $(curl -s -o /dev/null -w '%{http_code}' "$BASE/v1/datasets/bha-small")," \
   "GET /v1/models/$MODEL $(curl -s -o /dev/null -w '%{http_code}' "$BASE/v1/models/$MODEL")"
+
+# Once more as a tester with no hints: no dictionaries, so ids come only from the document's
+# links (POST /v1/datasets and /v1/models to every operation on them). The same checks; a
+# schema-valid request may still be refused for what is stored (the same exception as above).
+cat >"$TMP/bare.toml" <<EOF
+[checks.positive_data_acceptance]
+expected-statuses = ["2XX", "3XX", 401, 403, 404, 409, 422, 429]
+[phases.stateful]
+max-steps = ${STATEFUL_STEPS:-200}
+EOF
+bare_status=0
+"$VENV/bin/schemathesis" --config-file "$TMP/bare.toml" run "$BASE/openapi.json" \
+  --checks all \
+  --max-examples "$MAX_EXAMPLES" \
+  --seed "$SEED" \
+  --workers "$WORKERS" \
+  --request-timeout 30 \
+  --no-color >"$TMP/bare.log" 2>&1 &
+RUN_PID=$!
+wait "$RUN_PID" || bare_status=$?
+RUN_PID=
+sed -n '/^=* WARNINGS =*$/,$p' "$TMP/bare.log"
+echo "schemathesis without dictionaries finished with status $bare_status"
+[[ $status -ne 0 ]] || status=$bare_status
 if [[ $status -ne 0 ]]; then
   echo "--- server log (last 50 lines)" >&2
   tail -n 50 "$TMP/server.log" >&2

@@ -72,7 +72,7 @@ pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> R
     let (router, mut doc) = openapi::routes().split_for_parts();
     auth::openapi::describe(&mut doc);
     let guard = auth::Guard::shared(core.tokens(), &settings.auth);
-    let doc_json = doc.to_pretty_json().unwrap_or_default();
+    let doc_json = openapi::json(&doc);
     router
         .route(
             "/openapi.json",

@@ -4,6 +4,7 @@
 
 use utoipa::OpenApi;
 use utoipa::openapi::path::{Operation, ParameterIn, PathItem};
+use utoipa::openapi::link::LinkBuilder;
 use utoipa::openapi::{Content, Ref, RefOr, ResponseBuilder};
 use utoipa_axum::router::OpenApiRouter;
 
@@ -40,7 +41,146 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .merge(super::oip::router())
         .merge(super::dashboard::router());
     complete_error_responses(router.get_openapi_mut());
+    link_created_resources(router.get_openapi_mut());
     router
+}
+
+/// A dataset, task or column name (`mtgp-core`'s `names`).
+const NAME: &str = "^[A-Za-z0-9._-]+$";
+/// A name shaped like an id (a UUID), which a dataset's name must not be.
+const UUID: &str = "^[0-9A-Fa-f]{8}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{12}$";
+
+/// Puts into the schemas every rule of the request checks that does not depend on what is stored
+/// (the checks themselves are `mtgp-core`'s; the document only states them): names' pattern and
+/// length, non-empty and distinct columns, one input tensor with its task on `/v2` infer.
+fn state_rules(v: &mut serde_json::Value) {
+    let name = serde_json::json!({"type": "string", "minLength": 1, "maxLength": 100, "pattern": NAME});
+    let with = |base: &serde_json::Value, extra: serde_json::Value| {
+        let mut out = base.clone();
+        if let (Some(o), Some(e)) = (out.as_object_mut(), extra.as_object()) {
+            o.extend(e.clone());
+        }
+        out
+    };
+    let schemas = &mut v["components"]["schemas"];
+    let mut set = |schema: &str, property: &str, rule: serde_json::Value| {
+        let target = &mut schemas[schema]["properties"][property];
+        if let (Some(t), Some(r)) = (target.as_object_mut(), rule.as_object()) {
+            t.extend(r.clone());
+        }
+    };
+    set(
+        "CreateDataset",
+        "name",
+        with(&name, serde_json::json!({"not": {"pattern": UUID}})),
+    );
+    set(
+        "CreateDataset",
+        "columns",
+        serde_json::json!({"minItems": 1, "uniqueItems": true,
+            "items": with(&name, serde_json::json!({"not": {"const": "task"}}))}),
+    );
+    for (schema, property) in [
+        ("CreateTask", "name"),
+        ("ObservationIn", "task"),
+        ("AdaptRequest", "task"),
+        ("PredictRequest", "task"),
+        ("EvaluateRequest", "task"),
+    ] {
+        set(schema, property, name.clone());
+    }
+    for property in ["inputs", "outputs"] {
+        set(
+            "ModelConfig",
+            property,
+            serde_json::json!({"minItems": 1, "uniqueItems": true, "items": name.clone()}),
+        );
+    }
+    set("ModelConfig", "dataset", serde_json::json!({"minLength": 1}));
+    // The task: in the request's parameters or in those of its one tensor.
+    let task = serde_json::json!({"type": "object", "required": ["task"],
+        "properties": {"task": {"type": "string", "minLength": 1}}});
+    set("InferRequest", "inputs", serde_json::json!({"minItems": 1, "maxItems": 1}));
+    schemas["InferRequest"]["anyOf"] = serde_json::json!([
+        {"required": ["parameters"], "properties": {"parameters": task.clone()}},
+        {"properties": {"inputs": {"items": {"required": ["parameters"],
+            "properties": {"parameters": task}}}}}
+    ]);
+    // Query parameters naming a task.
+    if let Some(paths) = v["paths"].as_object_mut() {
+        for item in paths.values_mut() {
+            for op in item.as_object_mut().into_iter().flat_map(|o| o.values_mut()) {
+                let parameters = op.get_mut("parameters").and_then(|p| p.as_array_mut());
+                for p in parameters.into_iter().flatten() {
+                    if p["name"] == "task" && p["in"] == "query" {
+                        let schema = &mut p["schema"];
+                        if schema["type"] == "array" {
+                            schema["items"] = name.clone();
+                        } else {
+                            schema["minLength"] = 1.into();
+                            schema["pattern"] = NAME.into();
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The document as served: pretty JSON with the rules of [`state_rules`] (which utoipa's types
+/// cannot all hold, so they are added to the JSON).
+pub fn json(doc: &utoipa::openapi::OpenApi) -> String {
+    let mut v = match serde_json::to_value(doc) {
+        Ok(v) => v,
+        Err(e) => return format!("{{\"error\": \"{e}\"}}"),
+    };
+    state_rules(&mut v);
+    serde_json::to_string_pretty(&v).unwrap_or_default()
+}
+
+/// The operations that create a resource, the answers that carry it, and the path parameter
+/// that names it elsewhere.
+const CREATORS: [(&str, &[&str], &str); 3] = [
+    ("/v1/datasets", &["201"], "dataset"),
+    ("/v1/models", &["202"], "id"),
+    ("/v1/models/{id}/adapt", &["201", "202"], "id"),
+];
+
+/// OpenAPI links from each answer that creates a dataset or a model to every operation taking its
+/// id (`$response.body#/id`), so a client or a contract tester can follow them from a created
+/// resource instead of guessing ids.
+pub fn link_created_resources(doc: &mut utoipa::openapi::OpenApi) {
+    let mut takers: Vec<(String, String)> = Vec::new();
+    for (path, item) in doc.paths.paths.iter_mut() {
+        for op in operations(item) {
+            for (_, _, param) in CREATORS {
+                if path.contains(&format!("{{{param}}}"))
+                    && let Some(id) = &op.operation_id
+                    && !takers.contains(&(param.to_string(), id.clone()))
+                {
+                    takers.push((param.to_string(), id.clone()));
+                }
+            }
+        }
+    }
+    for (path, statuses, param) in CREATORS {
+        let Some(op) = doc.paths.paths.get_mut(path).and_then(|i| i.post.as_mut()) else {
+            continue;
+        };
+        for status in statuses {
+            let Some(RefOr::T(response)) = op.responses.responses.get_mut(*status) else {
+                continue;
+            };
+            for (_, taker) in takers.iter().filter(|(p, _)| p == param) {
+                let link = LinkBuilder::new()
+                    .operation_id(taker.clone())
+                    .parameter(param, "$response.body#/id")
+                    .description(format!("`{param}` of `{taker}` is this answer's `id`"))
+                    .build();
+                response.links.insert(taker.clone(), link.into());
+            }
+        }
+    }
 }
 
 const PROBLEM: &str = "#/components/schemas/Problem";
@@ -167,9 +307,7 @@ fn is_problem(content: Option<&RefOr<Content>>) -> bool {
 pub fn document() -> String {
     let (_, mut doc) = routes().split_for_parts();
     super::auth::openapi::describe(&mut doc);
-    let mut json = doc
-        .to_pretty_json()
-        .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    let mut json = json(&doc);
     json.push('\n');
     json
 }
