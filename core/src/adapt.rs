@@ -18,12 +18,12 @@ use serde_json::{Value, json};
 pub use views::{AdaptMode, AdaptRequest};
 
 use crate::datasets::ingest::{RowColumns, read_values};
-use crate::idempotency::{RequestKey, answered};
 use crate::jobs::TrainingSnapshot;
 use crate::loaded::LoadedModel;
 use crate::model_config::{ModelConfig, TaskSimilarityConfig};
 use crate::models::views::ModelView;
 use crate::names::{attribute_problems, name_problem};
+use crate::request_key::{RequestKey, answered};
 use crate::{CoreError, CoreResult, FieldError, Limits, LoadedModels, Models, blocking};
 use records::{AdaptedRecords, adapted_records};
 

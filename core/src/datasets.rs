@@ -12,8 +12,8 @@ use mtgp_store::observations::{NewObservation, NewTaskRow};
 use mtgp_store::tasks::Task;
 use serde_json::Map;
 
-use crate::idempotency::{RequestKey, answered};
 use crate::names::{attribute_problems, name_problem};
+use crate::request_key::{RequestKey, answered};
 use crate::{CoreError, CoreResult, FieldError, Limits};
 use ingest::{MAX_ERRORS, parse_csv, parse_json_rows};
 use views::{

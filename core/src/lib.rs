@@ -31,6 +31,7 @@ mod names;
 pub mod plots;
 pub mod predict;
 mod report;
+mod request_key;
 pub mod tokens;
 
 use std::sync::Arc;

@@ -23,8 +23,8 @@ pub use events::{HOLD, ModelEvent, NextEvent, POLL};
 pub use mtgp_store::ModelStatus;
 pub use validate::{Selection, training_data};
 
-use crate::idempotency::{RequestKey, answered};
 use crate::jobs::{TrainingSnapshot, WorkerPool};
+use crate::request_key::{RequestKey, answered};
 use crate::{CoreError, CoreResult, Limits, LoadedModels, blocking};
 use views::{ModelTasks, ModelView};
 

@@ -3,8 +3,8 @@
 //! does `mtgp openapi`).
 
 use utoipa::OpenApi;
-use utoipa::openapi::path::{Operation, ParameterIn, PathItem};
 use utoipa::openapi::link::LinkBuilder;
+use utoipa::openapi::path::{Operation, ParameterIn, PathItem};
 use utoipa::openapi::{Content, Ref, RefOr, ResponseBuilder};
 use utoipa_axum::router::OpenApiRouter;
 
@@ -48,13 +48,15 @@ pub fn routes() -> OpenApiRouter<AppState> {
 /// A dataset, task or column name (`mtgp-core`'s `names`).
 const NAME: &str = "^[A-Za-z0-9._-]+$";
 /// A name shaped like an id (a UUID), which a dataset's name must not be.
-const UUID: &str = "^[0-9A-Fa-f]{8}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{12}$";
+const UUID: &str =
+    "^[0-9A-Fa-f]{8}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{12}$";
 
 /// Puts into the schemas every rule of the request checks that does not depend on what is stored
 /// (the checks themselves are `mtgp-core`'s; the document only states them): names' pattern and
 /// length, non-empty and distinct columns, one input tensor with its task on `/v2` infer.
 fn state_rules(v: &mut serde_json::Value) {
-    let name = serde_json::json!({"type": "string", "minLength": 1, "maxLength": 100, "pattern": NAME});
+    let name =
+        serde_json::json!({"type": "string", "minLength": 1, "maxLength": 100, "pattern": NAME});
     let with = |base: &serde_json::Value, extra: serde_json::Value| {
         let mut out = base.clone();
         if let (Some(o), Some(e)) = (out.as_object_mut(), extra.as_object()) {
@@ -96,11 +98,19 @@ fn state_rules(v: &mut serde_json::Value) {
             serde_json::json!({"minItems": 1, "uniqueItems": true, "items": name.clone()}),
         );
     }
-    set("ModelConfig", "dataset", serde_json::json!({"minLength": 1}));
+    set(
+        "ModelConfig",
+        "dataset",
+        serde_json::json!({"minLength": 1}),
+    );
     // The task: in the request's parameters or in those of its one tensor.
     let task = serde_json::json!({"type": "object", "required": ["task"],
         "properties": {"task": {"type": "string", "minLength": 1}}});
-    set("InferRequest", "inputs", serde_json::json!({"minItems": 1, "maxItems": 1}));
+    set(
+        "InferRequest",
+        "inputs",
+        serde_json::json!({"minItems": 1, "maxItems": 1}),
+    );
     schemas["InferRequest"]["anyOf"] = serde_json::json!([
         {"required": ["parameters"], "properties": {"parameters": task.clone()}},
         {"properties": {"inputs": {"items": {"required": ["parameters"],
@@ -109,7 +119,11 @@ fn state_rules(v: &mut serde_json::Value) {
     // Query parameters naming a task.
     if let Some(paths) = v["paths"].as_object_mut() {
         for item in paths.values_mut() {
-            for op in item.as_object_mut().into_iter().flat_map(|o| o.values_mut()) {
+            for op in item
+                .as_object_mut()
+                .into_iter()
+                .flat_map(|o| o.values_mut())
+            {
                 let parameters = op.get_mut("parameters").and_then(|p| p.as_array_mut());
                 for p in parameters.into_iter().flatten() {
                     if p["name"] == "task" && p["in"] == "query" {
