@@ -26,28 +26,10 @@ fi
 
 "$VENV/bin/openapi-spec-validator" "$ROOT/openapi/openapi.json"
 
-TMP=$(mktemp -d)
-SERVER_PID=
-cleanup() {
-  if [[ -n "$SERVER_PID" ]]; then
-    kill "$SERVER_PID" 2>/dev/null || true
-    wait "$SERVER_PID" 2>/dev/null || true
-  fi
-  rm -rf "$TMP"
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM
-
 PORT=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
-BASE="http://127.0.0.1:$PORT"
-RUST_LOG=warn "$MTGP_BIN" serve --addr "127.0.0.1:$PORT" --database-url "sqlite://$TMP/client.db" \
-  >"$TMP/server.log" 2>&1 &
-SERVER_PID=$!
-for _ in $(seq 100); do
-  curl -sf "$BASE/readyz" >/dev/null && break
-  sleep 0.1
-done
-curl -sf "$BASE/readyz" >/dev/null || { echo "the server did not come up:" >&2; cat "$TMP/server.log" >&2; exit 1; }
+# shellcheck source=lib/server.sh
+source "$ROOT/scripts/lib/server.sh"
+start_server
 
 "$VENV/bin/openapi-python-client" generate --url "$BASE/openapi.json" --meta none \
   --output-path "$TMP/generated/mtgp_client" >"$TMP/generate.log" 2>&1 \

@@ -53,7 +53,7 @@ const UUID: &str =
 
 /// Puts into the schemas every rule of the request checks that does not depend on what is stored
 /// (the checks themselves are `mtgp-core`'s; the document only states them): names' pattern and
-/// length, non-empty and distinct columns, one input tensor with its task on `/v2` infer.
+/// length, non-empty and distinct columns, one input tensor and the task on `/v2` infer.
 fn state_rules(v: &mut serde_json::Value) {
     let name =
         serde_json::json!({"type": "string", "minLength": 1, "maxLength": 100, "pattern": NAME});
@@ -103,19 +103,19 @@ fn state_rules(v: &mut serde_json::Value) {
         "dataset",
         serde_json::json!({"minLength": 1}),
     );
-    // The task: in the request's parameters or in those of its one tensor.
-    let task = serde_json::json!({"type": "object", "required": ["task"],
-        "properties": {"task": {"type": "string", "minLength": 1}}});
+    // The task: in the request's parameters when it has any (else in its one tensor's). A union
+    // of the two forms would be exact, but client generators mistake it for two request types.
+    set(
+        "InferRequest",
+        "parameters",
+        serde_json::json!({"required": ["task"],
+            "properties": {"task": {"type": "string", "minLength": 1}}}),
+    );
     set(
         "InferRequest",
         "inputs",
         serde_json::json!({"minItems": 1, "maxItems": 1}),
     );
-    schemas["InferRequest"]["anyOf"] = serde_json::json!([
-        {"required": ["parameters"], "properties": {"parameters": task.clone()}},
-        {"properties": {"inputs": {"items": {"required": ["parameters"],
-            "properties": {"parameters": task}}}}}
-    ]);
     // Query parameters naming a task.
     if let Some(paths) = v["paths"].as_object_mut() {
         for item in paths.values_mut() {

@@ -1,4 +1,5 @@
-# Shared by scripts/peers.sh and scripts/fittime.sh (sourced, not run): a release server on a
+# Shared by scripts/peers.sh, fittime.sh, first-request.sh and client.sh (sourced, not run): a server
+# (the release build unless MTGP_BIN names another) on a
 # temporary SQLite database and loopback port, a dataset from the simulator, a model trained to
 # `ready`. Expects ROOT and PORT; sets MTGP_BIN, TMP, BASE.
 

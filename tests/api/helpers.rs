@@ -255,6 +255,14 @@ pub fn quick_config(dataset: &str, outputs: &[&str]) -> Value {
            "max_iterations": 25, "seed": 7})
 }
 
+/// Queues a model of `config` (202) and returns its id.
+pub async fn queue_model(app: &TestApp, config: &Value) -> String {
+    app.post_json("/v1/models", config, 202).await["id"]
+        .as_str()
+        .expect("a model id")
+        .to_owned()
+}
+
 /// Opens the app's database directly (to check what was written).
 pub async fn open_store(db_url: &str) -> Store {
     Store::connect(db_url).await.expect("open store")

@@ -24,12 +24,7 @@ async fn a_model_is_prepared_when_it_becomes_ready_and_again_after_a_restart() {
     let (dir, url) = temp_db();
     let app = spawn_with(test_config(&url, 1)).await;
     dataset_from_csv(&app, "bha", simulated_csv("small")).await;
-    let id = app
-        .post_json("/v1/models", &quick_config("bha", &["c4", "c1"]), 202)
-        .await["id"]
-        .as_str()
-        .unwrap()
-        .to_owned();
+    let id = queue_model(&app, &quick_config("bha", &["c4", "c1"])).await;
     assert_eq!(
         app.wait_model(&id, Duration::from_secs(120)).await["status"],
         "ready"
@@ -57,12 +52,7 @@ async fn a_model_is_prepared_when_it_becomes_ready_and_again_after_a_restart() {
 async fn a_model_made_ready_by_another_process_is_prepared_within_a_poll() {
     let app = spawn_app(0).await;
     dataset_from_csv(&app, "bha", simulated_csv("small")).await;
-    let id = app
-        .post_json("/v1/models", &quick_config("bha", &["c4"]), 202)
-        .await["id"]
-        .as_str()
-        .unwrap()
-        .to_owned();
+    let id = queue_model(&app, &quick_config("bha", &["c4"])).await;
     // Stepped by hand, as another process's worker would: no hand-over from this process's pool.
     app.run_one().await;
     assert_eq!(
