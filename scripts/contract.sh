@@ -5,14 +5,15 @@
 # a free loopback port, seeded with the simulator's small data set and a ready model so that the
 # path parameters hit real datasets and models (schemathesis dictionaries, not only random strings).
 #
-# A second run gets no dictionaries at all, as a tester who has only the document would.
+# A second run gets no dictionaries at all, as a tester who has only the document would; it must
+# find no failure and reach every operation past "not found" (scripts/contract/reached.py).
 #
 # Usage: scripts/contract.sh
 # Environment: MTGP_BIN (default: the debug build, built if missing), MAX_EXAMPLES (per operation
 # and phase, default 40), SEED (schemathesis seed, default 1), WORKERS (schemathesis threads,
 # default 1: Python before 3.12 can fail parsing source in two threads at once), CONTRACT_VENV
 # (where schemathesis is installed, default $TMPDIR/mtgp-contract-venv), SCHEMATHESIS_VERSION
-# (pip spec, default ">=4,<5").
+# (pip spec, default ">=4,<5"), CONTRACT_KEEP (a directory to keep the second run's log and HAR in).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -51,17 +52,24 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
-PORT=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
-BASE="http://127.0.0.1:$PORT"
 # One training worker: generated configs may queue real fits, which must not starve the requests.
-RUST_LOG=warn "$MTGP_BIN" serve --addr "127.0.0.1:$PORT" --database-url "sqlite://$TMP/contract.db" \
-  --workers 1 >"$TMP/server.log" 2>&1 &
-SERVER_PID=$!
-for _ in $(seq 100); do
-  curl -sf "$BASE/readyz" >/dev/null && break
-  sleep 0.1
-done
-curl -sf "$BASE/readyz" >/dev/null || { echo "the server did not come up:" >&2; cat "$TMP/server.log" >&2; exit 1; }
+start_server() { # database file -> sets PORT, BASE, SERVER_PID (a previous server is stopped)
+  if [[ -n "$SERVER_PID" ]]; then
+    kill "$SERVER_PID" 2>/dev/null || true
+    wait "$SERVER_PID" 2>/dev/null || true
+  fi
+  PORT=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+  BASE="http://127.0.0.1:$PORT"
+  RUST_LOG=warn "$MTGP_BIN" serve --addr "127.0.0.1:$PORT" --database-url "sqlite://$1" \
+    --workers 1 >"$TMP/server.log" 2>&1 &
+  SERVER_PID=$!
+  for _ in $(seq 100); do
+    curl -sf "$BASE/readyz" >/dev/null && break
+    sleep 0.1
+  done
+  curl -sf "$BASE/readyz" >/dev/null || { echo "the server did not come up:" >&2; cat "$TMP/server.log" >&2; exit 1; }
+}
+start_server "$TMP/contract.db"
 
 JSON='content-type: application/json'
 post() { # path body [content type] -> response body; fails on a non-2xx status
@@ -152,13 +160,16 @@ echo "after the run: GET /v1/datasets/bha-small $(curl -s -o /dev/null -w '%{htt
   "GET /v1/models/$MODEL $(curl -s -o /dev/null -w '%{http_code}' "$BASE/v1/models/$MODEL")"
 
 # Once more as a tester with no hints: no dictionaries, so ids come only from the document's
-# links (POST /v1/datasets and /v1/models to every operation on them). The same checks; a
-# schema-valid request may still be refused for what is stored (the same exception as above).
+# links (POST /v1/datasets and /v1/models to every operation on them) and from what the run
+# creates itself. The same checks; a schema-valid request may still be refused for what is stored
+# (the same exception as above).
 cat >"$TMP/bare.toml" <<EOF
 [checks.positive_data_acceptance]
 expected-statuses = ["2XX", "3XX", 401, 403, 404, 409, 422, 429]
 [phases.stateful]
-max-steps = ${STATEFUL_STEPS:-200}
+max-steps = ${STATEFUL_STEPS:-20}
+[phases.stateful.generation]
+max-examples = ${STATEFUL_EXAMPLES:-300}
 EOF
 bare_status=0
 "$VENV/bin/schemathesis" --config-file "$TMP/bare.toml" run "$BASE/openapi.json" \
@@ -167,12 +178,16 @@ bare_status=0
   --seed "$SEED" \
   --workers "$WORKERS" \
   --request-timeout 30 \
-  --no-color >"$TMP/bare.log" 2>&1 &
+  --no-color \
+  --report har --report-har-path "$TMP/bare.har" >"$TMP/bare.log" 2>&1 &
 RUN_PID=$!
 wait "$RUN_PID" || bare_status=$?
 RUN_PID=
 sed -n '/^=* WARNINGS =*$/,$p' "$TMP/bare.log"
 echo "schemathesis without dictionaries finished with status $bare_status"
+[[ -z "${CONTRACT_KEEP:-}" ]] || { mkdir -p "$CONTRACT_KEEP" && cp "$TMP/bare.har" "$TMP/bare.log" "$CONTRACT_KEEP/"; }
+# Every operation must have been reached past "not found" (the statuses each got, from the HAR).
+python3 "$ROOT/scripts/contract/reached.py" "$ROOT/openapi/openapi.json" "$TMP/bare.har" || bare_status=1
 [[ $status -ne 0 ]] || status=$bare_status
 if [[ $status -ne 0 ]]; then
   echo "--- server log (last 50 lines)" >&2

@@ -30,14 +30,16 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// Create a dataset.
 #[utoipa::path(post, path = "/v1/datasets", tag = "datasets", request_body = CreateDataset,
     params(("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
-    responses((status = 201, description = "the dataset was created", body = DatasetView), (status = 409, description = "a dataset of that name exists", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, description = "the body is invalid; `errors[]` names the fields", body = Problem)))]
+    responses((status = 201, description = "the dataset was created", body = DatasetView, headers(("Location" = String, description = "`/v1/datasets/{id}` of the new dataset"))), (status = 409, description = "a dataset of that name exists", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, description = "the body is invalid; `errors[]` names the fields", body = Problem)))]
 async fn create_dataset(
     State(s): State<Datasets>,
     key: Option<Extension<RequestKey>>,
     Json(req): Json<CreateDataset>,
 ) -> ApiResult<impl IntoResponse> {
     let key = key.as_ref().map(|k| &k.0);
-    Ok((StatusCode::CREATED, axum::Json(s.create(req, key).await?)))
+    let view = s.create(req, key).await?;
+    let location = super::idempotency::location("/v1/datasets", &view.id);
+    Ok((StatusCode::CREATED, location, axum::Json(view)))
 }
 
 /// Every dataset.

@@ -17,6 +17,24 @@ pub const IDEMPOTENCY_KEY: HeaderName = HeaderName::from_static("idempotency-key
 /// The header marking a replayed answer.
 pub const REPLAYED: HeaderName = HeaderName::from_static("idempotent-replayed");
 
+/// `Location: <collection>/<id>` of a created resource (ids are UUIDs: nothing to escape).
+pub fn location(collection: &str, id: &str) -> [(HeaderName, HeaderValue); 1] {
+    let value = HeaderValue::from_str(&format!("{collection}/{id}"))
+        .unwrap_or_else(|_| HeaderValue::from_static("/"));
+    [(header::LOCATION, value)]
+}
+
+/// Where a replayed answer's resource is, as the first answer said.
+fn replayed_location(op: Operation, body: &str) -> Option<HeaderValue> {
+    let collection = match op {
+        Operation::CreateDataset => "/v1/datasets",
+        Operation::CreateModel | Operation::Adapt => "/v1/models",
+        Operation::CreateTask | Operation::Upload => return None,
+    };
+    let v: serde_json::Value = serde_json::from_str(body).ok()?;
+    HeaderValue::from_str(&format!("{collection}/{}", v["id"].as_str()?)).ok()
+}
+
 /// The storing operations, by route.
 fn operation(route: &str) -> Option<Operation> {
     Some(match route {
@@ -71,7 +89,8 @@ pub async fn replay_retries(
     match idempotency.replay(&key, op).await {
         Ok(Some(first)) => {
             let status = StatusCode::from_u16(first.status).unwrap_or(StatusCode::OK);
-            (
+            let location = replayed_location(op, &first.body);
+            let mut response = (
                 status,
                 [
                     (
@@ -82,7 +101,11 @@ pub async fn replay_retries(
                 ],
                 first.body,
             )
-                .into_response()
+                .into_response();
+            if let Some(location) = location {
+                response.headers_mut().insert(header::LOCATION, location);
+            }
+            response
         }
         Ok(None) => {
             parts.extensions.insert(key);

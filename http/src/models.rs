@@ -34,7 +34,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// Queue a model for training: one MTGP per output.
 #[utoipa::path(post, path = "/v1/models", tag = "models", request_body = ModelConfig,
     params(("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
-    responses((status = 202, body = ModelView, description = "queued"), (status = 400, description = "the body does not parse", body = Problem),
+    responses((status = 202, body = ModelView, description = "queued", headers(("Location" = String, description = "`/v1/models/{id}` of the model"))), (status = 400, description = "the body does not parse", body = Problem),
         (status = 404, description = "the dataset is unknown", body = Problem),
         (status = 409, body = Problem, description = "the dataset has --max-training-per-dataset models queued or training"),
         (status = 413, body = Problem, description = "body over --body-limit-mb"), (status = 422, body = Problem, description = "invalid, or restarts/max_iterations over --max-restarts/--max-iterations")))]
@@ -44,10 +44,9 @@ async fn create_model(
     Json(cfg): Json<ModelConfig>,
 ) -> ApiResult<impl IntoResponse> {
     let request = request.as_ref().map(|k| &k.0);
-    Ok((
-        StatusCode::ACCEPTED,
-        axum::Json(s.create(cfg, request).await?),
-    ))
+    let view = s.create(cfg, request).await?;
+    let location = super::idempotency::location("/v1/models", &view.id);
+    Ok((StatusCode::ACCEPTED, location, axum::Json(view)))
 }
 
 /// Every model.
@@ -114,7 +113,7 @@ async fn predict(
 /// queued retrain (`all`). The rows are stored in the dataset.
 #[utoipa::path(post, path = "/v1/models/{id}/adapt", tag = "models", request_body = AdaptRequest,
     params(("id" = String, Path, description = "Model id"), ("Idempotency-Key" = Option<String>, Header, description = "Makes a retry safe: the same key with the same request within 24 hours gets the first answer (with `Idempotent-Replayed: true`) and stores nothing again; the same key with another request is a 422. A random UUID per request, say.", min_length = 1, max_length = 255, pattern = "^[!-~]+$")),
-    responses((status = 201, body = ModelView, description = "ready child"), (status = 202, body = ModelView, description = "queued retrain"),
+    responses((status = 201, body = ModelView, description = "ready child", headers(("Location" = String, description = "`/v1/models/{id}` of the model"))), (status = 202, body = ModelView, description = "queued retrain", headers(("Location" = String, description = "`/v1/models/{id}` of the model"))),
         (status = 400, description = "the body does not parse", body = Problem), (status = 404, description = "no model has that id", body = Problem),
         (status = 409, body = Problem, description = "the parent is not ready, or (`all`) the dataset has --max-training-per-dataset models queued or training"),
         (status = 413, body = Problem, description = "body over --body-limit-mb"),
@@ -127,8 +126,14 @@ async fn adapt(
 ) -> ApiResult<Response> {
     let request = request.as_ref().map(|k| &k.0);
     Ok(match s.adapt(&id, req, request).await? {
-        AdaptOutcome::Ready(m) => (StatusCode::CREATED, axum::Json(m)).into_response(),
-        AdaptOutcome::Queued(m) => (StatusCode::ACCEPTED, axum::Json(m)).into_response(),
+        AdaptOutcome::Ready(m) => {
+            let location = super::idempotency::location("/v1/models", &m.id);
+            (StatusCode::CREATED, location, axum::Json(m)).into_response()
+        }
+        AdaptOutcome::Queued(m) => {
+            let location = super::idempotency::location("/v1/models", &m.id);
+            (StatusCode::ACCEPTED, location, axum::Json(m)).into_response()
+        }
     })
 }
 

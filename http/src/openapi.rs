@@ -153,7 +153,7 @@ pub fn json(doc: &utoipa::openapi::OpenApi) -> String {
 }
 
 /// The operations that create a resource, the answers that carry it, and the path parameter
-/// that names it elsewhere.
+/// that names it elsewhere. (Lists are not linked: an empty one names nothing.)
 const CREATORS: [(&str, &[&str], &str); 3] = [
     ("/v1/datasets", &["201"], "dataset"),
     ("/v1/models", &["202"], "id"),

@@ -3,7 +3,7 @@
 use serde::Serialize;
 use sqlx::FromRow;
 
-use super::idempotency::{KeptWrite, keep};
+use super::idempotency::{KeptWrite, forget, keep};
 use super::{Store, StoreError, new_id, now_text, on_unique};
 
 /// A dataset with its row counts.
@@ -136,6 +136,7 @@ impl Store {
         if done.rows_affected() == 0 {
             return Err(StoreError::NotFound(format!("dataset {id:?}")));
         }
+        forget(&mut tx, id).await?;
         tx.commit().await?;
         Ok(())
     }

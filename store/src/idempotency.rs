@@ -95,6 +95,18 @@ pub(crate) async fn keep(
     Ok(())
 }
 
+/// Forgets the keys of writes that made `resource` (a dataset's id also covers its tasks), when
+/// it is deleted: a key names a write while what it made exists, so a retry after the delete
+/// stores again instead of answering with what is gone.
+pub(crate) async fn forget(conn: &mut SqliteConnection, resource: &str) -> Result<(), StoreError> {
+    sqlx::query("DELETE FROM idempotency_keys WHERE resource = $1 OR resource LIKE $2")
+        .bind(resource)
+        .bind(format!("{resource}/%"))
+        .execute(&mut *conn)
+        .await?;
+    Ok(())
+}
+
 fn cutoff() -> String {
     time_text(SystemTime::now() - KEEP)
 }

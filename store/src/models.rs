@@ -3,7 +3,7 @@
 use serde::Serialize;
 use sqlx::FromRow;
 
-use super::idempotency::{KeptWrite, keep};
+use super::idempotency::{KeptWrite, forget, keep};
 use super::observations::{NewObservation, NewTaskRow, insert_rows};
 use super::{ModelStatus, Store, StoreError, now_text};
 
@@ -278,6 +278,7 @@ impl Store {
             .bind(id)
             .execute(&mut *tx)
             .await?;
+        forget(&mut tx, id).await?;
         tx.commit().await?;
         Ok(())
     }

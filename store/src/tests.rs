@@ -489,4 +489,12 @@ async fn a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_
             .is_err()
     );
     assert!(store.model("m2").await.is_err());
+    // Deleting what a write made forgets its key (a dataset's, its tasks' too); others stay.
+    store.cancel_model("m1").await.unwrap();
+    store.delete_model("m1").await.unwrap();
+    assert!(store.kept_answer("k4").await.unwrap().is_none());
+    store.delete_dataset(&d.id).await.unwrap();
+    assert!(store.kept_answer("k2").await.unwrap().is_none());
+    assert!(store.kept_answer("k3").await.unwrap().is_none());
+    assert!(store.kept_answer("k1").await.unwrap().is_some());
 }

@@ -25,6 +25,19 @@ async fn keyed(client: &reqwest::Client, url: &str, key: &str, body: &Value) -> 
     (status, replayed, r.json().await.unwrap_or(Value::Null))
 }
 
+/// The `Location` of a keyed POST's answer.
+async fn location_of(client: &reqwest::Client, url: &str, key: &str, body: &Value) -> String {
+    let r = client
+        .post(url)
+        .header("idempotency-key", key)
+        .json(body)
+        .send()
+        .await
+        .expect("request");
+    let location = r.headers().get("location").expect("a Location header");
+    location.to_str().unwrap().to_owned()
+}
+
 fn json_rows(csv: &str, task: &str, take: usize) -> Vec<Value> {
     let (_, rows) = split_task(csv, task);
     rows.iter()
@@ -49,6 +62,34 @@ async fn every_storing_post_stores_once_under_a_key() {
     assert_eq!((first.0, first.1), (201, false));
     let again = keyed(c, &app.url("/v1/datasets"), "d-1", &create).await;
     assert_eq!(again, (201, true, first.2.clone()));
+    // Once what a key made is deleted, the key is forgotten: its retry stores again.
+    let gone = json!({"name": "gone", "columns": ["a"]});
+    let made = keyed(c, &app.url("/v1/datasets"), "g-1", &gone).await;
+    let gone_id = made.2["id"].as_str().unwrap().to_owned();
+    let r = app
+        .client
+        .delete(app.url(&format!("/v1/datasets/{gone_id}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    let again = keyed(c, &app.url("/v1/datasets"), "g-1", &gone).await;
+    assert_eq!((again.0, again.1), (201, false));
+    assert_ne!(again.2["id"], made.2["id"]);
+
+    // Without a key too, a created resource says where it is.
+    let plain = app
+        .post("/v1/datasets", &json!({"name": "other", "columns": ["a"]}))
+        .await;
+    let plain_location = plain.headers()["location"].to_str().unwrap().to_owned();
+    let plain_id = expect(plain, 201).await["id"].as_str().unwrap().to_owned();
+    assert_eq!(plain_location, format!("/v1/datasets/{plain_id}"));
+    // The replay says where the resource is, as the first answer did.
+    let dataset = first.2["id"].as_str().unwrap();
+    assert_eq!(
+        location_of(c, &app.url("/v1/datasets"), "d-1", &create).await,
+        format!("/v1/datasets/{dataset}")
+    );
 
     // Rows: stored once.
     let rows = json_rows(csv, "0g", 51);
@@ -106,6 +147,10 @@ async fn every_storing_post_stores_once_under_a_key() {
         (202, true, first.2.clone())
     );
     let id = first.2["id"].as_str().unwrap().to_owned();
+    assert_eq!(
+        location_of(c, &app.url("/v1/models"), "m-1", &config).await,
+        format!("/v1/models/{id}")
+    );
     app.wait_model(&id, Duration::from_secs(120)).await;
     assert_eq!(
         app.get_json("/v1/models", 200).await["models"]

@@ -100,7 +100,13 @@ pub struct ObservationIn {
 /// is the other form).
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-#[schema(example = json!({"observations": [{"task": "430g", "values": {"p1": 0.3, "c4": 0.161}}]}))]
+// Rows of the simulator's `small` preset, every column of the dataset example's.
+#[schema(example = json!({"observations": [{"task": "0g", "values": {"p1": 0.0, "p2": 1.5, "p3": 1.5, "p4": 0, "p5": 0, "p6": 0, "c1": 0.1127, "c2": 0.2191, "c3": 0.2193, "c4": 0.2282, "c5": 0.3242, "c6": 0.3245}},
+    {"task": "0g", "values": {"p1": 0.6, "p2": 1.5, "p3": 1.5, "p4": 0, "p5": 0, "p6": 0, "c1": 0.1894, "c2": 0.2174, "c3": 0.2184, "c4": 0.3029, "c5": 0.3247, "c6": 0.3256}},
+    {"task": "0g", "values": {"p1": 1.2, "p2": 1.5, "p3": 1.5, "p4": 0, "p5": 0, "p6": 0, "c1": 0.217, "c2": 0.2186, "c3": 0.2182, "c4": 0.3296, "c5": 0.326, "c6": 0.3248}},
+    {"task": "430g", "values": {"p1": 0.27, "p2": 1.5, "p3": 1.5, "p4": 0, "p5": 0, "p6": 0, "c1": 0.1634, "c2": 0.2165, "c3": 0.2169, "c4": 0.2799, "c5": 0.3186, "c6": 0.3185}},
+    {"task": "430g", "values": {"p1": 0.87, "p2": 1.5, "p3": 1.5, "p4": 0, "p5": 0, "p6": 0, "c1": 0.2105, "c2": 0.2172, "c3": 0.2169, "c4": 0.3298, "c5": 0.3194, "c6": 0.3189}},
+    {"task": "430g", "values": {"p1": 1.47, "p2": 1.5, "p3": 1.5, "p4": 0, "p5": 0, "p6": 0, "c1": 0.2267, "c2": 0.2153, "c3": 0.2143, "c4": 0.3453, "c5": 0.3189, "c6": 0.3192}}]}))]
 pub struct ObservationsUpload {
     /// The rows, all stored or none.
     pub observations: Vec<ObservationIn>,
@@ -154,6 +160,7 @@ pub struct ObservationQuery {
 pub struct UploadQuery {
     /// Create tasks the upload names but the dataset lacks.
     #[serde(default)]
+    #[param(example = true)]
     pub create_tasks: bool,
 }
 
