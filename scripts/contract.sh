@@ -140,22 +140,31 @@ include-method = "DELETE"
 parameters = { "path.id" = { dictionary = "doomed_models", probability = 0.8 }, "path.dataset" = { dictionary = "doomed_datasets", probability = 0.8 } }
 EOF
 
+# config file, extra arguments -> runs schemathesis with every check; sets RUN_STATUS.
+run_schemathesis() {
+  local config=$1
+  shift
+  RUN_STATUS=0
+  "$VENV/bin/schemathesis" --config-file "$config" run "$BASE/openapi.json" \
+    --checks all \
+    --max-examples "$MAX_EXAMPLES" \
+    --seed "$SEED" \
+    --workers "$WORKERS" \
+    --request-timeout 30 \
+    --no-color \
+    "$@" &
+  RUN_PID=$!
+  wait "$RUN_PID" || RUN_STATUS=$?
+  RUN_PID=
+}
+
 cd "$TMP"
 started=$(date +%s)
-status=0
-"$VENV/bin/schemathesis" --config-file "$TMP/schemathesis.toml" run "$BASE/openapi.json" \
-  --checks all \
-  --max-examples "$MAX_EXAMPLES" \
-  --seed "$SEED" \
-  --workers "$WORKERS" \
-  --request-timeout 30 \
-  --no-color \
-  --report junit --report-dir "$TMP/report" &
-RUN_PID=$!
-wait "$RUN_PID" || status=$?
-RUN_PID=
+run_schemathesis "$TMP/schemathesis.toml" --report junit --report-dir "$TMP/report"
+status=$RUN_STATUS
 echo "schemathesis finished in $(($(date +%s) - started)) s with status $status"
-# The seeded dataset and model should have served the whole run (DELETE had its own).
+# Whether the seeded dataset and model outlived the run (its stateful phase deletes what its
+# links reach).
 echo "after the run: GET /v1/datasets/bha-small $(curl -s -o /dev/null -w '%{http_code}' "$BASE/v1/datasets/bha-small")," \
   "GET /v1/models/$MODEL $(curl -s -o /dev/null -w '%{http_code}' "$BASE/v1/models/$MODEL")"
 
@@ -166,23 +175,9 @@ echo "after the run: GET /v1/datasets/bha-small $(curl -s -o /dev/null -w '%{htt
 cat >"$TMP/bare.toml" <<EOF
 [checks.positive_data_acceptance]
 expected-statuses = ["2XX", "3XX", 401, 403, 404, 409, 422, 429]
-[phases.stateful]
-max-steps = ${STATEFUL_STEPS:-20}
-[phases.stateful.generation]
-max-examples = ${STATEFUL_EXAMPLES:-300}
 EOF
-bare_status=0
-"$VENV/bin/schemathesis" --config-file "$TMP/bare.toml" run "$BASE/openapi.json" \
-  --checks all \
-  --max-examples "$MAX_EXAMPLES" \
-  --seed "$SEED" \
-  --workers "$WORKERS" \
-  --request-timeout 30 \
-  --no-color \
-  --report har --report-har-path "$TMP/bare.har" >"$TMP/bare.log" 2>&1 &
-RUN_PID=$!
-wait "$RUN_PID" || bare_status=$?
-RUN_PID=
+run_schemathesis "$TMP/bare.toml" --report har --report-har-path "$TMP/bare.har" >"$TMP/bare.log" 2>&1
+bare_status=$RUN_STATUS
 sed -n '/^=* WARNINGS =*$/,$p' "$TMP/bare.log"
 echo "schemathesis without dictionaries finished with status $bare_status"
 [[ -z "${CONTRACT_KEEP:-}" ]] || { mkdir -p "$CONTRACT_KEEP" && cp "$TMP/bare.har" "$TMP/bare.log" "$CONTRACT_KEEP/"; }

@@ -6,7 +6,13 @@
 #
 # Usage: scripts/loadtest.sh            (builds release, uses both cores for about two minutes)
 # Environment: DURATION (wrk, default 20s), CONNECTIONS (32), THREADS (2), RUNS (timed runs of the
-# batch and adapt, 7), PORT (18080), MTGP_BIN (a prebuilt binary: skips the release build).
+# batch and adapt, 7), PORT (18080; the bare server takes PORT + 1), MTGP_BIN and BARE_BIN (prebuilt
+# binaries: skip the release build).
+#
+# The server runs as a deployment would: `--auth writes` (predictions open, changes with a token),
+# metrics on. Beside it, in the same run, the HTTP stack alone: `examples/bare_predict.rs`, an axum
+# server that parses the same request and answers a fixed prediction of the same shape; mtgp's
+# single-point requests/s and p99 are reported as ratios to its.
 set -euo pipefail
 
 DURATION=${DURATION:-20s}
@@ -18,29 +24,38 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 BASE="http://127.0.0.1:$PORT"
 JSON='content-type: application/json'
 
-if [[ -z "${MTGP_BIN:-}" ]]; then
-  (cd "$ROOT" && cargo build --release --bin mtgp)
-  MTGP_BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release/mtgp"
+if [[ -z "${MTGP_BIN:-}" || -z "${BARE_BIN:-}" ]]; then
+  (cd "$ROOT" && cargo build --release --bin mtgp --example bare_predict)
+  MTGP_BIN=${MTGP_BIN:-${CARGO_TARGET_DIR:-$ROOT/target}/release/mtgp}
+  BARE_BIN=${BARE_BIN:-${CARGO_TARGET_DIR:-$ROOT/target}/release/examples/bare_predict}
 fi
+BARE_BASE="http://127.0.0.1:$((PORT + 1))"
 if ! command -v wrk >/dev/null; then
   apt-get install -y wrk
 fi
 
 TMP=$(mktemp -d)
 SERVER_PID=
+BARE_PID=
 cleanup() {
-  if [[ -n "$SERVER_PID" ]]; then
-    kill "$SERVER_PID" 2>/dev/null || true
-    wait "$SERVER_PID" 2>/dev/null || true
-  fi
+  for pid in "$SERVER_PID" "$BARE_PID"; do
+    if [[ -n "$pid" ]]; then
+      kill "$pid" 2>/dev/null || true
+      wait "$pid" 2>/dev/null || true
+    fi
+  done
   rm -rf "$TMP"
 }
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
+TOKEN=$("$MTGP_BIN" token create --scope write --name load --database-url "sqlite://$TMP/load.db")
+AUTH="authorization: Bearer $TOKEN"
 RUST_LOG=warn "$MTGP_BIN" serve --addr "127.0.0.1:$PORT" --database-url "sqlite://$TMP/load.db" \
-  >"$TMP/server.log" 2>&1 &
+  --auth writes >"$TMP/server.log" 2>&1 &
 SERVER_PID=$!
+"$BARE_BIN" "127.0.0.1:$((PORT + 1))" >"$TMP/bare.log" 2>&1 &
+BARE_PID=$!
 for _ in $(seq 100); do
   curl -sf "$BASE/readyz" >/dev/null && break
   sleep 0.1
@@ -48,7 +63,7 @@ done
 curl -sf "$BASE/readyz" >/dev/null || { echo "the server did not come up:" >&2; cat "$TMP/server.log" >&2; exit 1; }
 
 post() { # path body -> response body; fails on a non-2xx status
-  curl -sf "$BASE$1" -H "$JSON" -d "$2"
+  curl -sf "$BASE$1" -H "$JSON" -H "$AUTH" -d "$2"
 }
 # "status seconds" lines -> the seconds, failing on any status but $1
 expect() { awk -v want="$1" '$1 != want {print "unexpected status " $1 >"/dev/stderr"; exit 1} {print $2}'; }
@@ -67,7 +82,7 @@ make_model() {
   "$MTGP_BIN" simulate --preset "$preset" >"$TMP/$name.csv"
   post /v1/datasets "{\"name\":\"$name\",\"columns\":$COLUMNS_JSON}" >/dev/null
   curl -sf "$BASE/v1/datasets/$name/observations?create_tasks=true" -H 'content-type: text/csv' \
-    --data-binary "@$TMP/$name.csv" >/dev/null
+    -H "$AUTH" --data-binary "@$TMP/$name.csv" >/dev/null
   local hp
   hp=$(jq -cn --argjson outs "$outputs" --argjson h "$(hyper "$lengths")" '[$outs[] | {(.): $h}] | add')
   local id
@@ -107,11 +122,12 @@ adapt_body() {
     END { printf "{\"task\":\"%s\",\"observations\":[%s]}", task, rows }'
 }
 
-# label, model id, single-point body -> "rps p50 p99 errors"
+# label, model id, single-point body[, base url] -> "rps p50 p99 errors"
 run_wrk() {
-  post "/v1/models/$2/predict" "$3" >/dev/null # rebuilds the factors once, outside the measurement
+  local base=${4:-$BASE}
+  curl -sf "$base/v1/models/$2/predict" -H "$JSON" -d "$3" >/dev/null # warm, outside the measurement
   WRK_BODY=$3 wrk -t"$THREADS" -c"$CONNECTIONS" -d"$DURATION" --latency \
-    -s "$ROOT/scripts/wrk/predict.lua" "$BASE/v1/models/$2/predict" >"$TMP/wrk-$1.txt"
+    -s "$ROOT/scripts/wrk/predict.lua" "$base/v1/models/$2/predict" >"$TMP/wrk-$1.txt"
   sed -n 's/^RESULT rps=\([0-9.]*\) p50_ms=\([0-9.]*\) p99_ms=\([0-9.]*\) errors=\([0-9]*\)$/\1 \2 \3 \4/p' "$TMP/wrk-$1.txt"
 }
 
@@ -126,7 +142,7 @@ time_batch() {
 time_adapt() {
   for i in $(seq "$RUNS"); do
     adapt_body "$1" "$2" "new-$3-$i" >"$TMP/adapt.json"
-    curl -s -o /dev/null -w '%{http_code} %{time_total}\n' "$BASE/v1/models/$1/adapt" -H "$JSON" --data-binary "@$TMP/adapt.json"
+    curl -s -o /dev/null -w '%{http_code} %{time_total}\n' "$BASE/v1/models/$1/adapt" -H "$JSON" -H "$AUTH" --data-binary "@$TMP/adapt.json"
   done | expect 201 | median
 }
 
@@ -135,6 +151,7 @@ A=$(make_model small small '["p1"]' '["c4"]' '[0.4]')
 B=$(make_model big big '["p1","p2","p3"]' '["c1","c2","c3","c4","c5","c6"]' '[0.5,0.5,0.5]')
 
 echo "wrk -t$THREADS -c$CONNECTIONS -d$DURATION on (a) and (b) ..." >&2
+read -r Z_RPS Z_P50 Z_P99 Z_ERR < <(run_wrk bare bare '{"task":"430g","inputs":[[0.5]]}' "$BARE_BASE")
 read -r A_RPS A_P50 A_P99 A_ERR < <(run_wrk a "$A" '{"task":"430g","inputs":[[0.5]]}')
 read -r B_RPS B_P50 B_P99 B_ERR < <(run_wrk b "$B" '{"task":"430g","inputs":[[0.5,1.0,1.0]]}')
 
@@ -154,5 +171,8 @@ echo "| single-point predict, requests/s (wrk -c$CONNECTIONS -d$DURATION) | $A_R
 echo "| single-point predict p50, ms | $A_P50 | $B_P50 | |"
 echo "| single-point predict p99, ms | $A_P99 | $B_P99 | ≤ 10 / ≤ 20 |"
 echo "| failed responses during wrk | $A_ERR | $B_ERR | 0 |"
+ratio() { awk -v a="$1" -v b="$2" 'BEGIN {printf "%.2f", a / b}'; }
+echo "| bare axum server (same request and answer shape): requests/s, p99 ms | $Z_RPS, $Z_P99 | | |"
+echo "| (a) against the bare server: requests/s ratio, p99 ratio | $(ratio "$A_RPS" "$Z_RPS"), $(ratio "$A_P99" "$Z_P99") | | ≥ 0.80, ≤ 1.5 |"
 echo "| batch predict of 1,000 points, median of $RUNS, ms | $(ms "$A_BATCH") | $(ms "$B_BATCH") | |"
 echo "| adapt with 8 rows (new task), median of $RUNS, ms | $(ms "$A_ADAPT") | $(ms "$B_ADAPT") | ≤ 50 |"

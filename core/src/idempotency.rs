@@ -3,6 +3,8 @@
 //! (`mtgp_store::idempotency`), its answer right after; a retry of the same request within 24 hours
 //! gets that answer without storing again, a different request under the same key a 422.
 
+use std::sync::Arc;
+
 use serde::Serialize;
 
 use mtgp_store::Store;
@@ -37,9 +39,12 @@ pub struct Replay {
     pub body: String,
 }
 
-/// Looks up keys and answers retries; cheap to clone.
+/// Looks up keys and answers retries; one shared pointer, cheap to clone (every request's
+/// middleware holds a copy).
 #[derive(Clone)]
-pub struct Idempotency {
+pub struct Idempotency(Arc<Inner>);
+
+struct Inner {
     store: Store,
     datasets: Datasets,
     models: Models,
@@ -47,17 +52,17 @@ pub struct Idempotency {
 
 impl Idempotency {
     pub(crate) fn new(store: Store, datasets: Datasets, models: Models) -> Self {
-        Self {
+        Self(Arc::new(Inner {
             store,
             datasets,
             models,
-        }
+        }))
     }
 
     /// The first answer to `key` when it was used within 24 hours (by the same request; another
     /// request is a 422), or None: the request is new.
     pub async fn replay(&self, key: &RequestKey, op: Operation) -> CoreResult<Option<Replay>> {
-        let Some(kept) = self.store.kept_answer(&key.key).await? else {
+        let Some(kept) = self.0.store.kept_answer(&key.key).await? else {
             return Ok(None);
         };
         if kept.fingerprint != key.fingerprint {
@@ -73,7 +78,7 @@ impl Idempotency {
                 // The process ended between the commit and the answer: answer from what the
                 // write made, and keep that answer.
                 let body = self.render(op, &kept).await?;
-                self.store.keep_answer(&key.key, &body).await?;
+                self.0.store.keep_answer(&key.key, &body).await?;
                 body
             }
         };
@@ -83,10 +88,11 @@ impl Idempotency {
     async fn render(&self, op: Operation, kept: &KeptAnswer) -> CoreResult<String> {
         let resource = kept.resource.as_str();
         match op {
-            Operation::CreateDataset => json(&self.datasets.get(resource).await?),
+            Operation::CreateDataset => json(&self.0.datasets.get(resource).await?),
             Operation::CreateTask => {
                 let (dataset, task) = resource.split_once('/').unwrap_or((resource, ""));
                 let task: TaskView = self
+                    .0
                     .store
                     .tasks(dataset)
                     .await?
@@ -100,9 +106,9 @@ impl Idempotency {
                 inserted: resource.parse().unwrap_or(0),
             }),
             Operation::CreateModel | Operation::Adapt if kept.status == 202 => {
-                json(&self.models.accepted(resource).await?)
+                json(&self.0.models.accepted(resource).await?)
             }
-            Operation::CreateModel | Operation::Adapt => json(&self.models.get(resource).await?),
+            Operation::CreateModel | Operation::Adapt => json(&self.0.models.get(resource).await?),
         }
     }
 }

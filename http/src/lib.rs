@@ -94,7 +94,10 @@ pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> R
                 }))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
                 .layer(middleware::from_fn(connection::close_when_body_unread))
-                .layer(middleware::from_fn(metrics::record))
+                .layer(middleware::from_fn_with_state(
+                    metrics::RequestMetrics::default(),
+                    metrics::record,
+                ))
                 .layer(middleware::from_fn_with_state(guard, auth::authenticate))
                 .layer(middleware::from_fn_with_state(settings.timeout, timeout::request_timeout))
                 .layer(middleware::from_fn_with_state(settings.body_limit, limits::body_limit))

@@ -8,15 +8,25 @@ use serde_json::{Value, json};
 use crate::helpers::*;
 use crate::spawned::{Proc, free_port, wait_up};
 
-/// POSTs `body` to `url` with `key`; the status, the replay header and the JSON answer.
-async fn keyed(client: &reqwest::Client, url: &str, key: &str, body: &Value) -> (u16, bool, Value) {
-    let r = client
+/// POSTs `body` to `url` with `key`.
+async fn send_keyed(
+    client: &reqwest::Client,
+    url: &str,
+    key: &str,
+    body: &Value,
+) -> reqwest::Response {
+    client
         .post(url)
         .header("idempotency-key", key)
         .json(body)
         .send()
         .await
-        .expect("request");
+        .expect("request")
+}
+
+/// POSTs `body` to `url` with `key`; the status, the replay header and the JSON answer.
+async fn keyed(client: &reqwest::Client, url: &str, key: &str, body: &Value) -> (u16, bool, Value) {
+    let r = send_keyed(client, url, key, body).await;
     let status = r.status().as_u16();
     let replayed = r
         .headers()
@@ -27,13 +37,7 @@ async fn keyed(client: &reqwest::Client, url: &str, key: &str, body: &Value) -> 
 
 /// The `Location` of a keyed POST's answer.
 async fn location_of(client: &reqwest::Client, url: &str, key: &str, body: &Value) -> String {
-    let r = client
-        .post(url)
-        .header("idempotency-key", key)
-        .json(body)
-        .send()
-        .await
-        .expect("request");
+    let r = send_keyed(client, url, key, body).await;
     let location = r.headers().get("location").expect("a Location header");
     location.to_str().unwrap().to_owned()
 }
