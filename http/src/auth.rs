@@ -16,9 +16,8 @@ use std::str::FromStr;
 use std::sync::Arc;
 use std::time::Duration;
 
-use axum::extract::{MatchedPath, Request, State};
+use axum::extract::{MatchedPath, Request};
 use axum::http::{HeaderValue, Method, StatusCode, header};
-use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use mtgp_core::tokens::{Scope, Verifier};
 use mtgp_core::{CoreError, Tokens};
@@ -173,11 +172,18 @@ async fn warn_without_tokens(tokens: Tokens, mode: AuthMode) {
 }
 
 /// The middleware: lets a request through, or answers 401/403.
-pub async fn authenticate(State(guard): State<Arc<Guard>>, req: Request, next: Next) -> Response {
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn authenticate<F, Fut>(state: &Arc<Guard>, req: Request, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    let guard = state;
     let settings = &guard.settings;
     let path = req.uri().path();
     if settings.mode == AuthMode::Off || is_open(&settings.open_paths, path) {
-        return next.run(req).await;
+        return next(req).await;
     }
     let route = req
         .extensions()
@@ -185,7 +191,7 @@ pub async fn authenticate(State(guard): State<Arc<Guard>>, req: Request, next: N
         .map(MatchedPath::as_str);
     let needed = needed_scope(req.method(), route);
     if settings.mode == AuthMode::Writes && needed == Scope::Read {
-        return next.run(req).await;
+        return next(req).await;
     }
     let presented = req
         .headers()
@@ -196,7 +202,7 @@ pub async fn authenticate(State(guard): State<Arc<Guard>>, req: Request, next: N
         return refuse(Refusal::Missing, needed, path);
     };
     match guard.verifier.scope_of(presented).await {
-        Ok(Some(scope)) if scope.allows(needed) => next.run(req).await,
+        Ok(Some(scope)) if scope.allows(needed) => next(req).await,
         Ok(Some(_)) => refuse(Refusal::Scope, needed, path),
         Ok(None) => refuse(Refusal::Invalid, needed, path),
         Err(e) if is_oip(path) => OipError(ApiError::from(CoreError::from(e))).into_response(),

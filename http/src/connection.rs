@@ -15,7 +15,6 @@ use std::task::{Context, Poll};
 use axum::body::{Body, Bytes, HttpBody};
 use axum::extract::Request;
 use axum::http::{HeaderValue, header};
-use axum::middleware::Next;
 use axum::response::Response;
 use http_body::{Frame, SizeHint};
 
@@ -55,9 +54,15 @@ impl HttpBody for Tracked {
 }
 
 /// Adds `Connection: close` to a response whose request body was not read to its end.
-pub async fn close_when_body_unread(req: Request, next: Next) -> Response {
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn close_when_body_unread<F, Fut>(req: Request, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
     if req.body().is_end_stream() {
-        return next.run(req).await;
+        return next(req).await;
     }
     let finished = Arc::new(AtomicBool::new(false));
     let tracked = finished.clone();
@@ -67,7 +72,7 @@ pub async fn close_when_body_unread(req: Request, next: Next) -> Response {
             finished: tracked,
         })
     });
-    let mut response = next.run(req).await;
+    let mut response = next(req).await;
     if !finished.load(Ordering::Relaxed) {
         response
             .headers_mut()

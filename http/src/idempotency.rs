@@ -3,9 +3,8 @@
 //! another request is a 422. `mtgp-core`'s `idempotency` keeps the keys with the writes.
 
 use axum::body::Body;
-use axum::extract::{MatchedPath, Request, State};
+use axum::extract::{MatchedPath, Request};
 use axum::http::{HeaderName, HeaderValue, Method, StatusCode, header};
-use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use mtgp_core::Idempotency;
 use mtgp_core::idempotency::{Operation, RequestKey};
@@ -48,11 +47,14 @@ fn operation(route: &str) -> Option<Operation> {
 }
 
 /// The middleware (state: the use case and the body limit in bytes).
-pub async fn replay_retries(
-    State((idempotency, body_limit)): State<(Idempotency, usize)>,
-    req: Request,
-    next: Next,
-) -> Response {
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn replay_retries<F, Fut>(state: &(Idempotency, usize), req: Request, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    let (idempotency, body_limit) = state;
     let op = req
         .extensions()
         .get::<MatchedPath>()
@@ -62,11 +64,11 @@ pub async fn replay_retries(
         req.method() == Method::POST,
         req.headers().get(IDEMPOTENCY_KEY).cloned(),
     ) else {
-        return next.run(req).await;
+        return next(req).await;
     };
     let (mut parts, body) = req.into_parts();
     // The fingerprint covers the body: read it here (within the limit), hand it on as read.
-    let Ok(bytes) = axum::body::to_bytes(body, body_limit).await else {
+    let Ok(bytes) = axum::body::to_bytes(body, *body_limit).await else {
         return ApiError::TooLarge.into_response();
     };
     let content_type = parts
@@ -109,8 +111,7 @@ pub async fn replay_retries(
         }
         Ok(None) => {
             parts.extensions.insert(key);
-            next.run(Request::from_parts(parts, Body::from(bytes)))
-                .await
+            next(Request::from_parts(parts, Body::from(bytes))).await
         }
         Err(e) => ApiError::from(e).into_response(),
     }

@@ -7,6 +7,7 @@ mod auth;
 mod connection;
 mod dashboard;
 mod datasets;
+mod edge;
 mod error;
 mod extract;
 mod health;
@@ -93,24 +94,18 @@ pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> R
                     tracing::info_span!("request", request_id = %id, method = %req.method(), uri = %req.uri())
                 }))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
-                .layer(middleware::from_fn(connection::close_when_body_unread))
                 .layer(middleware::from_fn_with_state(
-                    metrics::RequestMetrics::default(),
-                    metrics::record,
-                ))
-                .layer(middleware::from_fn_with_state(guard, auth::authenticate))
-                .layer(middleware::from_fn_with_state(settings.timeout, timeout::request_timeout))
-                .layer(middleware::from_fn_with_state(settings.body_limit, limits::body_limit))
-                .layer(middleware::from_fn_with_state(
-                    limits::PredictionGate::new(
-                        settings.max_concurrent_predictions,
-                        settings.retry_after_secs,
+                    edge::Edge::new(
+                        guard,
+                        settings.timeout,
+                        settings.body_limit,
+                        limits::PredictionGate::new(
+                            settings.max_concurrent_predictions,
+                            settings.retry_after_secs,
+                        ),
+                        core.idempotency().clone(),
                     ),
-                    limits::shed_predictions,
-                ))
-                .layer(middleware::from_fn_with_state(
-                    (core.idempotency().clone(), settings.body_limit),
-                    idempotency::replay_retries,
+                    edge::edge,
                 ))
                 .layer(DefaultBodyLimit::max(settings.body_limit)),
         )

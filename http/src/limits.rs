@@ -14,9 +14,8 @@
 
 use std::sync::Arc;
 
-use axum::extract::{MatchedPath, Request, State};
+use axum::extract::{MatchedPath, Request};
 use axum::http::{HeaderValue, StatusCode, header};
-use axum::middleware::Next;
 use axum::response::Response;
 use mtgp_core::FieldError;
 use tokio::sync::Semaphore;
@@ -76,7 +75,13 @@ fn too_large(path: &str, limit: usize) -> Response {
 
 /// 413 for a body over `limit` bytes: at once when `Content-Length` says so, and in place of the
 /// extractor's answer when a body (streamed or not) turned out to be larger.
-pub async fn body_limit(State(limit): State<usize>, req: Request, next: Next) -> Response {
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn body_limit<F, Fut>(limit: usize, req: Request, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
     let path = req.uri().path().to_owned();
     let declared = req
         .headers()
@@ -86,25 +91,42 @@ pub async fn body_limit(State(limit): State<usize>, req: Request, next: Next) ->
     if declared.is_some_and(|n| n > limit as u64) {
         return too_large(&path, limit);
     }
-    let response = next.run(req).await;
+    let response = next(req).await;
     if response.status() == StatusCode::PAYLOAD_TOO_LARGE {
         return too_large(&path, limit);
     }
     response
 }
 
-/// Admits a prediction when a permit is free; otherwise 503 with `Retry-After`.
-pub async fn shed_predictions(
-    State(gate): State<PredictionGate>,
+/// The step as a layer of its own (the tests' stacks).
+#[cfg(test)]
+pub(crate) async fn shed_predictions(
+    axum::extract::State(state): axum::extract::State<PredictionGate>,
     req: Request,
-    next: Next,
+    next: axum::middleware::Next,
 ) -> Response {
+    shed_predictions_then(&state, req, |req| next.run(req)).await
+}
+
+/// Admits a prediction when a permit is free; otherwise 503 with `Retry-After`.
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn shed_predictions_then<F, Fut>(
+    state: &PredictionGate,
+    req: Request,
+    next: F,
+) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    let gate = state;
     let covered = req
         .extensions()
         .get::<MatchedPath>()
         .is_some_and(|p| PREDICTION_ROUTES.contains(&p.as_str()));
     if !covered {
-        return next.run(req).await;
+        return next(req).await;
     }
     let Ok(_permit) = gate.permits.clone().try_acquire_owned() else {
         metrics::counter!("mtgp_predictions_shed_total").increment(1);
@@ -126,7 +148,7 @@ pub async fn shed_predictions(
         );
         return response;
     };
-    next.run(req).await
+    next(req).await
 }
 
 #[cfg(test)]

@@ -7,9 +7,8 @@ use std::collections::HashMap;
 use std::sync::{Arc, RwLock};
 use std::time::Instant;
 
-use axum::extract::{MatchedPath, Request, State};
+use axum::extract::{MatchedPath, Request};
 use axum::http::Method;
-use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use metrics::{Counter, Histogram};
 
@@ -69,11 +68,18 @@ impl RequestMetrics {
 }
 
 /// The middleware.
-pub async fn record(State(m): State<RequestMetrics>, req: Request, next: Next) -> Response {
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn record<F, Fut>(state: &RequestMetrics, req: Request, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    let m = state;
     let route = req.extensions().get::<MatchedPath>().cloned();
     let method = req.method().clone();
     let started = Instant::now();
-    let response = next.run(req).await;
+    let response = next(req).await;
     let route = route.as_ref().map_or("unmatched", MatchedPath::as_str);
     m.record(
         route,

@@ -3,16 +3,31 @@
 
 use std::time::Duration;
 
-use axum::extract::{Request, State};
+use axum::extract::Request;
 use axum::http::StatusCode;
-use axum::middleware::Next;
 use axum::response::Response;
 
 use super::error::problem;
 
+/// The step as a layer of its own (the tests' stacks).
+#[cfg(test)]
+pub(crate) async fn request_timeout(
+    axum::extract::State(limit): axum::extract::State<Duration>,
+    req: Request,
+    next: axum::middleware::Next,
+) -> Response {
+    request_timeout_then(limit, req, |req| next.run(req)).await
+}
+
 /// Runs the rest of the stack for at most `limit`.
-pub async fn request_timeout(State(limit): State<Duration>, req: Request, next: Next) -> Response {
-    match tokio::time::timeout(limit, next.run(req)).await {
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn request_timeout_then<F, Fut>(limit: Duration, req: Request, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    match tokio::time::timeout(limit, next(req)).await {
         Ok(response) => response,
         Err(_) => timed_out(limit),
     }
