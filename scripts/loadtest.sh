@@ -6,7 +6,7 @@
 #
 # Usage: scripts/loadtest.sh            (builds release, uses both cores for about two minutes)
 # Environment: DURATION (wrk, default 20s), CONNECTIONS (32), THREADS (2), RUNS (timed runs of the
-# batch and adapt, 7), PORT (18080; the bare server takes PORT + 1), MTGP_BIN and BARE_BIN (prebuilt
+# batch and adapt, 7), PAIRS (alternating runs of (a) and the bare server, 3; medians reported), PORT (18080; the bare server takes PORT + 1), MTGP_BIN and BARE_BIN (prebuilt
 # binaries: skip the release build).
 #
 # The server runs as a deployment would: `--auth writes` (predictions open, changes with a token),
@@ -19,6 +19,7 @@ DURATION=${DURATION:-20s}
 CONNECTIONS=${CONNECTIONS:-32}
 THREADS=${THREADS:-2}
 RUNS=${RUNS:-7}
+PAIRS=${PAIRS:-3}
 PORT=${PORT:-18080}
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 BASE="http://127.0.0.1:$PORT"
@@ -151,8 +152,25 @@ A=$(make_model small small '["p1"]' '["c4"]' '[0.4]')
 B=$(make_model big big '["p1","p2","p3"]' '["c1","c2","c3","c4","c5","c6"]' '[0.5,0.5,0.5]')
 
 echo "wrk -t$THREADS -c$CONNECTIONS -d$DURATION on (a) and (b) ..." >&2
-read -r Z_RPS Z_P50 Z_P99 Z_ERR < <(run_wrk bare bare '{"task":"430g","inputs":[[0.5]]}' "$BARE_BASE")
-read -r A_RPS A_P50 A_P99 A_ERR < <(run_wrk a "$A" '{"task":"430g","inputs":[[0.5]]}')
+# (a) and the bare server alternate PAIRS times: each pair's ratios are of neighbouring runs, and
+# the table reports the medians (these shared machines drift more between runs than most changes).
+ONE='{"task":"430g","inputs":[[0.5]]}'
+: >"$TMP/pairs.txt"
+for i in $(seq "$PAIRS"); do
+  read -r z_rps _ z_p99 _ < <(run_wrk "bare-$i" bare "$ONE" "$BARE_BASE")
+  read -r a_rps a_p50 a_p99 a_err < <(run_wrk "a-$i" "$A" "$ONE")
+  echo "$z_rps $z_p99 $a_rps $a_p50 $a_p99 $a_err" >>"$TMP/pairs.txt"
+done
+column_median() { awk -v c="$1" '{print $c}' "$TMP/pairs.txt" | median; }
+Z_RPS=$(column_median 1)
+Z_P99=$(column_median 2)
+A_RPS=$(column_median 3)
+A_P50=$(column_median 4)
+A_P99=$(column_median 5)
+A_ERR=$(awk '{s += $6} END {print s}' "$TMP/pairs.txt")
+RPS_RATIO=$(awk '{print $3 / $1}' "$TMP/pairs.txt" | median)
+P99_RATIO=$(awk '{print $5 / $2}' "$TMP/pairs.txt" | median)
+sed "s/^/pair (bare rps, bare p99, a rps, a p50, a p99, a errors): /" "$TMP/pairs.txt" >&2
 read -r B_RPS B_P50 B_P99 B_ERR < <(run_wrk b "$B" '{"task":"430g","inputs":[[0.5,1.0,1.0]]}')
 
 echo "batch predicts and adaptations, $RUNS runs each ..." >&2
@@ -167,12 +185,12 @@ ms() { awk -v s="$1" 'BEGIN {printf "%.1f", 1000 * s}'; }
 echo
 echo "| measurement (loopback, $("$MTGP_BIN" --version 2>/dev/null || echo mtgp)) | (a) small, c4 ~ p1, n = 306 | (b) big, c1..c6 ~ p1..p3, n = 1296 × 6 | target (a) / (b) |"
 echo "| --- | --- | --- | --- |"
-echo "| single-point predict, requests/s (wrk -c$CONNECTIONS -d$DURATION) | $A_RPS | $B_RPS | ≥ 5000 / ≥ 1000 |"
+echo "| single-point predict, requests/s (wrk -c$CONNECTIONS -d$DURATION; (a): median of $PAIRS) | $A_RPS | $B_RPS | ≥ 5000 / ≥ 1000 |"
 echo "| single-point predict p50, ms | $A_P50 | $B_P50 | |"
 echo "| single-point predict p99, ms | $A_P99 | $B_P99 | ≤ 10 / ≤ 20 |"
 echo "| failed responses during wrk | $A_ERR | $B_ERR | 0 |"
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN {printf "%.2f", a / b}'; }
 echo "| bare axum server (same request and answer shape): requests/s, p99 ms | $Z_RPS, $Z_P99 | | |"
-echo "| (a) against the bare server: requests/s ratio, p99 ratio | $(ratio "$A_RPS" "$Z_RPS"), $(ratio "$A_P99" "$Z_P99") | | ≥ 0.80, ≤ 1.5 |"
+echo "| (a) against the bare server, median of $PAIRS alternating pairs: requests/s ratio, p99 ratio | $(ratio "$RPS_RATIO" 1), $(ratio "$P99_RATIO" 1) | | ≥ 0.80, ≤ 1.5 |"
 echo "| batch predict of 1,000 points, median of $RUNS, ms | $(ms "$A_BATCH") | $(ms "$B_BATCH") | |"
 echo "| adapt with 8 rows (new task), median of $RUNS, ms | $(ms "$A_ADAPT") | $(ms "$B_ADAPT") | ≤ 50 |"
