@@ -35,7 +35,7 @@ pub fn init_logging(format: LogFormat) {
     };
 }
 
-/// Whether log lines carry ANSI colour: on a terminal, unless `NO_COLOR` is set (no-color.org).
+/// Whether log lines carry ANSI colour: on a terminal, unless the `NO_COLOR` convention asks not to.
 fn colour(terminal: bool, no_color: bool) -> bool {
     terminal && !no_color
 }

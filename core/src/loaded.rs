@@ -172,11 +172,9 @@ impl LoadedModels {
 
     /// Whether model `id` is in memory with everything its first request would make.
     pub fn prepared(&self, id: &str) -> bool {
-        self.cache.contains(id)
-            && self
-                .cache
-                .get(id)
-                .is_some_and(|m| m.outputs().iter().all(|(_, p)| p.prepared()))
+        self.cache
+            .get(id)
+            .is_some_and(|m| m.outputs().iter().all(|(_, p)| p.prepared()))
     }
 
     /// How many models are in memory.

@@ -223,7 +223,6 @@ impl GridFactor {
             }
         }
         let mut y = Mat::<f64>::zeros(nx, m * p);
-        let mut block = Mat::<f64>::zeros(nx, m);
         match direction {
             Direction::Inverse => {
                 // (U_xᵀ X V) ⊘ √H
@@ -235,23 +234,9 @@ impl GridFactor {
                     1.0,
                     par,
                 );
-                for j in 0..p {
-                    let cols = y.as_ref().subcols(j * m, m);
-                    matmul(
-                        block.as_mut(),
-                        Accum::Replace,
-                        cols,
-                        self.v.as_ref(),
-                        1.0,
-                        Par::Seq,
-                    );
-                    for bb in 0..m {
-                        let out = b.as_mut().col_mut(j).subrows_mut(bb * nx, nx);
-                        for (i, o) in out.iter_mut().enumerate() {
-                            *o = block[(i, bb)] / self.h(i, bb).sqrt();
-                        }
-                    }
-                }
+                unstack(y.as_ref(), self.v.as_ref(), b.as_mut(), |i, bb| {
+                    self.h(i, bb).sqrt()
+                });
             }
             Direction::InverseTranspose => {
                 // U_x (Z ⊘ √H) Vᵀ
@@ -270,23 +255,29 @@ impl GridFactor {
                     1.0,
                     par,
                 );
-                for j in 0..p {
-                    let cols = y.as_ref().subcols(j * m, m);
-                    matmul(
-                        block.as_mut(),
-                        Accum::Replace,
-                        cols,
-                        self.v.transpose(),
-                        1.0,
-                        Par::Seq,
-                    );
-                    for a in 0..m {
-                        let out = b.as_mut().col_mut(j).subrows_mut(a * nx, nx);
-                        for (i, o) in out.iter_mut().enumerate() {
-                            *o = block[(i, a)];
-                        }
-                    }
-                }
+                unstack(y.as_ref(), self.v.transpose(), b.as_mut(), |_, _| 1.0);
+            }
+        }
+    }
+}
+
+/// Column `j` of `b` (`n_x · M` rows) from the `j`-th `n_x × M` block of `y` times `right`
+/// (`M × M`), each entry `(i, a)` of the product divided by `divisor(i, a)`.
+fn unstack(
+    y: MatRef<'_, f64>,
+    right: MatRef<'_, f64>,
+    mut b: MatMut<'_, f64>,
+    divisor: impl Fn(usize, usize) -> f64,
+) {
+    let (nx, m) = (y.nrows(), right.ncols());
+    let mut block = Mat::<f64>::zeros(nx, m);
+    for j in 0..b.ncols() {
+        let cols = y.subcols(j * m, m);
+        matmul(block.as_mut(), Accum::Replace, cols, right, 1.0, Par::Seq);
+        for a in 0..m {
+            let out = b.as_mut().col_mut(j).subrows_mut(a * nx, nx);
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = block[(i, a)] / divisor(i, a);
             }
         }
     }
