@@ -1,6 +1,7 @@
 //! The `mtgp` subcommands' flags (clap), each turned into the plain settings of the layer that
 //! runs it.
 
+pub mod collection;
 pub mod experiment;
 pub mod serve;
 pub mod simulate;

@@ -29,6 +29,9 @@ enum Command {
     Simulate(mtgp::cli::simulate::SimulateArgs),
     /// Run the thesis's evaluation protocol offline on the simulator.
     Experiment(mtgp::cli::experiment::ExperimentArgs),
+    /// Which rows of a new load to measure: the new task's error against its rows when `suggest`
+    /// picks them, at random, or evenly spaced.
+    Collection(mtgp::cli::collection::CollectionArgs),
     /// Create, list and revoke the API's bearer tokens.
     Token(mtgp::cli::token::TokenArgs),
 }
@@ -44,6 +47,7 @@ fn run() -> anyhow::Result<()> {
         Command::Worker(args) => mtgp::cli::worker::run(args),
         Command::Simulate(args) => mtgp_lab::sim::write_csv(&args.into()),
         Command::Experiment(args) => mtgp_lab::experiment::run(&args.into()),
+        Command::Collection(args) => mtgp::cli::collection::run(args),
         Command::Token(args) => mtgp::cli::token::run(args),
     }
 }

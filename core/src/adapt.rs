@@ -17,14 +17,17 @@ use serde_json::{Value, json};
 
 pub use views::{AdaptMode, AdaptRequest};
 
-use crate::datasets::ingest::{RowColumns, read_values};
+use crate::datasets::ingest::{RowColumns, read_rows};
+use crate::datasets::views::ValuesIn;
 use crate::jobs::TrainingSnapshot;
 use crate::loaded::LoadedModel;
 use crate::model_config::{ModelConfig, TaskSimilarityConfig};
 use crate::models::views::ModelView;
 use crate::names::{attribute_problems, name_problem};
 use crate::request_key::{RequestKey, answered};
-use crate::{CoreError, CoreResult, FieldError, Limits, LoadedModels, Models, blocking};
+use crate::{
+    CoreError, CoreResult, FieldError, Limits, LoadedModels, Models, blocking, in_two_halves,
+};
 use records::{AdaptedRecords, adapted_records};
 
 /// The adaptation use case.
@@ -125,60 +128,29 @@ impl Adapter {
         self.limits
             .check_rows("observations", req.observations.len())?;
         let parent = self.loaded.get(id).await?;
-        let record = self.store.model(id).await?;
-        let cfg: ModelConfig =
-            serde_json::from_str(&record.config).map_err(|e| CoreError::Internal(e.into()))?;
-        let dataset_id = parent
-            .dataset_id()
-            .map(str::to_owned)
-            .ok_or_else(|| CoreError::Conflict("the model's dataset was deleted".into()))?;
-        let dataset = self.store.dataset(&dataset_id).await?;
-
-        let mut errors = attribute_problems("attributes", &req.attributes);
-        if let Some(p) = name_problem(&req.task) {
-            errors.push(FieldError::new("task", p));
-        }
-        if req.observations.is_empty() {
-            errors.push(FieldError::new("observations", "must not be empty"));
-        }
-        let columns = RowColumns {
-            required: &dataset.columns,
-            ignored: &[],
-            dataset: Some(&dataset.name),
-        };
-        let rows: Vec<Vec<f64>> = req
-            .observations
-            .iter()
-            .enumerate()
-            .map(|(i, o)| {
-                read_values(
-                    &format!("observations[{i}].values"),
-                    &o.values,
-                    &columns,
-                    &mut errors,
-                )
-            })
-            .collect();
-        if !errors.is_empty() {
-            errors.truncate(20);
-            return Err(CoreError::Invalid(errors));
-        }
-        let existing = self
-            .store
-            .tasks(&dataset.id)
-            .await?
-            .into_iter()
-            .find(|t| t.name == req.task);
-        let attributes = existing
-            .as_ref()
-            .map_or(req.attributes.clone(), |t| t.attributes.clone());
-        let descriptor = descriptor_vector(&cfg, &attributes)?;
-        let new_tasks: Vec<NewTaskRow> = match existing {
-            Some(_) => vec![],
-            None => vec![NewTaskRow {
+        let RequestRows {
+            cfg,
+            dataset,
+            rows,
+            existing,
+            descriptor,
+            points,
+            targets,
+        } = read_request_rows(
+            &self.store,
+            &parent,
+            id,
+            (&req.task, &req.attributes),
+            &req.observations,
+        )
+        .await?;
+        let new_tasks: Vec<NewTaskRow> = if existing {
+            vec![]
+        } else {
+            vec![NewTaskRow {
                 name: req.task.clone(),
                 attributes: req.attributes.clone(),
-            }],
+            }]
         };
         let stored: Vec<NewObservation> = rows
             .iter()
@@ -186,17 +158,6 @@ impl Adapter {
                 task: req.task.clone(),
                 values: r.clone(),
             })
-            .collect();
-        let col = |name: &str| dataset.columns.iter().position(|c| c == name).unwrap_or(0);
-        let input_cols: Vec<usize> = parent.inputs().iter().map(|c| col(c)).collect();
-        let points: Vec<f64> = rows
-            .iter()
-            .flat_map(|r| input_cols.iter().map(|&c| r[c]))
-            .collect();
-        let targets: BTreeMap<String, Vec<f64>> = parent
-            .outputs()
-            .iter()
-            .map(|(name, _)| (name.clone(), rows.iter().map(|r| r[col(name)]).collect()))
             .collect();
 
         if req.optimize == AdaptMode::All {
@@ -320,13 +281,93 @@ impl Adapter {
     }
 }
 
+/// The rows of a request for a task (`task`, with `attributes` when it is new), read against the
+/// dataset of model `id`: what adaptation stores and fits, and what a suggestion adapts to.
+pub(crate) struct RequestRows {
+    /// The model's config.
+    pub cfg: ModelConfig,
+    /// The model's dataset.
+    pub dataset: mtgp_store::datasets::Dataset,
+    /// Every row, in the dataset's column order.
+    pub rows: Vec<Vec<f64>>,
+    /// Whether the dataset has the task already.
+    pub existing: bool,
+    /// The task's attribute vector for a `descriptors` model (empty otherwise).
+    pub descriptor: Vec<f64>,
+    /// The rows' inputs, row-major in the model's input order.
+    pub points: Vec<f64>,
+    /// The rows' values of every output, by output name.
+    pub targets: BTreeMap<String, Vec<f64>>,
+}
+
+/// Reads and checks `observations` (every problem at once, a 422) for [`RequestRows`].
+pub(crate) async fn read_request_rows(
+    store: &Store,
+    parent: &LoadedModel,
+    id: &str,
+    (task, new_attributes): (&str, &serde_json::Map<String, Value>),
+    observations: &[ValuesIn],
+) -> CoreResult<RequestRows> {
+    let record = store.model(id).await?;
+    let cfg: ModelConfig =
+        serde_json::from_str(&record.config).map_err(|e| CoreError::Internal(e.into()))?;
+    let dataset_id = parent
+        .dataset_id()
+        .map(str::to_owned)
+        .ok_or_else(|| CoreError::Conflict("the model's dataset was deleted".into()))?;
+    let dataset = store.dataset(&dataset_id).await?;
+
+    let mut errors = attribute_problems("attributes", new_attributes);
+    if let Some(p) = name_problem(task) {
+        errors.push(FieldError::new("task", p));
+    }
+    if observations.is_empty() {
+        errors.push(FieldError::new("observations", "must not be empty"));
+    }
+    let columns = RowColumns {
+        required: &dataset.columns,
+        ignored: &[],
+        dataset: Some(&dataset.name),
+    };
+    let rows = read_rows(observations, &columns, errors)?;
+    let existing = store
+        .tasks(&dataset.id)
+        .await?
+        .into_iter()
+        .find(|t| t.name == task);
+    let attributes = existing
+        .as_ref()
+        .map_or(new_attributes.clone(), |t| t.attributes.clone());
+    let descriptor = descriptor_vector(&cfg, &attributes)?;
+    let col = |name: &str| dataset.columns.iter().position(|c| c == name).unwrap_or(0);
+    let input_cols: Vec<usize> = parent.inputs().iter().map(|c| col(c)).collect();
+    let points: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| input_cols.iter().map(|&c| r[c]))
+        .collect();
+    let targets: BTreeMap<String, Vec<f64>> = parent
+        .outputs()
+        .iter()
+        .map(|(name, _)| (name.clone(), rows.iter().map(|r| r[col(name)]).collect()))
+        .collect();
+    Ok(RequestRows {
+        cfg,
+        dataset,
+        rows,
+        existing: existing.is_some(),
+        descriptor,
+        points,
+        targets,
+    })
+}
+
 /// The rows an adaptation adds, the same for every output but their values.
-struct NewRows<'a> {
-    task: &'a str,
-    descriptor: &'a [f64],
-    points: &'a [f64],
-    targets: &'a BTreeMap<String, Vec<f64>>,
-    optimize: bool,
+pub(crate) struct NewRows<'a> {
+    pub task: &'a str,
+    pub descriptor: &'a [f64],
+    pub points: &'a [f64],
+    pub targets: &'a BTreeMap<String, Vec<f64>>,
+    pub optimize: bool,
 }
 
 /// Adapts (or conditions) one output's posterior to the new rows.
@@ -352,28 +393,13 @@ fn adapt_output(name: &str, post: &mtgp_gp::Posterior, rows: &NewRows<'_>) -> Co
 /// Every output's adaptation, in output order. They are independent: with more than one output
 /// half of them run on a second thread (each reads its own parent factor, so two cores read two
 /// factors at once). Blocking.
-fn adapt_outputs(
+pub(crate) fn adapt_outputs(
     outputs: &[(String, mtgp_gp::Posterior)],
     rows: &NewRows<'_>,
 ) -> CoreResult<Vec<(String, Adapted)>> {
-    let run = |part: &[(String, mtgp_gp::Posterior)]| -> CoreResult<Vec<(String, Adapted)>> {
-        part.iter()
-            .map(|(name, post)| Ok((name.clone(), adapt_output(name, post, rows)?)))
-            .collect()
-    };
-    if outputs.len() < 2 {
-        return run(outputs);
-    }
-    let (first, second) = outputs.split_at(outputs.len() / 2);
-    let (a, b) = std::thread::scope(|scope| {
-        let other = scope.spawn(|| run(first));
-        let mine = run(second);
-        (other.join(), mine)
-    });
-    let mut adapted =
-        a.map_err(|_| CoreError::Internal(anyhow::anyhow!("an adaptation thread panicked")))??;
-    adapted.extend(b?);
-    Ok(adapted)
+    in_two_halves(outputs, |(name, post)| {
+        Ok((name.clone(), adapt_output(name, post, rows)?))
+    })
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 //! * [`Predictor`]: the one prediction pipeline (v1, the Open Inference Protocol, the dashboard):
 //!   the task resolved once, concurrent small predictions batched, numerics off the runtime;
 //! * [`Adapter`]: a new load from a few rows, against the parent's cached factor;
+//! * [`Suggester`]: which inputs to measure next for a task;
 //! * [`Idempotency`]: retried storing requests answered once (`Idempotency-Key`);
 //! * [`Tokens`]: issuing, listing, revoking and verifying API tokens;
 //! * [`Plots`]: the dashboard's SVG plots of a ready model, drawn by `mtgp-plot`;
@@ -32,6 +33,7 @@ pub mod plots;
 pub mod predict;
 mod report;
 mod request_key;
+pub mod suggest;
 pub mod tokens;
 
 use std::sync::Arc;
@@ -42,7 +44,7 @@ use mtgp_gp::Parallelism;
 use mtgp_store::Store;
 
 pub use adapt::Adapter;
-pub use blocking::blocking;
+pub use blocking::{blocking, in_two_halves};
 pub use datasets::Datasets;
 pub use error::{CoreError, CoreResult, FieldError};
 pub use health::Health;
@@ -52,6 +54,7 @@ pub use loaded::LoadedModels;
 pub use models::Models;
 pub use plots::Plots;
 pub use predict::Predictor;
+pub use suggest::Suggester;
 pub use tokens::Tokens;
 
 use jobs::{WorkerPool, WorkerSettings};
@@ -112,6 +115,7 @@ pub struct Core {
     models: Models,
     predictor: Predictor,
     adapter: Adapter,
+    suggester: Suggester,
     tokens: Tokens,
     plots: Plots,
     health: Health,
@@ -165,10 +169,12 @@ impl Core {
         let models = Models::new(store.clone(), workers.clone(), loaded.clone(), limits);
         let predictor = Predictor::new(store.clone(), loaded.clone(), limits);
         let datasets = Datasets::new(store.clone(), limits);
+        let suggester = Suggester::new(store.clone(), loaded.clone(), predictor.clone(), limits);
         Self {
             idempotency: Idempotency::new(store.clone(), datasets.clone(), models.clone()),
             datasets,
-            plots: Plots::new(predictor.clone(), models.clone()),
+            suggester: suggester.clone(),
+            plots: Plots::new(predictor.clone(), models.clone(), suggester),
             predictor,
             adapter: Adapter::new(store.clone(), loaded.clone(), models.clone(), limits),
             tokens: Tokens::new(store.clone()),
@@ -196,6 +202,10 @@ impl Core {
     /// Adaptation to a new load.
     pub fn adapter(&self) -> &Adapter {
         &self.adapter
+    }
+    /// Which inputs to measure next.
+    pub fn suggester(&self) -> &Suggester {
+        &self.suggester
     }
     /// API tokens.
     pub fn tokens(&self) -> &Tokens {

@@ -13,7 +13,8 @@ use mtgp_plot::{
 };
 
 use crate::loaded::LoadedModel;
-use crate::{CoreError, CoreResult, Models, Predictor, blocking};
+use crate::suggest::views::{SuggestCriterion, SuggestRequest};
+use crate::{CoreError, CoreResult, Models, Predictor, Suggester, blocking};
 use query::{
     BandQuery, PlotQuery, QueryError, axis_label, band_title, resolve_band_slice, resolve_output,
     resolve_tasks,
@@ -24,6 +25,7 @@ use query::{
 pub struct Plots {
     predictor: Predictor,
     models: Models,
+    suggester: Suggester,
 }
 
 /// A query parameter the plot cannot take: a 422 naming it.
@@ -60,8 +62,12 @@ fn output_data<'a>(model: &'a LoadedModel, output: &str) -> CoreResult<&'a Train
 }
 
 impl Plots {
-    pub(crate) fn new(predictor: Predictor, models: Models) -> Self {
-        Self { predictor, models }
+    pub(crate) fn new(predictor: Predictor, models: Models, suggester: Suggester) -> Self {
+        Self {
+            predictor,
+            models,
+            suggester,
+        }
     }
 
     /// `GET /v1/models/{id}/plots/band.svg`: mean ± 2σ per task over one input, the others held.
@@ -111,8 +117,19 @@ impl Plots {
                 train_x,
                 train_y,
                 new_task: new_tasks.contains(task),
+                suggested_x: Vec::new(),
                 palette_index: Some(t),
             });
+        }
+        if q.suggest > 0 {
+            for s in series.iter_mut().filter(|s| s.new_task) {
+                s.suggested_x = self
+                    .suggested(id, &s.task, &output, &slice.rows, q.suggest)
+                    .await?
+                    .into_iter()
+                    .map(|k| slice.grid[k])
+                    .collect();
+            }
         }
         let plot = BandPlot {
             title: band_title(&output, &slice, &tasks),
@@ -170,6 +187,30 @@ impl Plots {
 
     /// The tasks an adapted model was adapted to: those whose rows differ in number from its
     /// parent's (a new task has none there). Empty for a model without a (ready) parent.
+    /// The candidates (indices of `rows`) `POST /suggest` picks first for `task`, at most `count`.
+    async fn suggested(
+        &self,
+        id: &str,
+        task: &str,
+        output: &str,
+        rows: &[Vec<f64>],
+        count: usize,
+    ) -> CoreResult<Vec<usize>> {
+        let request = SuggestRequest {
+            task: task.to_owned(),
+            count: count.min(rows.len()) as i64,
+            candidates: Some(rows.to_vec()),
+            bounds: None,
+            grid: None,
+            outputs: Some(vec![output.to_owned()]),
+            criterion: SuggestCriterion::IntegratedVariance,
+            observations: Vec::new(),
+            attributes: serde_json::Map::new(),
+        };
+        let answer = self.suggester.suggest(id, request).await?;
+        Ok(answer.suggestions.iter().map(|s| s.candidate).collect())
+    }
+
     async fn adapted_tasks(&self, id: &str, model: &LoadedModel, output: &str) -> Vec<String> {
         let Ok(view) = self.models.get(id).await else {
             return vec![];

@@ -15,7 +15,7 @@ pub use mtgp_gp::Prediction;
 use mtgp_gp::{HelperThread, InverseSplit, PredictOptions, TaskId};
 use mtgp_store::Store;
 
-use crate::datasets::ingest::{RowColumns, read_values};
+use crate::datasets::ingest::{RowColumns, read_rows};
 use crate::loaded::LoadedModel;
 use crate::{CoreError, CoreResult, FieldError, Limits, LoadedModels, blocking};
 use batch::Batcher;
@@ -51,7 +51,7 @@ fn split(helper: Option<&HelperThread>, concurrent: bool) -> InverseSplit<'_> {
 pub type Predictions = Vec<(String, Prediction)>;
 
 /// What a prediction's task is to the model.
-enum TaskRef {
+pub(crate) enum TaskRef {
     /// One of its tasks (the same in every output).
     Known(TaskId),
     /// A task it has no rows of, predicted from its attributes (`descriptors` models).
@@ -73,25 +73,22 @@ struct Inner {
     limits: Limits,
 }
 
-/// Checks the points' shape and finiteness, into a row-major vector.
-fn flatten_points(inputs: &[Vec<f64>], dim: usize) -> CoreResult<Vec<f64>> {
+/// Checks the points' shape and finiteness, into a row-major vector; `field` names them in errors.
+pub(crate) fn flatten_points(field: &str, inputs: &[Vec<f64>], dim: usize) -> CoreResult<Vec<f64>> {
     if inputs.is_empty() {
-        return Err(CoreError::invalid(
-            "inputs",
-            "must contain at least one point",
-        ));
+        return Err(CoreError::invalid(field, "must contain at least one point"));
     }
     let mut errors = Vec::new();
     let mut flat = Vec::with_capacity(inputs.len() * dim);
     for (i, row) in inputs.iter().enumerate() {
         if row.len() != dim {
             errors.push(FieldError::new(
-                format!("inputs[{i}]"),
+                format!("{field}[{i}]"),
                 format!("expected {dim} values, got {}", row.len()),
             ));
         } else if row.iter().any(|x| !x.is_finite()) {
             errors.push(FieldError::new(
-                format!("inputs[{i}]"),
+                format!("{field}[{i}]"),
                 "must be finite numbers",
             ));
         }
@@ -129,7 +126,7 @@ impl Predictor {
     pub async fn predict(&self, id: &str, req: PredictRequest) -> CoreResult<PredictResponse> {
         self.0.limits.check_points("inputs", req.inputs.len())?;
         let model = self.0.loaded.get(id).await?;
-        let points = flatten_points(&req.inputs, model.inputs().len())?;
+        let points = flatten_points("inputs", &req.inputs, model.inputs().len())?;
         if req.full_covariance && req.inputs.len() > MAX_COVARIANCE_POINTS {
             return Err(CoreError::invalid(
                 "full_covariance",
@@ -234,7 +231,12 @@ impl Predictor {
 
     /// A task the model knows, or (for a `descriptors` model) one of its dataset's tasks with the
     /// model's attributes; anything else is a 422 naming `field`.
-    async fn resolve(&self, model: &LoadedModel, task: &str, field: &str) -> CoreResult<TaskRef> {
+    pub(crate) async fn resolve(
+        &self,
+        model: &LoadedModel,
+        task: &str,
+        field: &str,
+    ) -> CoreResult<TaskRef> {
         if let Some(t) = model.task(task) {
             return Ok(TaskRef::Known(t));
         }
@@ -303,24 +305,7 @@ impl Predictor {
             ignored: dataset.as_ref().map_or(&[][..], |d| &d.columns[..]),
             dataset: dataset.as_ref().map(|d| d.name.as_str()),
         };
-        let mut errors = Vec::new();
-        let rows: Vec<Vec<f64>> = req
-            .observations
-            .iter()
-            .enumerate()
-            .map(|(i, o)| {
-                read_values(
-                    &format!("observations[{i}].values"),
-                    &o.values,
-                    &columns,
-                    &mut errors,
-                )
-            })
-            .collect();
-        if !errors.is_empty() {
-            errors.truncate(20);
-            return Err(CoreError::Invalid(errors));
-        }
+        let rows = read_rows(&req.observations, &columns, Vec::new())?;
         let d = model.inputs().len();
         let points: Vec<f64> = rows.iter().flat_map(|r| r[..d].to_vec()).collect();
         let n = rows.len();

@@ -13,27 +13,13 @@ use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mtgp_gp::testkit::synthetic::{
-    Lcg, bench_data as synthetic, bench_spec as spec, factorial_problem,
+    Lcg, bench_data as synthetic, bench_hyperparameters, bench_spec as spec, factorial_problem,
 };
 use mtgp_gp::testkit::{helper_split, task_id, two_cores};
 use mtgp_gp::{
-    AdaptOptions, FittedModel, HelperThread, Hyperparameters, ModelHyperparameters, NewTask,
-    Objective, Posterior, PredictOptions, TrainingData, fit,
+    AdaptOptions, FittedModel, HelperThread, ModelHyperparameters, NewTask, Objective, Posterior,
+    PredictOptions, TrainingData, fit,
 };
-
-fn hyper(tasks: usize, dim: usize) -> Hyperparameters {
-    Hyperparameters {
-        signal_variance: 1.0,
-        lengthscales: vec![0.8; dim],
-        noise_variance: 1e-3,
-        task_features: Some(
-            (0..tasks)
-                .map(|p| vec![0.4 * p as f64, 0.1 * p as f64])
-                .collect(),
-        ),
-        ..Hyperparameters::default()
-    }
-}
 
 /// A model at given hyperparameters, factored as a fit would.
 fn posterior(data: TrainingData, tasks: usize) -> Posterior {
@@ -41,7 +27,7 @@ fn posterior(data: TrainingData, tasks: usize) -> Posterior {
     FittedModel::new(
         spec(Objective::MarginalLikelihood),
         data,
-        ModelHyperparameters::Shared(hyper(tasks, dim)),
+        ModelHyperparameters::Shared(bench_hyperparameters(tasks, dim)),
     )
     .unwrap()
     .posterior_with(two_cores())

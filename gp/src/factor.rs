@@ -7,6 +7,7 @@
 //! * [`inverse`]: the kept `L⁻¹` of predictions of a few points, and its pending extension;
 //! * [`extend`]: the factor extended by new rows without refactoring.
 
+mod candidates;
 mod extend;
 mod inverse;
 mod lower;
@@ -297,16 +298,22 @@ impl FactoredGp {
     /// `K_on`: the cross covariance of the training rows and the row-major normalized points `x`
     /// of a task whose task-kernel row is `c`: `c[t_i] · σ_f² k_x(x_i, x*_j)`, `n × p`.
     fn cross(&self, c: &[f64], x: &[f64]) -> Mat<f64> {
+        self.cross_rows(c, x, 0..self.len())
+    }
+
+    /// The training rows `rows` of [`FactoredGp::cross`].
+    fn cross_rows(&self, c: &[f64], x: &[f64], rows: std::ops::Range<usize>) -> Mat<f64> {
         let dim = self.data.dim();
         let kernel = self.spec.kernel;
         let star = scale_inputs(kernel, &self.h.lengthscales, x, dim);
-        let tasks = self.data.tasks();
+        let tasks = &self.data.tasks()[rows.clone()];
         let sf2 = self.h.signal_variance;
-        let mut k = Mat::<f64>::zeros(self.len(), x.len() / dim);
+        let mut k = Mat::<f64>::zeros(rows.len(), x.len() / dim);
+        crate::kernel::input::clear_upper_registers();
         for j in 0..k.ncols() {
             let sj = &star[j * dim..(j + 1) * dim];
             let col = k.col_as_slice_mut(j);
-            for (i, (out, &t)) in col.iter_mut().zip(tasks).enumerate() {
+            for (i, (out, &t)) in (rows.start..).zip(col.iter_mut().zip(tasks)) {
                 let si = &self.scaled[i * dim..(i + 1) * dim];
                 *out = sf2 * c[t] * correlation(kernel, sq_dist(si, sj));
             }

@@ -13,6 +13,8 @@
 //!   conditions on appended rows.
 //! * [`Parallelism`], [`InverseSplit`] and [`HelperThread`]: the threads the caller lends to the
 //!   dense work of fitting and factoring, and to a prediction of a few points.
+//! * [`suggest`] picks which inputs to measure next for a task, from each output's
+//!   [`CandidatePosterior`].
 //! * [`nll`] and [`rmse`] score held-out rows.
 //!
 //! Units: a [`FittedModel`] stores rows and hyperparameters in original units and the
@@ -38,6 +40,7 @@ mod optimize;
 mod parallelism;
 mod predict;
 pub mod spec;
+mod suggest;
 #[cfg(feature = "testkit")]
 pub mod testkit;
 mod training_data;
@@ -56,5 +59,8 @@ pub use predict::{Posterior, PredictOptions, Prediction, TaskId};
 pub use spec::{
     DataKernel, FitOptions, FreeFormParametrization, ModelKind, ModelSpec, NoiseModel, Objective,
     TaskSimilarity,
+};
+pub use suggest::{
+    CandidatePosterior, Criterion, Pick, Standing, SuggestTask, Suggestion, suggest,
 };
 pub use training_data::TrainingData;

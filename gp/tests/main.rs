@@ -13,4 +13,5 @@ mod fit;
 mod kronecker;
 mod optimize;
 mod predict;
+mod suggest;
 mod tasks;

@@ -2,7 +2,7 @@
 //! which write, the open paths, and the refusal to expose an unauthenticated server.
 //!
 //! A request needs `write` when it changes something (POST, PUT, PATCH, DELETE), except the POSTs
-//! that only compute an answer (`predict`, `evaluate`, OIP `infer`), which need `read` like every
+//! that only compute an answer (`predict`, `evaluate`, `suggest`, OIP `infer`), which need `read` like every
 //! GET. `writes` checks only the requests that need `write`; `required` checks every request
 //! outside the open paths. 401 (with `WWW-Authenticate: Bearer`) answers a missing, unknown or
 //! revoked token; 403 a token without the scope; as problem+json, or `{"error": ...}` under `/v2`.
@@ -105,9 +105,10 @@ pub fn is_open(open: &[String], path: &str) -> bool {
 }
 
 /// The route templates of POSTs that only read: they compute an answer and store nothing.
-pub const READ_POSTS: [&str; 3] = [
+pub const READ_POSTS: [&str; 4] = [
     "/v1/models/{id}/predict",
     "/v1/models/{id}/evaluate",
+    "/v1/models/{id}/suggest",
     "/v2/models/{id}/infer",
 ];
 

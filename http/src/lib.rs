@@ -48,7 +48,7 @@ pub struct HttpSettings {
     pub timeout: Duration,
     /// Who may do what.
     pub auth: AuthSettings,
-    /// Predictions (predict, evaluate, OIP infer) admitted at once; more are shed with a 503.
+    /// Predictions (predict, evaluate, suggest, OIP infer) admitted at once; more are shed with a 503.
     pub max_concurrent_predictions: usize,
     /// The `Retry-After` of a shed prediction, in seconds.
     pub retry_after_secs: u64,

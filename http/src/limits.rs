@@ -23,9 +23,10 @@ use tokio::sync::Semaphore;
 use super::error::answer;
 
 /// The routes the prediction concurrency limit covers.
-const PREDICTION_ROUTES: [&str; 3] = [
+const PREDICTION_ROUTES: [&str; 4] = [
     "/v1/models/{id}/predict",
     "/v1/models/{id}/evaluate",
+    "/v1/models/{id}/suggest",
     "/v2/models/{id}/infer",
 ];
 

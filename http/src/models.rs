@@ -1,4 +1,4 @@
-//! `/v1/models`: training, status, prediction, adaptation, evaluation.
+//! `/v1/models`: training, status, prediction, adaptation, evaluation, suggestions.
 
 use axum::Extension;
 use axum::extract::State;
@@ -11,7 +11,8 @@ use mtgp_core::models::views::{ModelList, ModelTasks, ModelView};
 use mtgp_core::predict::views::{
     EvaluateRequest, EvaluateResponse, PredictRequest, PredictResponse,
 };
-use mtgp_core::{Adapter, Models, Predictor};
+use mtgp_core::suggest::views::{SuggestRequest, SuggestResponse};
+use mtgp_core::{Adapter, Models, Predictor, Suggester};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -29,6 +30,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(predict))
         .routes(routes!(adapt))
         .routes(routes!(evaluate))
+        .routes(routes!(suggest))
 }
 
 /// Queue a model for training: one MTGP per output.
@@ -149,4 +151,20 @@ async fn evaluate(
     Json(req): Json<EvaluateRequest>,
 ) -> ApiResult<axum::Json<EvaluateResponse>> {
     Ok(axum::Json(s.evaluate(&id, req).await?))
+}
+
+/// Which inputs to measure next for a task, in order, each with the criterion once it is measured:
+/// greedy on the task's posterior over the candidates (given, or a grid over bounds). For a new
+/// task, give the rows measured so far as `observations`: the model adapted to them (not stored).
+#[utoipa::path(post, path = "/v1/models/{id}/suggest", tag = "models", request_body = SuggestRequest,
+    params(("id" = String, Path, description = "Model id")),
+    responses((status = 200, description = "the inputs to measure, in order, with the criterion before and after each", body = SuggestResponse), (status = 400, description = "the body does not parse", body = Problem), (status = 404, description = "no model has that id", body = Problem),
+        (status = 409, description = "the model is not ready, or its dataset was deleted (with observations)", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
+        (status = 422, body = Problem, description = "invalid: the task, count, candidates, bounds, grid, outputs or observations (the field is named)"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
+async fn suggest(
+    State(s): State<Suggester>,
+    Path(id): Path<String>,
+    Json(req): Json<SuggestRequest>,
+) -> ApiResult<axum::Json<SuggestResponse>> {
+    Ok(axum::Json(s.suggest(&id, req).await?))
 }

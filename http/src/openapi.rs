@@ -24,7 +24,7 @@ use super::error::{OipErrorBody, Problem};
     components(schemas(Problem, FieldError, OipErrorBody)),
     tags(
         (name = "datasets", description = "Datasets, tasks (loads) and observations"),
-        (name = "models", description = "Training, prediction, adaptation, evaluation"),
+        (name = "models", description = "Training, prediction, adaptation, evaluation, suggestions"),
         (name = "oip", description = "Open Inference Protocol (KServe V2) view"),
         (name = "health", description = "Liveness, readiness, metrics"),
         (name = "dashboard", description = "The dashboard page, SVG plots of a model, its progress events")
@@ -88,6 +88,7 @@ fn state_rules(v: &mut serde_json::Value) {
         ("AdaptRequest", "task"),
         ("PredictRequest", "task"),
         ("EvaluateRequest", "task"),
+        ("SuggestRequest", "task"),
     ] {
         set(schema, property, name.clone());
     }
@@ -98,6 +99,18 @@ fn state_rules(v: &mut serde_json::Value) {
             serde_json::json!({"minItems": 1, "uniqueItems": true, "items": name.clone()}),
         );
     }
+    set("SuggestRequest", "count", serde_json::json!({"minimum": 1}));
+    set("SuggestRequest", "grid", serde_json::json!({"minimum": 1}));
+    set(
+        "SuggestRequest",
+        "candidates",
+        serde_json::json!({"minItems": 1}),
+    );
+    set(
+        "SuggestRequest",
+        "outputs",
+        serde_json::json!({"minItems": 1, "uniqueItems": true}),
+    );
     set(
         "ModelConfig",
         "dataset",

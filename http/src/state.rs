@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use axum::extract::FromRef;
 use metrics_exporter_prometheus::PrometheusHandle;
-use mtgp_core::{Adapter, Core, Datasets, Health, Models, Plots, Predictor};
+use mtgp_core::{Adapter, Core, Datasets, Health, Models, Plots, Predictor, Suggester};
 
 /// The router's state. Every request's handler gets its own copy, so it is one shared pointer:
 /// a copy of the services themselves would be dozens of reference counts touched from both cores
@@ -39,6 +39,7 @@ from_core!(Datasets, datasets);
 from_core!(Models, models);
 from_core!(Predictor, predictor);
 from_core!(Adapter, adapter);
+from_core!(Suggester, suggester);
 from_core!(Health, health);
 from_core!(Plots, plots);
 

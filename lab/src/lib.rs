@@ -1,11 +1,13 @@
 //! The laboratory of mtgp: a seeded simulator of the compliant pneumatic trunk ([`sim`], behind
 //! `mtgp simulate`) and the thesis's evaluation protocol run offline on it ([`experiment`], behind
-//! `mtgp experiment`) — M. M. Smyk, *Learning Generalizable Models for Compliant Robots*,
+//! `mtgp experiment`), and which rows of a new load to measure ([`collection`], behind
+//! `mtgp collection`) — M. M. Smyk, *Learning Generalizable Models for Compliant Robots*,
 //! Bachelor's thesis, TU Darmstadt, 2014.
 //!
 //! Plain settings in, files out: the command line that fills the settings lives in the `mtgp`
 //! binary.
 
+pub mod collection;
 pub mod experiment;
 pub mod sim;
 

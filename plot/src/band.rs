@@ -47,6 +47,9 @@ pub struct BandSeries {
     pub train_y: Vec<f64>,
     /// Marks the task a model was adapted to: its training rows are drawn larger, ringed in black.
     pub new_task: bool,
+    /// Values of the chosen input suggested to measure next for this task, in order: drawn on
+    /// its mean as white dots ringed in black, numbered from 1.
+    pub suggested_x: Vec<f64>,
     /// The palette entry to draw in; `None` takes the series' position. Passing the task's index
     /// in the model keeps a task's colour the same in every plot, whichever tasks are drawn.
     pub palette_index: Option<usize>,
@@ -187,6 +190,34 @@ fn draw(
             chart.draw_series(
                 points.map(|p| Circle::new(p, TRAIN_RADIUS, colour.mix(0.85).filled())),
             )?;
+        }
+    }
+    for s in &plot.series {
+        for (k, &x) in s.suggested_x.iter().enumerate() {
+            // On the grid's value nearest to it (a suggestion's candidates are the grid).
+            let Some(at) = (0..plot.grid.len()).min_by(|&a, &b| {
+                (plot.grid[a] - x)
+                    .abs()
+                    .total_cmp(&(plot.grid[b] - x).abs())
+            }) else {
+                continue;
+            };
+            let p = onto((x, s.mean[at]));
+            if !(x_lo..=x_hi).contains(&x) {
+                continue;
+            }
+            chart.draw_series([
+                Circle::new(p, NEW_TASK_RADIUS + 1, WHITE.filled()),
+                Circle::new(p, NEW_TASK_RADIUS + 1, BLACK.stroke_width(2)),
+            ])?;
+            chart.draw_series(std::iter::once(
+                EmptyElement::at(p)
+                    + Text::new(
+                        format!("{}", k + 1),
+                        (NEW_TASK_RADIUS + 3, -(2 * NEW_TASK_RADIUS + 6)),
+                        ("sans-serif", 13).into_font().color(&BLACK),
+                    ),
+            ))?;
         }
     }
     chart::frame(&mut chart, (ranges.x, ranges.y))

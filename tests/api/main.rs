@@ -18,4 +18,5 @@ mod numerics;
 mod openapi;
 mod recovery;
 mod spawned;
+mod suggest;
 mod warm;

@@ -34,6 +34,33 @@ impl<'a> RowColumns<'a> {
     }
 }
 
+/// Reads every row of `observations` with [`read_values`] (fields `observations[i].values`): the
+/// rows, or a 422 with the first 20 problems of all of them.
+pub fn read_rows(
+    observations: &[crate::datasets::views::ValuesIn],
+    columns: &RowColumns<'_>,
+    mut errors: Vec<FieldError>,
+) -> CoreResult<Vec<Vec<f64>>> {
+    let rows: Vec<Vec<f64>> = observations
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            read_values(
+                &format!("observations[{i}].values"),
+                &o.values,
+                columns,
+                &mut errors,
+            )
+        })
+        .collect();
+    if errors.is_empty() {
+        Ok(rows)
+    } else {
+        errors.truncate(20);
+        Err(CoreError::Invalid(errors))
+    }
+}
+
 /// Reads one value per name of `columns.required` from `values`: every one present, a finite
 /// number; keys of `columns.ignored` are skipped, any other key is a problem. Problems are pushed
 /// to `errors` under `field.<column>`.

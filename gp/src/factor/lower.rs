@@ -37,6 +37,19 @@ struct Border {
     l22: Mat<f64>,
 }
 
+/// `F⁻¹ K` of a grid's chain ([`LowerFactor::solve_cross`]): the grid's rows `(b, i)` are
+/// `g[i, b] · w[i, ·]`, the rows after them the blocks of `rest` in order, so that
+/// `(F⁻¹ K)ᵀ(F⁻¹ K) = wᵀ diag(Σ_b g[·, b]²) w + Σ_r rᵀ r`.
+#[derive(Debug)]
+pub(crate) struct SolvedCross {
+    /// `U_xᵀ kx`, `n_x × N`.
+    pub w: Mat<f64>,
+    /// `(Vᵀ c_g)_b / √H[i, b]`, `n_x × M`.
+    pub g: Mat<f64>,
+    /// `N` columns of each border's rows, root first.
+    pub rest: Vec<Mat<f64>>,
+}
+
 /// A factor `F` with `F Fᵀ = K`: lower-triangular (dense or bordered), or a grid block's
 /// eigenbasis factor and its borders (see the module docs).
 #[derive(Debug)]
@@ -224,6 +237,96 @@ impl LowerFactor {
             }
             None => solve_upper_triangular_in_place(self.dense().transpose(), b, Par::Seq),
         }
+    }
+
+    /// `(n_x, M)` of a grid's chain's root: its first `n_x · M` rows are the grid's.
+    pub fn grid_shape(&self) -> Option<(usize, usize)> {
+        if let Some(grid) = &self.grid {
+            return Some((grid.points(), grid.tasks()));
+        }
+        if self.triangular {
+            return None;
+        }
+        self.border()?.parent.grid_shape()
+    }
+
+    /// `F⁻¹ K` of a grid's chain without forming the grid's `n_x · M` rows of it (docs/design.md
+    /// §1.11), for `K` whose grid rows are `vec(kx_j c_gᵀ)` in column `j`: `kx` (`n_x × N`) the
+    /// input correlations of the grid's vectors and the `N` columns, `cg` the grid tasks' scaled
+    /// task-kernel entries; `rest` (`(n − n_x M) × N`) holds the rows after the grid. `None` for a
+    /// triangular factor.
+    pub fn solve_cross(
+        &self,
+        kx: MatRef<'_, f64>,
+        cg: &[f64],
+        rest: MatRef<'_, f64>,
+        par: Par,
+    ) -> Option<SolvedCross> {
+        if let Some(grid) = &self.grid {
+            // F⁻¹ vec(kx_j c_gᵀ) = vec((U_xᵀ kx_j)(Vᵀ c_g)ᵀ ⊘ √H).
+            let mut w = Mat::<f64>::zeros(grid.points(), kx.ncols());
+            matmul(
+                w.as_mut(),
+                Accum::Replace,
+                grid.ux.transpose(),
+                kx,
+                1.0,
+                par,
+            );
+            let z: Vec<f64> = (0..grid.tasks())
+                .map(|b| (0..grid.tasks()).map(|a| grid.v[(a, b)] * cg[a]).sum())
+                .collect();
+            let g = Mat::from_fn(grid.points(), grid.tasks(), |k, b| {
+                z[b] / grid.h(k, b).sqrt()
+            });
+            return Some(SolvedCross {
+                w,
+                g,
+                rest: Vec::new(),
+            });
+        }
+        if self.triangular {
+            return None;
+        }
+        let border = self.border()?;
+        let k = border.l22.nrows();
+        let above = rest.nrows() - k;
+        let mut solved = border
+            .parent
+            .solve_cross(kx, cg, rest.subrows(0, above), par)?;
+        // [F₁₁ 0; Vᵀ L₂₂]⁻¹: the new rows are L₂₂⁻¹ (K₂ − Vᵀ F₁₁⁻¹ K₁).
+        let mut bottom = rest.subrows(above, k).to_owned();
+        let (nx, m) = (solved.g.nrows(), solved.g.ncols());
+        let v = &border.v;
+        // Vᵀ of the grid's rows `(b, i) ↦ g[i, b] w[i, ·]` is Yᵀ w with Y[i, l] = Σ_b V[(b, i), l] g[i, b].
+        let y = Mat::from_fn(nx, k, |i, l| {
+            (0..m)
+                .map(|b| v[(b * nx + i, l)] * solved.g[(i, b)])
+                .sum::<f64>()
+        });
+        matmul(
+            bottom.as_mut(),
+            Accum::Add,
+            y.transpose(),
+            solved.w.as_ref(),
+            -1.0,
+            par,
+        );
+        let mut offset = nx * m;
+        for z in &solved.rest {
+            matmul(
+                bottom.as_mut(),
+                Accum::Add,
+                v.subrows(offset, z.nrows()).transpose(),
+                z.as_ref(),
+                -1.0,
+                par,
+            );
+            offset += z.nrows();
+        }
+        solve_lower_triangular_in_place(border.l22.as_ref(), bottom.as_mut(), par);
+        solved.rest.push(bottom);
+        Some(solved)
     }
 
     /// `K⁻¹ b = L⁻ᵀ L⁻¹ b`.

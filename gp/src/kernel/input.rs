@@ -122,8 +122,28 @@ pub fn gram_lower_into(
     }
 }
 
+/// Clears the upper halves of the 256-bit vector registers before a loop of kernel values.
+///
+/// faer's AVX kernels can return with those halves in use. The loops of this crate are compiled
+/// for plain SSE2 and call the C library's `exp` (AVX-encoded): with the halves in use, measured
+/// on this project's machines, every `exp` of a loop then costs about ten times as much (a
+/// 1,000 × 1,000 correlation matrix 160 ms instead of 17 ms; docs/performance.md). One
+/// `vzeroupper` before the loop avoids it; without AVX there is nothing to clear.
+#[inline]
+pub fn clear_upper_registers() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX (checked above). `vzeroupper` zeroes the upper halves of
+        // the ymm registers, which hold no value across this call: the call is not inlined into
+        // code compiled without AVX, and the calling convention treats those registers as
+        // clobbered by any call.
+        unsafe { std::arch::x86_64::_mm256_zeroupper() }
+    }
+}
+
 /// Fills columns `first..first + block.ncols()` of the lower triangle.
 fn fill_gram(mut block: MatMut<'_, f64>, first: usize, kernel: DataKernel, s: &[f64], dim: usize) {
+    clear_upper_registers();
     let n = block.nrows();
     for c in 0..block.ncols() {
         let j = first + c;
@@ -143,6 +163,7 @@ fn fill_gram(mut block: MatMut<'_, f64>, first: usize, kernel: DataKernel, s: &[
 
 /// Unit-variance cross correlation of scaled point sets `a` (`p × dim`) and `b` (`q × dim`).
 pub fn cross(kernel: DataKernel, a: &[f64], b: &[f64], dim: usize) -> Mat<f64> {
+    clear_upper_registers();
     let (p, q) = (a.len() / dim, b.len() / dim);
     Mat::from_fn(p, q, |i, j| {
         correlation(

@@ -50,6 +50,7 @@ impl Rows<'_> {
     /// eigendecomposition that does not converge, a Schur complement that is not positive
     /// definite), for the dense path to take over.
     pub fn factor(&self, par: Par) -> Option<Blocks> {
+        crate::kernel::input::clear_upper_registers();
         let Rows {
             grid,
             s,

@@ -128,6 +128,7 @@ pub(super) fn contract_rectangular(
 
 /// The contractions over columns `cols` of the lower triangle.
 fn contract_columns(x: &Inputs<'_>, cols: std::ops::Range<usize>) -> Contraction {
+    crate::kernel::input::clear_upper_registers();
     let (n, m, dim) = (x.tasks.len(), x.kt.nrows(), x.dim);
     let sf2 = x.signal_variance;
     let mut t_acc = Mat::<f64>::zeros(m, m);

@@ -265,6 +265,22 @@ pub fn loads<R: Uniform>(
     )
 }
 
+/// The benchmarks' hyperparameters: unit signal, length scale 0.8, noise 1e-3, task features
+/// spread along a line.
+pub fn bench_hyperparameters(tasks: usize, dim: usize) -> Hyperparameters {
+    Hyperparameters {
+        signal_variance: 1.0,
+        lengthscales: vec![0.8; dim],
+        noise_variance: 1e-3,
+        task_features: Some(
+            (0..tasks)
+                .map(|p| vec![0.4 * p as f64, 0.1 * p as f64])
+                .collect(),
+        ),
+        ..Hyperparameters::default()
+    }
+}
+
 /// The benchmarks' data: [`loads`] from a fixed [`Lcg`], noise `0.05·(u − ½)`.
 pub fn bench_data(tasks: usize, rows: usize, dim: usize) -> TrainingData {
     let rows = loads(&mut Lcg(7), (tasks, rows, dim), |rng| {

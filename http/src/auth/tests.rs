@@ -24,6 +24,7 @@ fn posts_that_only_compute_are_reads() {
         (Method::HEAD, "/v1/models", Scope::Read),
         (Method::POST, "/v1/models/{id}/predict", Scope::Read),
         (Method::POST, "/v1/models/{id}/evaluate", Scope::Read),
+        (Method::POST, "/v1/models/{id}/suggest", Scope::Read),
         (Method::POST, "/v2/models/{id}/infer", Scope::Read),
         (Method::POST, "/v1/models/{id}/adapt", Scope::Write),
         (Method::POST, "/v1/models/{id}/cancel", Scope::Write),

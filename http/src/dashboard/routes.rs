@@ -61,6 +61,7 @@ async fn dashboard() -> Html<&'static str> {
         ("from" = Option<f64>, Query, description = "Start of the x range (default: the training minimum)"),
         ("to" = Option<f64>, Query, description = "End of the x range (default: the training maximum)"),
         ("include_noise" = Option<bool>, Query, description = "Band from the noisy variance (default false)"),
+        ("suggest" = Option<usize>, Query, description = "Mark this many inputs, 0–20, to measure next for each drawn task the model was adapted to: the grid's points `POST /v1/models/{id}/suggest` picks for it, numbered in order (default 0)", minimum = 0, maximum = 20),
         ("width" = Option<u32>, Query, description = "Pixels, 200–4000 (default 640)", minimum = 200, maximum = 4000),
         ("height" = Option<u32>, Query, description = "Pixels, 150–4000 (default 400)", minimum = 150, maximum = 4000),
     ),

@@ -76,5 +76,15 @@ pub(super) fn legend_entries(plot: &BandPlot, truths: &[TrueCurve]) -> Vec<Legen
             },
         });
     }
+    if plot.series.iter().any(|s| !s.suggested_x.is_empty()) {
+        entries.push(LegendEntry {
+            label: "suggested next, in order".to_string(),
+            glyph: Glyph::Marker {
+                colour: WHITE,
+                radius: NEW_TASK_RADIUS + 1,
+                ring: true,
+            },
+        });
+    }
     entries
 }

@@ -29,6 +29,7 @@ fn two_tasks(n: usize) -> BandPlot {
                 train_x: vec![0.5, 1.5, 2.5],
                 train_y: vec![0.5f64.sin(), 1.5f64.sin(), 2.5f64.sin()],
                 new_task: false,
+                suggested_x: Vec::new(),
                 palette_index: None,
             },
             BandSeries {
@@ -39,6 +40,7 @@ fn two_tasks(n: usize) -> BandPlot {
                 train_x: vec![1.0, 2.0],
                 train_y: vec![1.3, 1.4],
                 new_task: true,
+                suggested_x: Vec::new(),
                 palette_index: None,
             },
         ],
@@ -404,5 +406,51 @@ fn an_axis_of_the_true_functions_keeps_a_wide_band_on_the_frame() {
             expected: 40,
             got: 39
         })
+    );
+}
+
+#[test]
+fn suggested_inputs_are_numbered_dots_on_the_mean() {
+    let grid = linspace(0.0, 10.0, 11);
+    let plot = BandPlot {
+        title: "suggested".to_string(),
+        x_label: "x".to_string(),
+        y_label: "y".to_string(),
+        series: vec![BandSeries {
+            task: "t".to_string(),
+            mean: grid.iter().map(|x| x / 10.0).collect(),
+            variance: vec![0.0; 11],
+            suggested_x: vec![7.0, 2.0],
+            ..Default::default()
+        }],
+        grid,
+        size: PlotSize::default(),
+    };
+    let svg = band_svg(&plot).unwrap();
+    let doc = parse(&svg);
+    let (fx, fy, fw, fh) = frame(&doc);
+    let (x_range, y_range) = ((0.0, 10.0), (-0.05, 1.05));
+    let dots: Vec<(f64, f64)> = elements(&doc, "circle")
+        .iter()
+        .filter(|c| num(c, "cx") <= fx + fw && num(c, "r") == (NEW_TASK_RADIUS + 1) as f64)
+        .filter(|c| c.attribute("stroke") == Some("#000000"))
+        .map(|c| (num(c, "cx"), num(c, "cy")))
+        .collect();
+    assert_eq!(dots.len(), 2, "{svg}");
+    for (&(px, py), x) in dots.iter().zip([7.0, 2.0]) {
+        let (ex, ey) = (
+            to_pixel(x, x_range, fx, fw),
+            to_pixel(x / 10.0, y_range, fy + fh, -fh),
+        );
+        assert!(
+            (px - ex).abs() <= 1.0 && (py - ey).abs() <= 1.0,
+            "{px},{py} vs {ex},{ey}"
+        );
+    }
+    let labels = texts(&doc);
+    assert!(labels.contains(&"1".to_string()) && labels.contains(&"2".to_string()));
+    assert!(
+        labels.iter().any(|l| l == "suggested next, in order"),
+        "{labels:?}"
     );
 }

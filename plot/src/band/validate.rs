@@ -57,6 +57,7 @@ fn validate_series(plot: &BandPlot) -> Result<(f64, f64), PlotError> {
         check_len(&field("train_y"), s.train_x.len(), s.train_y.len())?;
         check_finite(&field("train_x"), &s.train_x)?;
         check_finite(&field("train_y"), &s.train_y)?;
+        check_finite(&field("suggested_x"), &s.suggested_x)?;
     }
     Ok((plot.grid[0], plot.grid[n - 1]))
 }

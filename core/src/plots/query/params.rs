@@ -19,6 +19,9 @@ pub struct PlotQuery {
     pub size: PlotSize,
 }
 
+/// Most inputs a band plot marks as the ones to measure next.
+pub const MAX_SUGGESTED: usize = 20;
+
 /// The parameters of `band.svg`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BandQuery {
@@ -38,6 +41,9 @@ pub struct BandQuery {
     pub to: Option<f64>,
     /// `include_noise`: the band uses the noisy variance instead of the latent one.
     pub include_noise: bool,
+    /// `suggest`: how many inputs to mark as the ones to measure next for each drawn task the
+    /// model was adapted to (0: none).
+    pub suggest: usize,
 }
 
 impl PlotQuery {
@@ -106,6 +112,19 @@ impl BandQuery {
                 ));
             }
         }
+        let suggest = match single(pairs, "suggest")? {
+            None => 0,
+            Some(v) => {
+                let n: usize = v
+                    .trim()
+                    .parse()
+                    .map_err(|_| bad("suggest", format!("{v:?} is not a whole number")))?;
+                if n > MAX_SUGGESTED {
+                    return Err(bad("suggest", format!("{n} is above {MAX_SUGGESTED}")));
+                }
+                n
+            }
+        };
         let include_noise = match single(pairs, "include_noise")?.map(str::trim) {
             None | Some("false") | Some("0") => false,
             Some("true") | Some("1") => true,
@@ -125,6 +144,7 @@ impl BandQuery {
             from,
             to,
             include_noise,
+            suggest,
         })
     }
 }

@@ -61,6 +61,13 @@ fn absent_parameters_take_the_documented_defaults() {
         (100, None, None, false)
     );
     assert!(band("fixed=").unwrap().fixed.is_empty());
+    assert_eq!(
+        (
+            band("").unwrap().suggest,
+            band("suggest=5").unwrap().suggest
+        ),
+        (0, 5)
+    );
 }
 
 #[test]
@@ -81,6 +88,8 @@ fn bad_parameters_name_their_field() {
         ("height=4001", "height"),
         ("width=-5", "width"),
         ("include_noise=maybe", "include_noise"),
+        ("suggest=21", "suggest"),
+        ("suggest=-1", "suggest"),
         ("output=c4&output=c5", "output"),
         ("input=p1&input=p2", "input"),
         ("task=", "task"),

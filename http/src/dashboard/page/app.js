@@ -124,8 +124,8 @@ function plotUrl(id, kind, params) {
 }
 
 /** The band plot URL for one output, zero or more tasks (none: all), one input on the x axis. */
-function bandUrl(id, { output, tasks, input, fixed, grid }) {
-  return plotUrl(id, 'band', { output, task: tasks, input, fixed: formatFixed(fixed), grid });
+function bandUrl(id, { output, tasks, input, fixed, grid, suggest }) {
+  return plotUrl(id, 'band', { output, task: tasks, input, fixed: formatFixed(fixed), grid, suggest });
 }
 
 /** Route of a location hash: {view: 'overview'} or {view: 'model', id}. */

@@ -4,6 +4,8 @@
 
 const FINAL = ['ready', 'failed', 'cancelled'];
 const page = { id: null, model: null, tasks: null, drawn: false };
+/** Inputs marked to measure next on an adapted model's new task (the band plot's `suggest`). */
+const SUGGESTED_POINTS = 5;
 
 function resetModelView(id) {
   Object.assign(page, { id, model: null, tasks: null, drawn: false });
@@ -101,8 +103,10 @@ async function drawPlots() {
   const fixedText = formatFixed(fixed);
   document.getElementById('plots-note').textContent =
     `${output} over ${input}` + (fixedText ? `, with ${fixedText.replaceAll(':', ' = ').replaceAll(',', ', ')}` : ', other inputs at their training mean') + '; band = mean ± 2σ';
+  // An adapted model marks on its new task's curve the inputs to measure next.
+  const suggest = parentId(page.model) ? SUGGESTED_POINTS : undefined;
   const band = (tasks, caption, key) => figure('band-plot', { output, task: key, input },
-    caption, bandUrl(page.id, { output, tasks, input, fixed, grid }));
+    caption, bandUrl(page.id, { output, tasks, input, fixed, grid, suggest }));
   document.getElementById('band-plots').replaceChildren(
     band([], `${output}: all tasks`, '*'),
     ...names.map((t) => band([t], `${output}: task ${t}`, t)));

@@ -148,6 +148,7 @@ const out = (v) => console.log(JSON.stringify(v));
 out(bandUrl('m 1', { output: 'c4', tasks: ['430g', 'a&b'], input: 'p1',
                      fixed: { p2: 1.5, p3: '-0.25', p4: '', p5: 'x' }, grid: '100' }));
 out(bandUrl('m1', { output: 'c4', tasks: [], input: 'p1', fixed: {}, grid: 50 }));
+out(bandUrl('m1', { output: 'c4', tasks: ['430g'], input: 'p1', fixed: {}, grid: 50, suggest: 5 }));
 out(plotUrl('m1', 'features', { output: 'c4' }));
 out(formatFixed({ p2: '1.5', p3: 2 }));
 out(route('#/models/abc%20d'));
@@ -177,6 +178,7 @@ out(taskNames({ tasks: ['x', 'y'] }, 'c4'));
     let expected: Vec<serde_json::Value> = vec![
         "/v1/models/m%201/plots/band.svg?output=c4&task=430g&task=a%26b&input=p1&fixed=p2%3A1.5%2Cp3%3A-0.25&grid=100".into(),
         "/v1/models/m1/plots/band.svg?output=c4&input=p1&grid=50".into(),
+        "/v1/models/m1/plots/band.svg?output=c4&task=430g&input=p1&grid=50&suggest=5".into(),
         "/v1/models/m1/plots/features.svg?output=c4".into(),
         "p2:1.5,p3:2".into(),
         serde_json::json!({ "view": "model", "id": "abc d" }),

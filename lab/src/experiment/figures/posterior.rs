@@ -167,6 +167,7 @@ pub(super) fn posterior_figure(
             train_x: view.training.iter().map(|p| p.0).collect(),
             train_y: view.training.iter().map(|p| p.1).collect(),
             new_task: true,
+            suggested_x: Vec::new(),
             palette_index: Some(palette_index(problem, new_index)),
         };
         let truths = std::iter::once(new_index)

@@ -1,0 +1,272 @@
+//! Which points to measure next for a task (docs/design.md §1.11): greedy selection among
+//! candidate inputs on the task's posterior, each step an exact rank-one update.
+//!
+//! A measurement at candidate `j` with noise variance `σ²` changes the latent covariance of every
+//! output at the candidates by `S ← S − S_{·j} S_{j·} / (S_jj + σ²)`, whatever value it measures:
+//! which points to pick needs no outputs. Outputs are compared in their normalized units (each
+//! output's variance divided by the variance of its training outputs), so that cables in metres
+//! and pressures in bar weigh alike; with `normalize: false` those are the raw units.
+//!
+//! * `integrated_variance`: the mean latent variance over the candidates, summed over outputs;
+//!   each step picks the candidate that lowers it most, `Σ_o ‖S_o e_j‖² / (S_o,jj + σ_o²)`.
+//! * `max_variance`: the largest such variance; each step picks the candidate where it is largest.
+//!
+//! A candidate is picked at most once.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat};
+
+use crate::error::GpError;
+use crate::parallelism::Parallelism;
+use crate::predict::{Posterior, TaskId, unseen_task_row};
+use crate::spec::{ModelKind, TaskSimilarity};
+
+/// What a suggestion lowers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Criterion {
+    /// The mean latent variance over the candidates.
+    #[default]
+    IntegratedVariance,
+    /// The largest latent variance over the candidates.
+    MaxVariance,
+}
+
+/// The task a suggestion is for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SuggestTask<'a> {
+    /// One of the posterior's tasks.
+    Known(TaskId),
+    /// A task without rows, by its attributes (`descriptors` models), as
+    /// [`Posterior::predict_attributes`] predicts it.
+    Unseen(&'a [f64]),
+}
+
+/// One output's posterior of the task over the candidates.
+#[derive(Debug, Clone)]
+pub struct CandidatePosterior {
+    /// Latent covariance, normalized units, `N × N`.
+    covariance: Mat<f64>,
+    /// The task's noise variance, normalized units.
+    noise: f64,
+    /// Normalized variance to original units.
+    scale: f64,
+}
+
+impl CandidatePosterior {
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.covariance.nrows()
+    }
+
+    /// Whether there are no candidates.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The latent covariance at the candidates, normalized units.
+    pub fn covariance(&self) -> faer::MatRef<'_, f64> {
+        self.covariance.as_ref()
+    }
+
+    /// The task's noise variance, normalized units.
+    pub fn noise(&self) -> f64 {
+        self.noise
+    }
+
+    /// The factor from normalized variances to the output's units.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+}
+
+/// The criterion and every output's variances over the candidates at one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Standing {
+    /// The criterion's value (normalized units, summed over outputs).
+    pub criterion: f64,
+    /// Per output, the mean latent variance over the candidates (original units).
+    pub mean_variance: Vec<f64>,
+    /// Per output, the largest latent variance over the candidates (original units).
+    pub max_variance: Vec<f64>,
+}
+
+/// One chosen candidate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pick {
+    /// Its index among the candidates.
+    pub candidate: usize,
+    /// The standing once it is measured (and every pick before it).
+    pub after: Standing,
+}
+
+/// The chosen candidates in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Suggestion {
+    /// The standing before any pick.
+    pub before: Standing,
+    /// The picks, in the order to measure them.
+    pub picks: Vec<Pick>,
+}
+
+impl Posterior {
+    /// The task's latent posterior at the row-major `candidates`, for [`suggest`]. The products of
+    /// `N²` size run on `parallelism`'s threads (a caller with several outputs may rather run the
+    /// outputs side by side).
+    ///
+    /// Errors: those of [`Posterior::predict`] and [`Posterior::predict_attributes`].
+    pub fn candidate_posterior(
+        &self,
+        task: SuggestTask<'_>,
+        candidates: &[f64],
+        parallelism: Parallelism,
+    ) -> Result<CandidatePosterior, GpError> {
+        let x = self.normalized_inputs(candidates)?;
+        let n = x.len() / self.model().data().dim().max(1);
+        let (gp, c, c_self, noise) = match task {
+            SuggestTask::Known(t) => {
+                let (part, local) = self.locate(t);
+                let gp = &self.parts()[part];
+                let (c, c_self) = gp.task_row(local);
+                (gp, c, c_self, gp.noise(local))
+            }
+            SuggestTask::Unseen(attributes) => {
+                let spec = self.model().spec();
+                if spec.kind != ModelKind::Multitask
+                    || !matches!(spec.task_similarity, TaskSimilarity::Descriptors { .. })
+                {
+                    return Err(GpError::InvalidSpec {
+                        field: "task_similarity".into(),
+                        message: "a task without rows needs a multitask descriptors model".into(),
+                    });
+                }
+                crate::training_data::check_finite("attributes", attributes)?;
+                let gp = &self.parts()[0];
+                let (c, c_self) = unseen_task_row(gp, attributes, None)?;
+                (gp, c, c_self, gp.h.noise_variance)
+            }
+        };
+        let covariance = gp.candidate_covariance(&c, c_self, &x, parallelism.for_rows(n));
+        Ok(CandidatePosterior {
+            covariance,
+            noise,
+            scale: self.model().normalization().variance_to_original(1.0),
+        })
+    }
+}
+
+/// Picks `count` of the candidates greedily on `criterion`, over every output of `outputs` (all
+/// of the same candidates); each step's `N²` update on `parallelism`'s threads.
+///
+/// Errors: no outputs, outputs of different candidates, `count` zero or above the candidates
+/// ([`GpError::InvalidSpec`]).
+pub fn suggest(
+    mut outputs: Vec<CandidatePosterior>,
+    count: usize,
+    criterion: Criterion,
+    parallelism: Parallelism,
+) -> Result<Suggestion, GpError> {
+    let invalid = |field: &str, message: String| GpError::InvalidSpec {
+        field: field.into(),
+        message,
+    };
+    let Some(n) = outputs.first().map(CandidatePosterior::len) else {
+        return Err(invalid("outputs", "at least one output".into()));
+    };
+    if outputs.iter().any(|o| o.len() != n) {
+        return Err(invalid(
+            "outputs",
+            "every output of the same candidates".into(),
+        ));
+    }
+    if count == 0 || count > n {
+        return Err(invalid(
+            "count",
+            format!("between 1 and the {n} candidates"),
+        ));
+    }
+    let before = standing(&outputs, criterion);
+    let mut taken = vec![false; n];
+    let mut picks = Vec::with_capacity(count);
+    // ‖S e_j‖² of every column, kept up to date by each step's pass (integrated variance only).
+    let mut norms: Vec<Vec<f64>> = match criterion {
+        Criterion::IntegratedVariance => outputs
+            .iter()
+            .map(|o| {
+                (0..n)
+                    .map(|j| o.covariance.col(j).squared_norm_l2())
+                    .collect()
+            })
+            .collect(),
+        Criterion::MaxVariance => Vec::new(),
+    };
+    let mut column = Mat::<f64>::zeros(n, 1);
+    let par = parallelism.for_rows(n);
+    for _ in 0..count {
+        let score = |j: usize| -> f64 {
+            outputs
+                .iter()
+                .enumerate()
+                .map(|(k, o)| {
+                    let s = o.covariance[(j, j)].max(0.0);
+                    match criterion {
+                        Criterion::MaxVariance => s,
+                        Criterion::IntegratedVariance => norms[k][j] / (s + o.noise),
+                    }
+                })
+                .sum()
+        };
+        let scores: Vec<f64> = (0..n).map(score).collect();
+        let j = (0..n)
+            .filter(|&j| !taken[j])
+            .max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a)))
+            .expect("count ≤ candidates leaves one untaken");
+        taken[j] = true;
+        for (k, o) in outputs.iter_mut().enumerate() {
+            let denominator = o.covariance[(j, j)] + o.noise;
+            column
+                .col_as_slice_mut(0)
+                .copy_from_slice(o.covariance.col_as_slice(j));
+            matmul(
+                o.covariance.as_mut(),
+                Accum::Add,
+                column.as_ref(),
+                column.transpose(),
+                -1.0 / denominator,
+                par,
+            );
+            if let Some(norms) = norms.get_mut(k) {
+                for (c, norm) in norms.iter_mut().enumerate() {
+                    *norm = o.covariance.col(c).squared_norm_l2();
+                }
+            }
+        }
+        picks.push(Pick {
+            candidate: j,
+            after: standing(&outputs, criterion),
+        });
+    }
+    Ok(Suggestion { before, picks })
+}
+
+fn standing(outputs: &[CandidatePosterior], criterion: Criterion) -> Standing {
+    let n = outputs[0].len();
+    let variance = |o: &CandidatePosterior, i: usize| o.covariance[(i, i)].max(0.0);
+    let summed: Vec<f64> = (0..n)
+        .map(|i| outputs.iter().map(|o| variance(o, i)).sum())
+        .collect();
+    let criterion = match criterion {
+        Criterion::IntegratedVariance => summed.iter().sum::<f64>() / n as f64,
+        Criterion::MaxVariance => summed.iter().copied().fold(0.0, f64::max),
+    };
+    Standing {
+        criterion,
+        mean_variance: outputs
+            .iter()
+            .map(|o| o.scale * (0..n).map(|i| variance(o, i)).sum::<f64>() / n as f64)
+            .collect(),
+        max_variance: outputs
+            .iter()
+            .map(|o| o.scale * (0..n).map(|i| variance(o, i)).fold(0.0, f64::max))
+            .collect(),
+    }
+}
