@@ -3,7 +3,8 @@
 # `mtgp experiment` for the `small` and `big` presets, forward and inverse, R = 10 draws per cell,
 # into docs/figures/<preset>-<direction>/ (results.csv, results.md, the SVG figures), then replaces
 # the tables of docs/experiments.md (between its `tables:begin` and `tables:end` markers) with the
-# four runs' results.md.
+# four runs' results.md; then the collection study (`mtgp collection`) on each preset with 5 and 1
+# previously seen tasks into docs/figures/<preset>-collection[-prev1]/.
 #
 # Optimizer budget per fit: `small` 3 restarts × at most 200 L-BFGS iterations, `big` 1 start × at
 # most 50 (docs/experiments.md says why). A stopped run carries on where it stopped (`--resume`):
@@ -30,6 +31,12 @@ for spec in "${RUNS[@]}"; do
   "$MTGP_BIN" experiment --preset "$preset" --direction "$direction" --repeats 10 --seed 0 \
     --restarts "$restarts" --max-iterations "$iterations" ${THREADS:+--threads "$THREADS"} \
     --resume --out "$OUT/$preset-$direction"
+done
+
+# Which rows of a new load to measure (docs/experiments.md): seconds each.
+for preset in small big trajectory; do
+  "$MTGP_BIN" collection --preset "$preset" --out "$OUT/$preset-collection"
+  "$MTGP_BIN" collection --preset "$preset" --prev 1 --out "$OUT/$preset-collection-prev1"
 done
 
 # Each run's results.md under a heading of its own, its headings two levels down.

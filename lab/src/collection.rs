@@ -4,8 +4,8 @@
 //! time), random rows of the new task's pool, or evenly spaced ones.
 //!
 //! The data, the new task (430 g), its validation rows and its pool are those of the thesis's
-//! protocol ([`crate::experiment::Problem`]); the model is fitted once on all rows of the five
-//! previously seen tasks (2-D task features, marginal likelihood: the service's default); every
+//! protocol ([`crate::experiment::Problem`]); the model is fitted once on all rows of the first
+//! previously seen tasks (five by default; 2-D task features, marginal likelihood); every
 //! number of rows of every strategy is an adaptation of that model to those rows
 //! (`Posterior::adapt`, its default options), scored on the validation rows. Draw `r` shuffles the
 //! pool with the protocol's own stream: random takes its first rows; suggestion starts from its
@@ -74,6 +74,8 @@ pub struct Settings {
     pub max_iterations: usize,
     /// The largest number of the new task's rows.
     pub max_rows: usize,
+    /// Previously seen tasks the model is fitted on, the first of the protocol's order (1 to 5).
+    pub previous: usize,
     /// Directory for `results.csv`, `results.md` and `collection.svg`.
     pub out: PathBuf,
 }
@@ -150,7 +152,7 @@ pub fn run(settings: &Settings) -> anyhow::Result<Vec<Score>> {
 
 /// The model of the five previously seen tasks (all their rows), factored.
 fn fit_previous(problem: &Problem, settings: &Settings) -> anyhow::Result<Posterior> {
-    let previous = problem.new_index();
+    let previous = settings.previous.clamp(1, problem.new_index());
     let (mut inputs, mut tasks, mut outputs) = (Vec::new(), Vec::new(), Vec::new());
     for t in 0..previous {
         let (x, y) = problem.task_rows(DIRECTION, t);

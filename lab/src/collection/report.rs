@@ -61,9 +61,10 @@ pub fn write_table(
     seconds: f64,
 ) -> anyhow::Result<()> {
     let mut out = format!(
-        "# Which rows of the new load to measure: `{}`\n\n{} draws, seed {}, the fit on the \
-         previously seen tasks {} restarts × {} iterations; {:.0} s.\n",
+        "# Which rows of the new load to measure: `{}`, {} previously seen tasks\n\n{} draws, seed \
+         {}, the fit on the previously seen tasks {} restarts × {} iterations; {:.0} s.\n",
         settings.preset.name(),
+        settings.previous,
         settings.repeats,
         settings.seed,
         settings.restarts,
@@ -117,8 +118,9 @@ pub fn write_figure(path: &Path, settings: &Settings, scores: &[Score]) -> anyho
     };
     let figure = ErrorLinesFigure {
         title: format!(
-            "{}: the new load's validation error against its rows, by how they are chosen",
-            settings.preset.name()
+            "{}, {} previously seen tasks: the new load's validation error against its rows",
+            settings.preset.name(),
+            settings.previous
         ),
         panels: vec![
             panel("RMSE (mm)", |s| 1000.0 * s.rmse, None),

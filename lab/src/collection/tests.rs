@@ -33,6 +33,7 @@ fn a_short_study_scores_every_strategy_and_writes_its_files() {
         restarts: 1,
         max_iterations: 20,
         max_rows: 4,
+        previous: 2,
         out: out.path().to_path_buf(),
     };
     let scores = run(&settings).unwrap();
