@@ -120,7 +120,7 @@ impl Suggester {
                 ),
             };
             let outputs = candidate_posteriors(&posteriors, task, &points)?;
-            Ok(mtgp_gp::suggest(outputs, count, criterion, two_threads())?)
+            Ok(mtgp_gp::suggest(outputs, count, criterion)?)
         })
         .await??;
         let dim = model.inputs().len();
@@ -195,12 +195,6 @@ impl Suggester {
             },
         )
     }
-}
-
-/// Two threads for the greedy steps' updates of a large candidate set (faer's products split by
-/// columns); one below, where waking a second costs more than it saves.
-fn two_threads() -> Parallelism {
-    Parallelism::rayon(2, 500)
 }
 
 /// The indices of the outputs a request names (every output by default).

@@ -77,19 +77,23 @@ fn bench(c: &mut Criterion) {
                 )
             })
         });
+        let six: Vec<Posterior> = (0..6).map(|_| structured.clone()).collect();
+        c.bench_function("pieces/six_posteriors_two_threads", |b| {
+            b.iter(|| black_box(candidate_posteriors(&six, t, &x)))
+        });
+        let made = candidate_posteriors(&six, t, &x);
+        c.bench_function("pieces/greedy_six_outputs", |b| {
+            b.iter(|| {
+                black_box(suggest(made.clone(), 5, mtgp_gp::Criterion::IntegratedVariance).unwrap())
+            })
+        });
         let one = structured
             .candidate_posterior(SuggestTask::Known(t), &x, Parallelism::SEQUENTIAL)
             .unwrap();
         c.bench_function("pieces/greedy_one_output", |b| {
             b.iter(|| {
                 black_box(
-                    suggest(
-                        vec![one.clone()],
-                        5,
-                        mtgp_gp::Criterion::IntegratedVariance,
-                        Parallelism::SEQUENTIAL,
-                    )
-                    .unwrap(),
+                    suggest(vec![one.clone()], 5, mtgp_gp::Criterion::IntegratedVariance).unwrap(),
                 )
             })
         });
@@ -110,15 +114,7 @@ fn bench(c: &mut Criterion) {
         group.bench_function(format!("5_of_1000_six_outputs_{label}"), |b| {
             b.iter(|| {
                 let c = candidate_posteriors(&outputs, task, &x);
-                black_box(
-                    suggest(
-                        c,
-                        5,
-                        mtgp_gp::Criterion::IntegratedVariance,
-                        Parallelism::rayon(2, 500),
-                    )
-                    .unwrap(),
-                )
+                black_box(suggest(c, 5, mtgp_gp::Criterion::IntegratedVariance).unwrap())
             })
         });
     }

@@ -13,8 +13,7 @@
 //!
 //! A candidate is picked at most once.
 
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat};
+use faer::Mat;
 
 use crate::error::GpError;
 use crate::parallelism::Parallelism;
@@ -44,7 +43,7 @@ pub enum SuggestTask<'a> {
 /// One output's posterior of the task over the candidates.
 #[derive(Debug, Clone)]
 pub struct CandidatePosterior {
-    /// Latent covariance, normalized units, `N × N`.
+    /// Latent covariance, normalized units, `N × N`: its lower triangle (the rest is not read).
     covariance: Mat<f64>,
     /// The task's noise variance, normalized units.
     noise: f64,
@@ -64,8 +63,9 @@ impl CandidatePosterior {
     }
 
     /// The latent covariance at the candidates, normalized units.
-    pub fn covariance(&self) -> faer::MatRef<'_, f64> {
-        self.covariance.as_ref()
+    pub fn covariance(&self) -> Mat<f64> {
+        let n = self.len();
+        Mat::from_fn(n, n, |i, j| self.covariance[(i.max(j), i.min(j))])
     }
 
     /// The task's noise variance, normalized units.
@@ -155,7 +155,8 @@ impl Posterior {
 }
 
 /// Picks `count` of the candidates greedily on `criterion`, over every output of `outputs` (all
-/// of the same candidates); each step's `N²` update on `parallelism`'s threads.
+/// of the same candidates). Each step is one pass over every output's lower triangle, on the
+/// calling thread.
 ///
 /// Errors: no outputs, outputs of different candidates, `count` zero or above the candidates
 /// ([`GpError::InvalidSpec`]).
@@ -163,7 +164,6 @@ pub fn suggest(
     mut outputs: Vec<CandidatePosterior>,
     count: usize,
     criterion: Criterion,
-    parallelism: Parallelism,
 ) -> Result<Suggestion, GpError> {
     let invalid = |field: &str, message: String| GpError::InvalidSpec {
         field: field.into(),
@@ -187,20 +187,17 @@ pub fn suggest(
     let before = standing(&outputs, criterion);
     let mut taken = vec![false; n];
     let mut picks = Vec::with_capacity(count);
-    // ‖S e_j‖² of every column, kept up to date by each step's pass (integrated variance only).
-    let mut norms: Vec<Vec<f64>> = match criterion {
-        Criterion::IntegratedVariance => outputs
+    let integrated = criterion == Criterion::IntegratedVariance;
+    // ‖S e_j‖² of every column (integrated variance only), from the lower triangle.
+    let mut norms: Vec<Vec<f64>> = if integrated {
+        outputs
             .iter()
-            .map(|o| {
-                (0..n)
-                    .map(|j| o.covariance.col(j).squared_norm_l2())
-                    .collect()
-            })
-            .collect(),
-        Criterion::MaxVariance => Vec::new(),
+            .map(|o| column_norms(&o.covariance))
+            .collect()
+    } else {
+        Vec::new()
     };
-    let mut column = Mat::<f64>::zeros(n, 1);
-    let par = parallelism.for_rows(n);
+    let mut column = vec![0.0; n];
     for _ in 0..count {
         let score = |j: usize| -> f64 {
             outputs
@@ -208,9 +205,10 @@ pub fn suggest(
                 .enumerate()
                 .map(|(k, o)| {
                     let s = o.covariance[(j, j)].max(0.0);
-                    match criterion {
-                        Criterion::MaxVariance => s,
-                        Criterion::IntegratedVariance => norms[k][j] / (s + o.noise),
+                    if integrated {
+                        norms[k][j] / (s + o.noise)
+                    } else {
+                        s
                     }
                 })
                 .sum()
@@ -223,22 +221,15 @@ pub fn suggest(
         taken[j] = true;
         for (k, o) in outputs.iter_mut().enumerate() {
             let denominator = o.covariance[(j, j)] + o.noise;
-            column
-                .col_as_slice_mut(0)
-                .copy_from_slice(o.covariance.col_as_slice(j));
-            matmul(
-                o.covariance.as_mut(),
-                Accum::Add,
-                column.as_ref(),
-                column.transpose(),
-                -1.0 / denominator,
-                par,
-            );
-            if let Some(norms) = norms.get_mut(k) {
-                for (c, norm) in norms.iter_mut().enumerate() {
-                    *norm = o.covariance.col(c).squared_norm_l2();
-                }
+            // Column j of the symmetric matrix: row j left of the diagonal, column j below.
+            for (i, v) in column.iter_mut().enumerate() {
+                *v = if i < j {
+                    o.covariance[(j, i)]
+                } else {
+                    o.covariance[(i, j)]
+                };
             }
+            rank_one_update(&mut o.covariance, &column, denominator, norms.get_mut(k));
         }
         picks.push(Pick {
             candidate: j,
@@ -246,6 +237,52 @@ pub fn suggest(
         });
     }
     Ok(Suggestion { before, picks })
+}
+
+/// `S ← S − s sᵀ / δ` on the lower triangle, one pass over it (the matrix does not stay in cache
+/// for several outputs, so passes are what a step costs), with `norms` (when given) recomputed
+/// from the updated columns.
+fn rank_one_update(
+    s: &mut Mat<f64>,
+    column: &[f64],
+    denominator: f64,
+    norms: Option<&mut Vec<f64>>,
+) {
+    let n = column.len();
+    let mut norms = norms;
+    if let Some(norms) = norms.as_deref_mut() {
+        norms.iter_mut().for_each(|x| *x = 0.0);
+    }
+    for c in 0..n {
+        let f = column[c] / denominator;
+        let col = &mut s.col_as_slice_mut(c)[c..];
+        for (v, &si) in col.iter_mut().zip(&column[c..]) {
+            *v -= si * f;
+        }
+        if let Some(norms) = norms.as_deref_mut() {
+            add_column(norms, c, col);
+        }
+    }
+}
+
+/// Adds the lower part `col` (rows `c..`) of column `c` of a symmetric matrix to the squared
+/// column norms: to column `c`'s all of it, to column `i`'s its entry `i` (row `i` left of the
+/// diagonal).
+fn add_column(norms: &mut [f64], c: usize, col: &[f64]) {
+    norms[c] += faer::ColRef::from_slice(col).squared_norm_l2();
+    for (x, v) in norms[c + 1..].iter_mut().zip(&col[1..]) {
+        *x += v * v;
+    }
+}
+
+/// `‖S e_j‖²` of every column of the symmetric matrix whose lower triangle `s` holds.
+fn column_norms(s: &Mat<f64>) -> Vec<f64> {
+    let n = s.nrows();
+    let mut norms = vec![0.0; n];
+    for c in 0..n {
+        add_column(&mut norms, c, &s.col_as_slice(c)[c..]);
+    }
+    norms
 }
 
 fn standing(outputs: &[CandidatePosterior], criterion: Criterion) -> Standing {

@@ -40,7 +40,7 @@ fn known(post: &Posterior, task: TaskId, x: &[f64]) -> CandidatePosterior {
 }
 
 /// The largest entry difference, relative to the largest entry of `b`.
-fn relative_difference(a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>) -> f64 {
+fn relative_difference(a: &faer::Mat<f64>, b: &faer::Mat<f64>) -> f64 {
     let (mut diff, mut scale) = (0.0_f64, 0.0_f64);
     for j in 0..b.ncols() {
         for i in 0..b.nrows() {
@@ -86,11 +86,11 @@ fn on_a_grid_the_candidates_posterior_equals_the_dense_path_and_a_full_predictio
                     let t = task_id(&structured, index);
                     let s = known(&structured, t, &x);
                     let d = known(&dense, t, &x);
-                    let r = relative_difference(s.covariance(), d.covariance());
+                    let r = relative_difference(&s.covariance(), &d.covariance());
                     assert!(r < 1e-8, "{label} task {index}: {r}");
                     assert!((s.noise() - d.noise()).abs() < 1e-12 * d.noise());
                     let full = predicted(&dense, t, &x, d.scale());
-                    let r = relative_difference(d.covariance(), full.as_ref());
+                    let r = relative_difference(&d.covariance(), &full);
                     assert!(r < 1e-8, "{label} task {index} against predict: {r}");
                 }
 
@@ -118,7 +118,7 @@ fn on_a_grid_the_candidates_posterior_equals_the_dense_path_and_a_full_predictio
                     for t in [new, task_id(post, 0)] {
                         let s = known(post, t, &x);
                         let d = known(&dense, t, &x);
-                        let r = relative_difference(s.covariance(), d.covariance());
+                        let r = relative_difference(&s.covariance(), &d.covariance());
                         assert!(r < 1e-8, "{label} child: {r}");
                     }
                 }
@@ -177,13 +177,7 @@ fn every_pick_stands_where_conditioning_on_the_picks_puts_the_model() {
         let x = candidates(25, 2);
         for criterion in [Criterion::IntegratedVariance, Criterion::MaxVariance] {
             let t = task_id(&post, 1);
-            let s = suggest(
-                vec![known(&post, t, &x)],
-                6,
-                criterion,
-                Parallelism::SEQUENTIAL,
-            )
-            .unwrap();
+            let s = suggest(vec![known(&post, t, &x)], 6, criterion).unwrap();
             let label = format!("{normalize}/{criterion:?}");
             let mut picks = Vec::new();
             let mut steps = vec![&s.before];
@@ -244,7 +238,7 @@ fn the_greedy_pick_is_the_best_of_every_candidate_tried_alone() {
     let t = task_id(&posts[0], 2);
     for criterion in [Criterion::IntegratedVariance, Criterion::MaxVariance] {
         let outputs = posts.iter().map(|p| known(p, t, &x)).collect();
-        let s = suggest(outputs, 1, criterion, Parallelism::SEQUENTIAL).unwrap();
+        let s = suggest(outputs, 1, criterion).unwrap();
         let score = |j: usize| -> f64 {
             posts
                 .iter()
@@ -293,14 +287,8 @@ fn a_task_without_rows_is_suggested_for_from_its_attributes() {
     let p = post.predict_attributes(&[35.0], &x, options).unwrap();
     let cov = p.covariance.unwrap();
     let full = faer::Mat::from_fn(20, 20, |i, j| cov[i * 20 + j] / c.scale());
-    assert!(relative_difference(c.covariance(), full.as_ref()) < 1e-8);
-    let s = suggest(
-        vec![c],
-        3,
-        Criterion::IntegratedVariance,
-        Parallelism::SEQUENTIAL,
-    )
-    .unwrap();
+    assert!(relative_difference(&c.covariance(), &full) < 1e-8);
+    let s = suggest(vec![c], 3, Criterion::IntegratedVariance).unwrap();
     assert_eq!(s.picks.len(), 3);
 }
 
@@ -322,27 +310,15 @@ fn bad_counts_and_mismatched_outputs_are_refused() {
     };
     let five = || known(&post, t, &candidates(5, 1));
     for count in [0, 6] {
-        let e = suggest(
-            vec![five()],
-            count,
-            Criterion::MaxVariance,
-            Parallelism::SEQUENTIAL,
-        )
-        .unwrap_err();
+        let e = suggest(vec![five()], count, Criterion::MaxVariance).unwrap_err();
         assert_eq!(field(e), "count");
     }
     assert_eq!(
-        field(suggest(vec![], 1, Criterion::MaxVariance, Parallelism::SEQUENTIAL).unwrap_err()),
+        field(suggest(vec![], 1, Criterion::MaxVariance).unwrap_err()),
         "outputs"
     );
     let four = known(&post, t, &candidates(4, 1));
-    let e = suggest(
-        vec![five(), four],
-        1,
-        Criterion::MaxVariance,
-        Parallelism::SEQUENTIAL,
-    )
-    .unwrap_err();
+    let e = suggest(vec![five(), four], 1, Criterion::MaxVariance).unwrap_err();
     assert_eq!(field(e), "outputs");
     assert!(
         post.candidate_posterior(

@@ -209,12 +209,7 @@ fn next_suggested(
         &candidates,
         Parallelism::SEQUENTIAL,
     )?;
-    let picked = suggest(
-        vec![posterior],
-        1,
-        Criterion::IntegratedVariance,
-        Parallelism::SEQUENTIAL,
-    )?;
+    let picked = suggest(vec![posterior], 1, Criterion::IntegratedVariance)?;
     Ok(open[picked.picks[0].candidate])
 }
 

@@ -7,11 +7,10 @@ use faer::linalg::matmul::triangular::{BlockStructure, matmul as triangular_matm
 use faer::{Accum, Mat, MatRef, Par};
 
 use super::FactoredGp;
-use crate::covariance::mirror_lower;
 use crate::kernel::input::{cross, gram_lower_threads, scale_inputs};
 
 impl FactoredGp {
-    /// The latent covariance (normalized units, `N × N`, symmetric) at normalized points `x` of a
+    /// The latent covariance (normalized units, `N × N`, its lower triangle) at normalized points `x` of a
     /// task with task-kernel row `c` and self-similarity `c_self`; the `N³`-free products on `par`.
     pub(crate) fn candidate_covariance(
         &self,
@@ -43,7 +42,6 @@ impl FactoredGp {
                 subtract_gram(&mut cov, b.as_ref(), par);
             }
         }
-        mirror_lower(&mut cov);
         cov
     }
 
