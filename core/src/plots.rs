@@ -185,8 +185,6 @@ impl Plots {
         draw(move || similarity_svg(&plot)).await
     }
 
-    /// The tasks an adapted model was adapted to: those whose rows differ in number from its
-    /// parent's (a new task has none there). Empty for a model without a (ready) parent.
     /// The candidates (indices of `rows`) `POST /suggest` picks first for `task`, at most `count`.
     async fn suggested(
         &self,
@@ -211,6 +209,8 @@ impl Plots {
         Ok(answer.suggestions.iter().map(|s| s.candidate).collect())
     }
 
+    /// The tasks an adapted model was adapted to: those whose rows differ in number from its
+    /// parent's (a new task has none there). Empty for a model without a (ready) parent.
     async fn adapted_tasks(&self, id: &str, model: &LoadedModel, output: &str) -> Vec<String> {
         let Ok(view) = self.models.get(id).await else {
             return vec![];

@@ -298,17 +298,18 @@ impl FactoredGp {
     /// `K_on`: the cross covariance of the training rows and the row-major normalized points `x`
     /// of a task whose task-kernel row is `c`: `c[t_i] · σ_f² k_x(x_i, x*_j)`, `n × p`.
     fn cross(&self, c: &[f64], x: &[f64]) -> Mat<f64> {
-        self.cross_rows(c, x, 0..self.len())
+        let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, self.data.dim());
+        self.cross_rows(c, &star, 0..self.len())
     }
 
-    /// The training rows `rows` of [`FactoredGp::cross`].
-    fn cross_rows(&self, c: &[f64], x: &[f64], rows: std::ops::Range<usize>) -> Mat<f64> {
+    /// The training rows `rows` of [`FactoredGp::cross`], at points `star` already divided by the
+    /// length scales.
+    fn cross_rows(&self, c: &[f64], star: &[f64], rows: std::ops::Range<usize>) -> Mat<f64> {
         let dim = self.data.dim();
         let kernel = self.spec.kernel;
-        let star = scale_inputs(kernel, &self.h.lengthscales, x, dim);
         let tasks = &self.data.tasks()[rows.clone()];
         let sf2 = self.h.signal_variance;
-        let mut k = Mat::<f64>::zeros(rows.len(), x.len() / dim);
+        let mut k = Mat::<f64>::zeros(rows.len(), star.len() / dim);
         crate::kernel::input::clear_upper_registers();
         for j in 0..k.ncols() {
             let sj = &star[j * dim..(j + 1) * dim];

@@ -198,6 +198,26 @@ impl Posterior {
         inputs: &[f64],
         options: PredictOptions<'_>,
     ) -> Result<Prediction, GpError> {
+        let (gp, c, c_self) = self.unseen_task(attributes)?;
+        let x = self.normalized_inputs(inputs)?;
+        let raw = gp.predict(
+            &c,
+            c_self,
+            gp.h.noise_variance,
+            &x,
+            options.full_covariance,
+            options.split,
+        );
+        Ok(self.to_original(raw))
+    }
+
+    /// The GP and the task-kernel row of a task without rows, given its attributes: what
+    /// [`Posterior::predict_attributes`] predicts with. Errors: a model that is not a multitask
+    /// `descriptors` one, attributes not finite or of the wrong count.
+    pub(crate) fn unseen_task(
+        &self,
+        attributes: &[f64],
+    ) -> Result<(&FactoredGp, Vec<f64>, f64), GpError> {
         let spec = self.model.spec();
         if spec.kind != ModelKind::Multitask
             || !matches!(spec.task_similarity, TaskSimilarity::Descriptors { .. })
@@ -208,18 +228,9 @@ impl Posterior {
             });
         }
         check_finite("attributes", attributes)?;
-        let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[0];
         let (c, c_self) = unseen_task_row(gp, attributes, None)?;
-        let raw = gp.predict(
-            &c,
-            c_self,
-            gp.h.noise_variance,
-            &x,
-            options.full_covariance,
-            options.split,
-        );
-        Ok(self.to_original(raw))
+        Ok((gp, c, c_self))
     }
 
     fn to_original(&self, raw: RawPrediction) -> Prediction {

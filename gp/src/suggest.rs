@@ -17,8 +17,7 @@ use faer::Mat;
 
 use crate::error::GpError;
 use crate::parallelism::Parallelism;
-use crate::predict::{Posterior, TaskId, unseen_task_row};
-use crate::spec::{ModelKind, TaskSimilarity};
+use crate::predict::{Posterior, TaskId};
 
 /// What a suggestion lowers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -130,18 +129,7 @@ impl Posterior {
                 (gp, c, c_self, gp.noise(local))
             }
             SuggestTask::Unseen(attributes) => {
-                let spec = self.model().spec();
-                if spec.kind != ModelKind::Multitask
-                    || !matches!(spec.task_similarity, TaskSimilarity::Descriptors { .. })
-                {
-                    return Err(GpError::InvalidSpec {
-                        field: "task_similarity".into(),
-                        message: "a task without rows needs a multitask descriptors model".into(),
-                    });
-                }
-                crate::training_data::check_finite("attributes", attributes)?;
-                let gp = &self.parts()[0];
-                let (c, c_self) = unseen_task_row(gp, attributes, None)?;
+                let (gp, c, c_self) = self.unseen_task(attributes)?;
                 (gp, c, c_self, gp.h.noise_variance)
             }
         };

@@ -108,17 +108,25 @@ pub fn run(settings: &Settings) -> anyhow::Result<Vec<Score>> {
     }
     let parent = fit_previous(&problem, settings)?;
     let (validation_x, validation_y) = problem.new_task_rows(DIRECTION, &problem.validation);
-    let score = |strategy, repeat, rows: &[usize]| -> anyhow::Result<Score> {
-        let child = adapted(&parent, &problem, rows)?;
+    // The scores of the model adapted to `rows` (`child`).
+    let score_child = |strategy, repeat, rows: usize, child: &Posterior| -> anyhow::Result<Score> {
         let task = child.task(&new_task_name()).expect("the adapted task");
         let p = child.predict(task, &validation_x, PredictOptions::default())?;
         Ok(Score {
             strategy,
             repeat,
-            rows: rows.len(),
+            rows,
             rmse: rmse(&p, &validation_y),
             nll: nll(&p, &validation_y),
         })
+    };
+    let score = |strategy, repeat, rows: &[usize]| -> anyhow::Result<Score> {
+        score_child(
+            strategy,
+            repeat,
+            rows.len(),
+            &adapted(&parent, &problem, rows)?,
+        )
     };
     let mut scores = Vec::new();
     let even = evenly_spaced(&problem, max_rows);
@@ -130,11 +138,20 @@ pub fn run(settings: &Settings) -> anyhow::Result<Vec<Score>> {
         for rows in FIRST_ROWS..=max_rows {
             scores.push(score(Strategy::Random, repeat, &order[..rows])?);
         }
+        // Each adaptation is scored and then suggests the next row.
         let mut chosen = order[..FIRST_ROWS].to_vec();
-        scores.push(score(Strategy::Suggest, repeat, &chosen)?);
-        while chosen.len() < max_rows {
-            chosen.push(next_suggested(&parent, &problem, &chosen)?);
-            scores.push(score(Strategy::Suggest, repeat, &chosen)?);
+        loop {
+            let child = adapted(&parent, &problem, &chosen)?;
+            scores.push(score_child(
+                Strategy::Suggest,
+                repeat,
+                chosen.len(),
+                &child,
+            )?);
+            if chosen.len() == max_rows {
+                break;
+            }
+            chosen.push(next_suggested(&child, &problem, &chosen)?);
         }
     }
     std::fs::create_dir_all(&settings.out)
@@ -189,13 +206,9 @@ fn adapted(parent: &Posterior, problem: &Problem, rows: &[usize]) -> anyhow::Res
     Ok(parent.adapt(task, AdaptOptions::default())?.posterior)
 }
 
-/// The pool row `suggest` picks after `chosen`, among the pool rows not yet chosen.
-fn next_suggested(
-    parent: &Posterior,
-    problem: &Problem,
-    chosen: &[usize],
-) -> anyhow::Result<usize> {
-    let child = adapted(parent, problem, chosen)?;
+/// The pool row `suggest` picks on `child` (the model adapted to rows `chosen`), among the pool
+/// rows not yet chosen.
+fn next_suggested(child: &Posterior, problem: &Problem, chosen: &[usize]) -> anyhow::Result<usize> {
     let task = child.task(&new_task_name()).expect("the adapted task");
     let open: Vec<usize> = problem
         .pool

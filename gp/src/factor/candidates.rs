@@ -29,7 +29,7 @@ impl FactoredGp {
                 .iter_mut()
                 .for_each(|v| *v *= prior);
         }
-        match self.structured_cross(c, x, par) {
+        match self.structured_cross(c, &star, par) {
             Some((w, rest)) => {
                 subtract_gram(&mut cov, w.as_ref(), par);
                 for z in &rest {
@@ -37,7 +37,7 @@ impl FactoredGp {
                 }
             }
             None => {
-                let mut b = self.cross(c, x);
+                let mut b = self.cross_rows(c, &star, 0..self.len());
                 self.l.solve_lower_in_place(b.as_mut());
                 subtract_gram(&mut cov, b.as_ref(), par);
             }
@@ -45,24 +45,23 @@ impl FactoredGp {
         cov
     }
 
-    /// For a grid's chain: `diag(√d) W` and the borders' blocks of `B` (see the module docs).
+    /// For a grid's chain: `diag(√d) W` and the borders' blocks of `B` (see the module docs), at
+    /// the points `star` scaled by the length scales.
     fn structured_cross(
         &self,
         c: &[f64],
-        x: &[f64],
+        star: &[f64],
         par: Par,
     ) -> Option<(Mat<f64>, Vec<Mat<f64>>)> {
         let (nx, m) = self.l.grid_shape()?;
         let dim = self.data.dim();
-        let kernel = self.spec.kernel;
-        let star = scale_inputs(kernel, &self.h.lengthscales, x, dim);
         // The grid's vectors are the first task's block of rows.
-        let kx = cross(kernel, &self.scaled[..nx * dim], &star, dim);
+        let kx = cross(self.spec.kernel, &self.scaled[..nx * dim], star, dim);
         let tasks = self.data.tasks();
         let cg: Vec<f64> = (0..m)
             .map(|a| self.h.signal_variance * c[tasks[a * nx]])
             .collect();
-        let rest = self.cross_rows(c, x, nx * m..self.len());
+        let rest = self.cross_rows(c, star, nx * m..self.len());
         let solved = self.l.solve_cross(kx.as_ref(), &cg, rest.as_ref(), par)?;
         let mut w = solved.w;
         for i in 0..nx {
