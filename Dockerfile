@@ -15,7 +15,7 @@ COPY lab/Cargo.toml lab/Cargo.toml
 # Stub sources of every crate (and the benches gp declares) build the dependencies alone.
 RUN for c in gp store core http plot lab; do mkdir -p $c/src && echo '' > $c/src/lib.rs; done \
  && mkdir -p src gp/benches && echo 'fn main() {}' > src/main.rs && echo '' > src/lib.rs \
- && for b in objective model fit_timing; do echo 'fn main() {}' > gp/benches/$b.rs; done \
+ && for b in objective model fit_timing suggest; do echo 'fn main() {}' > gp/benches/$b.rs; done \
  && cargo build --release --locked --bin mtgp || true
 COPY . .
 RUN touch src/main.rs src/lib.rs */src/lib.rs \

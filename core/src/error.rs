@@ -53,6 +53,9 @@ pub enum CoreError {
     /// A content type the endpoint does not take (415).
     #[error("unsupported content type {0:?}")]
     UnsupportedMediaType(String),
+    /// The database is out of reach (503 with `Retry-After`): the request may be retried.
+    #[error("the database is unavailable")]
+    Unavailable(String),
     /// Anything else (500): logged, never shown.
     #[error(transparent)]
     Internal(#[from] anyhow::Error),
@@ -70,6 +73,7 @@ impl From<StoreError> for CoreError {
         match e {
             StoreError::NotFound(what) => CoreError::NotFound(what),
             StoreError::Conflict(what) => CoreError::Conflict(what),
+            StoreError::Unavailable(why) => CoreError::Unavailable(why),
             StoreError::Other(e) => CoreError::Internal(e),
         }
     }

@@ -133,7 +133,12 @@ impl Core {
     pub async fn start(settings: CoreSettings) -> anyhow::Result<Self> {
         let store = Store::connect(&settings.database_url)
             .await
-            .with_context(|| format!("opening {}", settings.database_url))?;
+            .with_context(|| {
+                format!(
+                    "opening {}",
+                    mtgp_store::mask_password(&settings.database_url)
+                )
+            })?;
         let workers = Arc::new(
             jobs::start_pool(
                 &store,
@@ -166,6 +171,11 @@ impl Core {
                 stopped,
             ));
         }
+        tokio::spawn(loaded::drop_deleted(
+            loaded.clone(),
+            loaded::DELETED_CHECK,
+            stop.subscribe(),
+        ));
         let models = Models::new(store.clone(), workers.clone(), loaded.clone(), limits);
         let predictor = Predictor::new(store.clone(), loaded.clone(), limits);
         let datasets = Datasets::new(store.clone(), limits);

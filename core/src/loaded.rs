@@ -3,8 +3,11 @@
 //! models are prepared ahead of their first request where the budget allows (`warm`).
 
 mod cache;
+mod deleted;
 mod warm;
 
+pub use deleted::DELETED_CHECK;
+pub(crate) use deleted::drop_deleted;
 pub(crate) use warm::watch;
 
 use std::sync::Arc;

@@ -109,7 +109,7 @@ impl Tokens {
         use anyhow::Context;
         let store = Store::connect(url)
             .await
-            .with_context(|| format!("opening {url}"))?;
+            .with_context(|| format!("opening {}", mtgp_store::mask_password(url)))?;
         Ok(Self { store })
     }
 

@@ -80,6 +80,20 @@ pub fn answer(
     problem(status, kind, title, detail, errors)
 }
 
+/// How long a client should wait before retrying a request the database could not serve.
+pub const UNAVAILABLE_RETRY_AFTER_SECS: u32 = 2;
+
+/// Adds `Retry-After` to a 503 (whatever answered it).
+fn with_retry_after(status: StatusCode, mut response: Response) -> Response {
+    if status == StatusCode::SERVICE_UNAVAILABLE {
+        response.headers_mut().insert(
+            header::RETRY_AFTER,
+            HeaderValue::from(UNAVAILABLE_RETRY_AFTER_SECS),
+        );
+    }
+    response
+}
+
 /// An error of any handler: a use case's, or the HTTP edge's own.
 #[derive(Debug)]
 pub enum ApiError {
@@ -149,6 +163,15 @@ fn classify(e: &ApiError) -> (StatusCode, &'static str, &'static str, String) {
             "Unsupported media type",
             core.to_string(),
         ),
+        C::Unavailable(why) => {
+            tracing::warn!(error = %why, "database unavailable");
+            (
+                StatusCode::SERVICE_UNAVAILABLE,
+                "unavailable",
+                "Service unavailable",
+                "the database is out of reach; retry later".into(),
+            )
+        }
         C::Internal(inner) => {
             tracing::error!(error = %format!("{inner:#}"), "internal error");
             (
@@ -172,7 +195,7 @@ impl IntoResponse for ApiError {
             }) => vec![FieldError::new(field, detail)],
             _ => vec![],
         };
-        problem(status, kind, title, detail, errors)
+        with_retry_after(status, problem(status, kind, title, detail, errors))
     }
 }
 
@@ -189,7 +212,10 @@ impl<E: Into<ApiError>> From<E> for OipError {
 impl IntoResponse for OipError {
     fn into_response(self) -> Response {
         let (status, _, _, detail) = classify(&self.0);
-        (status, Json(OipErrorBody { error: detail })).into_response()
+        with_retry_after(
+            status,
+            (status, Json(OipErrorBody { error: detail })).into_response(),
+        )
     }
 }
 

@@ -3,6 +3,7 @@
 use serde::Serialize;
 use sqlx::FromRow;
 
+use super::backend::{BeginWrite, with_pool};
 use super::idempotency::{KeptWrite, forget, keep};
 use super::{Store, StoreError, new_id, now_text, on_unique};
 
@@ -70,74 +71,85 @@ impl Store {
         description: Option<&str>,
         kept: Option<&KeptWrite>,
     ) -> Result<Dataset, StoreError> {
-        let id = new_id();
-        let mut tx = self.write_tx().await?;
-        sqlx::query(
-            "INSERT INTO datasets (id, name, columns, description, created_at) \
+        with_pool!(self, |pool, d| {
+            let id = new_id();
+            let mut tx = pool.begin_write().await?;
+            sqlx::query(
+                "INSERT INTO datasets (id, name, columns, description, created_at) \
              VALUES ($1, $2, $3, $4, $5)",
-        )
-        .bind(&id)
-        .bind(name)
-        .bind(serde_json::to_string(columns)?)
-        .bind(description)
-        .bind(now_text())
-        .execute(&mut *tx)
-        .await
-        .map_err(|e| on_unique(e, || format!("a dataset named {name:?} already exists")))?;
-        keep(&mut tx, kept, &id).await?;
-        tx.commit().await?;
-        self.dataset(&id).await
+            )
+            .bind(&id)
+            .bind(name)
+            .bind(serde_json::to_string(columns)?)
+            .bind(description)
+            .bind(now_text())
+            .execute(&mut *tx)
+            .await
+            .map_err(|e| on_unique(e, || format!("a dataset named {name:?} already exists")))?;
+            keep(&mut *tx, kept, &id).await?;
+            tx.commit().await?;
+            self.dataset(&id).await
+        })
     }
 
     /// Every dataset, oldest first.
     #[tracing::instrument(skip_all)]
     pub async fn datasets(&self) -> Result<Vec<Dataset>, StoreError> {
-        let rows: Vec<DatasetRow> =
-            sqlx::query_as(concat!(select_datasets!(), " ORDER BY d.created_at, d.id"))
-                .fetch_all(self.pool())
-                .await?;
-        rows.into_iter().map(Dataset::try_from).collect()
+        with_pool!(self, |pool, d| {
+            let rows: Vec<DatasetRow> =
+                sqlx::query_as(concat!(select_datasets!(), " ORDER BY d.created_at, d.id"))
+                    .fetch_all(pool)
+                    .await?;
+            rows.into_iter().map(Dataset::try_from).collect()
+        })
     }
 
     /// The dataset whose id or, failing that, name is `key`.
     #[tracing::instrument(skip_all, fields(key))]
     pub async fn dataset(&self, key: &str) -> Result<Dataset, StoreError> {
-        let row: Option<DatasetRow> = sqlx::query_as(concat!(
-            select_datasets!(),
-            " WHERE d.id = $1 OR d.name = $1 ORDER BY (d.id = $1) DESC LIMIT 1"
-        ))
-        .bind(key)
-        .fetch_optional(self.pool())
-        .await?;
-        row.ok_or_else(|| StoreError::NotFound(format!("dataset {key:?}")))?
-            .try_into()
+        with_pool!(self, |pool, d| {
+            let row: Option<DatasetRow> = sqlx::query_as(concat!(
+                select_datasets!(),
+                " WHERE d.id = $1 OR d.name = $1 ORDER BY (d.id = $1) DESC LIMIT 1"
+            ))
+            .bind(key)
+            .fetch_optional(pool)
+            .await?;
+            row.ok_or_else(|| StoreError::NotFound(format!("dataset {key:?}")))?
+                .try_into()
+        })
     }
 
     /// Deletes a dataset with its tasks and observations; a conflict while one of its models is
     /// queued or training. Models already trained keep their own copy of the rows.
     #[tracing::instrument(skip_all, fields(id))]
     pub async fn delete_dataset(&self, id: &str) -> Result<(), StoreError> {
-        let mut tx = self.write_tx().await?;
-        let (busy,): (i64,) = sqlx::query_as(
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            if let Some(lock) = d.lock_dataset {
+                sqlx::query(lock).bind(id).execute(&mut *tx).await?;
+            }
+            let (busy,): (i64,) = sqlx::query_as(
             "SELECT COUNT(*) FROM models WHERE dataset_id = $1 AND status IN ('queued', 'training')",
         )
         .bind(id)
         .fetch_one(&mut *tx)
         .await?;
-        if busy > 0 {
-            return Err(StoreError::Conflict(format!(
-                "{busy} model(s) are still training on this dataset"
-            )));
-        }
-        let done = sqlx::query("DELETE FROM datasets WHERE id = $1")
-            .bind(id)
-            .execute(&mut *tx)
-            .await?;
-        if done.rows_affected() == 0 {
-            return Err(StoreError::NotFound(format!("dataset {id:?}")));
-        }
-        forget(&mut tx, id).await?;
-        tx.commit().await?;
-        Ok(())
+            if busy > 0 {
+                return Err(StoreError::Conflict(format!(
+                    "{busy} model(s) are still training on this dataset"
+                )));
+            }
+            let done = sqlx::query("DELETE FROM datasets WHERE id = $1")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+            if done.rows_affected() == 0 {
+                return Err(StoreError::NotFound(format!("dataset {id:?}")));
+            }
+            forget(&mut *tx, id).await?;
+            tx.commit().await?;
+            Ok(())
+        })
     }
 }

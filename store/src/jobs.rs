@@ -2,15 +2,24 @@
 //!
 //! A worker claims the oldest queued job with a single `UPDATE … RETURNING` (atomic in SQLite; on
 //! PostgreSQL the inner `SELECT` takes `FOR UPDATE SKIP LOCKED`), extends its lease with every
-//! heartbeat, and finishes it. A lease that runs out (the worker died) puts the job back in the queue,
-//! and so, at once, does a lease whose holder is known to be dead (`jobs::owner` decides which).
+//! heartbeat, and finishes it. A lease that runs out (the worker died) puts the job back in the
+//! queue, and so, at once, does a lease whose holder is known to be dead (`jobs::owner` decides
+//! which).
+//!
+//! Every write of a worker is fenced on the claim it holds: the job must still be running under
+//! that owner *and* that attempt number. A worker whose lease ran out while it was still fitting
+//! (stalled, or cut off from the database) finds its claim gone when it reports, and its result is
+//! dropped; the job's new holder is the only one that can finish it. Each claim and each end of a
+//! claim is appended to `job_events`, the history from which "never held by two at once" can be
+//! checked.
 
 use std::collections::BTreeMap;
 
 use serde::Serialize;
 use sqlx::FromRow;
 
-use super::{JobState, ModelStatus, Store, StoreError, now_text};
+use super::backend::{BeginWrite, Conn, with_conn, with_pool};
+use super::{JobState, ModelStatus, Store, StoreError, now_millis, now_text};
 
 /// A job may be claimed this many times; after that an expired lease fails it.
 pub const MAX_ATTEMPTS: i64 = 3;
@@ -24,8 +33,10 @@ pub struct ClaimedJob {
     pub model_id: String,
     /// The output column to fit.
     pub output: String,
-    /// Claims so far, this one included.
+    /// Claims so far, this one included: with `owner`, the fence of every later write.
     pub attempts: i64,
+    /// Who holds the claim.
+    pub owner: String,
 }
 
 /// A job as shown with its model.
@@ -50,6 +61,9 @@ pub enum Completion {
     Ready,
     /// The model was cancelled or deleted meanwhile; the result was dropped.
     Dropped,
+    /// The claim was no longer this worker's (its lease ran out and the job went back to the
+    /// queue, or to another worker); the result was dropped.
+    Lost,
 }
 
 /// The running jobs `requeue_stale` sweeps ($1: lease ended before, $2: held by).
@@ -57,6 +71,32 @@ macro_rules! stale {
     () => {
         "state = 'running' AND (lease_expires_at < $1 OR lease_owner = $2)"
     };
+}
+
+/// A claim still held: the job runs under this owner and this attempt ($1 id, $2 owner,
+/// $3 attempt).
+macro_rules! held {
+    () => {
+        "id = $1 AND lease_owner = $2 AND attempts = $3 AND state = 'running'"
+    };
+}
+
+/// One entry of a job's history.
+#[derive(Debug, Clone, PartialEq, Eq, FromRow)]
+pub struct JobEvent {
+    /// The job.
+    pub job_id: i64,
+    /// The claim's attempt number.
+    pub attempt: i64,
+    /// The claim's owner.
+    pub owner: String,
+    /// `claimed`, or how the claim ended: `succeeded`, `failed`, `cancelled`, `released`
+    /// (handed back at shutdown), `expired` (its lease ran out or its holder died: the job went
+    /// back to the queue, or failed after its last attempt), `dropped` (the model was cancelled
+    /// or deleted when the result came).
+    pub event: String,
+    /// Unix milliseconds.
+    pub at_ms: i64,
 }
 
 impl Store {
@@ -67,191 +107,251 @@ impl Store {
         owner: &str,
         lease_until: i64,
     ) -> Result<Option<ClaimedJob>, StoreError> {
-        let now = now_text();
-        let job: Option<ClaimedJob> = sqlx::query_as(
-            "UPDATE jobs SET state = 'running', attempts = attempts + 1, lease_owner = $1, \
-             lease_expires_at = $2, updated_at = $3 \
-             WHERE id = (SELECT j.id FROM jobs j JOIN models m ON m.id = j.model_id \
-                         WHERE j.state = 'queued' AND m.status IN ('queued', 'training') \
-                         ORDER BY j.id LIMIT 1) \
-             RETURNING id, model_id, output, attempts",
-        )
-        .bind(owner)
-        .bind(lease_until)
-        .bind(&now)
-        .fetch_optional(self.pool())
-        .await?;
-        if let Some(job) = &job {
+        with_pool!(self, |pool, d| {
+            let now = now_text();
+            let mut tx = pool.begin_write().await?;
+            let job: Option<ClaimedJob> = sqlx::query_as(d.claim)
+                .bind(owner)
+                .bind(lease_until)
+                .bind(&now)
+                .fetch_optional(&mut *tx)
+                .await?;
+            let Some(job) = job else {
+                tx.rollback().await?;
+                return Ok(None);
+            };
+            log_event(&mut *tx, job.id, job.attempts, owner, "claimed").await?;
+            tx.commit().await?;
+            // Outside the claim's transaction, so the claim never waits on a model row while
+            // holding a job row (a cancel locks them the other way round).
             sqlx::query(
                 "UPDATE models SET status = 'training', updated_at = $2 \
                  WHERE id = $1 AND status = 'queued'",
             )
             .bind(&job.model_id)
             .bind(&now)
-            .execute(self.pool())
+            .execute(pool)
             .await?;
-        }
-        Ok(job)
+            Ok(Some(job))
+        })
     }
 
-    /// Extends a running job's lease and records its progress. Returns false when the job is no
-    /// longer this owner's or its model was cancelled or deleted: the worker should stop.
-    #[tracing::instrument(skip_all, fields(job_id))]
+    /// Extends a running job's lease and records its progress. Returns false when the claim is
+    /// no longer held or its model was cancelled or deleted: the worker should stop.
+    #[tracing::instrument(skip_all, fields(job_id = job.id))]
     pub async fn heartbeat(
         &self,
-        job_id: i64,
-        owner: &str,
+        job: &ClaimedJob,
         lease_until: i64,
         progress: Option<&str>,
     ) -> Result<bool, StoreError> {
-        let done = sqlx::query(
-            "UPDATE jobs SET lease_expires_at = $3, progress = COALESCE($4, progress), updated_at = $5 \
-             WHERE id = $1 AND lease_owner = $2 AND state = 'running' \
-             AND EXISTS (SELECT 1 FROM models m WHERE m.id = jobs.model_id AND m.status = 'training')",
-        )
-        .bind(job_id)
-        .bind(owner)
-        .bind(lease_until)
-        .bind(progress)
-        .bind(now_text())
-        .execute(self.pool())
-        .await?;
-        Ok(done.rows_affected() == 1)
+        with_pool!(self, |pool, d| {
+            let done = sqlx::query(concat!(
+                "UPDATE jobs SET lease_expires_at = $4, progress = COALESCE($5, progress), \
+                 updated_at = $6 WHERE ",
+                held!(),
+                " AND EXISTS (SELECT 1 FROM models m \
+                   WHERE m.id = jobs.model_id AND m.status = 'training')"
+            ))
+            .bind(job.id)
+            .bind(&job.owner)
+            .bind(job.attempts)
+            .bind(lease_until)
+            .bind(progress)
+            .bind(now_text())
+            .execute(pool)
+            .await?;
+            Ok(done.rows_affected() == 1)
+        })
     }
 
-    /// Stores a fitted output and marks its job succeeded; the last one makes the model ready with
-    /// `training` built from every output's report.
-    #[tracing::instrument(skip_all, fields(job_id))]
+    /// Stores a fitted output and marks its job succeeded; the last one makes the model ready
+    /// with `training` built from every output's report. Nothing is written unless the claim is
+    /// still held ([`Completion::Lost`]) and the model still training ([`Completion::Dropped`]).
+    #[tracing::instrument(skip_all, fields(job_id = job.id))]
     pub async fn complete_job(
         &self,
         job: &ClaimedJob,
         fitted: &str,
         report: &str,
     ) -> Result<Completion, StoreError> {
-        let mut tx = self.write_tx().await?;
-        let status: Option<(ModelStatus,)> =
-            sqlx::query_as("SELECT status FROM models WHERE id = $1")
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            // The model's row first: completions of one model's outputs run one after the other,
+            // so the last one sees every other output succeeded.
+            let status: Option<(ModelStatus,)> = sqlx::query_as(d.model_status_locked)
                 .bind(&job.model_id)
                 .fetch_optional(&mut *tx)
                 .await?;
-        let now = now_text();
-        if status.map(|s| s.0) != Some(ModelStatus::Training) {
-            sqlx::query("UPDATE jobs SET state = 'cancelled', updated_at = $2 WHERE id = $1")
-                .bind(job.id)
-                .bind(&now)
-                .execute(&mut *tx)
-                .await?;
-            tx.commit().await?;
-            return Ok(Completion::Dropped);
-        }
-        sqlx::query(
-            "INSERT INTO model_outputs (model_id, output, fitted, report) VALUES ($1, $2, $3, $4) \
-             ON CONFLICT (model_id, output) DO UPDATE SET fitted = excluded.fitted, report = excluded.report",
-        )
-        .bind(&job.model_id)
-        .bind(&job.output)
-        .bind(fitted)
-        .bind(report)
-        .execute(&mut *tx)
-        .await?;
-        sqlx::query(
-            "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $2 WHERE id = $1",
-        )
-        .bind(job.id)
-        .bind(&now)
-        .execute(&mut *tx)
-        .await?;
-        let (left,): (i64,) = sqlx::query_as(
-            "SELECT COUNT(*) FROM jobs WHERE model_id = $1 AND state <> 'succeeded'",
-        )
-        .bind(&job.model_id)
-        .fetch_one(&mut *tx)
-        .await?;
-        let completion = if left == 0 {
-            let reports: Vec<(String, String)> = sqlx::query_as(
-                "SELECT output, report FROM model_outputs WHERE model_id = $1 ORDER BY output",
-            )
-            .bind(&job.model_id)
-            .fetch_all(&mut *tx)
-            .await?;
-            let mut outputs = BTreeMap::new();
-            for (output, report) in reports {
-                outputs.insert(output, serde_json::from_str::<serde_json::Value>(&report)?);
-            }
-            let training = serde_json::json!({ "outputs": outputs });
-            sqlx::query(
-                "UPDATE models SET status = 'ready', training = $2, updated_at = $3 WHERE id = $1",
-            )
-            .bind(&job.model_id)
-            .bind(training.to_string())
+            let now = now_text();
+            let training = status.map(|s| s.0) == Some(ModelStatus::Training);
+            let ended = sqlx::query(concat!(
+                "UPDATE jobs SET state = $4, lease_owner = NULL, lease_expires_at = NULL, \
+                 updated_at = $5 WHERE ",
+                held!()
+            ))
+            .bind(job.id)
+            .bind(&job.owner)
+            .bind(job.attempts)
+            .bind(if training {
+                JobState::Succeeded
+            } else {
+                JobState::Cancelled
+            })
             .bind(&now)
             .execute(&mut *tx)
             .await?;
-            Completion::Ready
-        } else {
-            Completion::Partial
-        };
-        tx.commit().await?;
-        Ok(completion)
+            if ended.rows_affected() == 0 {
+                tx.rollback().await?;
+                return Ok(Completion::Lost);
+            }
+            if !training {
+                log_event(&mut *tx, job.id, job.attempts, &job.owner, "dropped").await?;
+                tx.commit().await?;
+                return Ok(Completion::Dropped);
+            }
+            log_event(&mut *tx, job.id, job.attempts, &job.owner, "succeeded").await?;
+            sqlx::query(
+                "INSERT INTO model_outputs (model_id, output, fitted, report) \
+                 VALUES ($1, $2, $3, $4) ON CONFLICT (model_id, output) \
+                 DO UPDATE SET fitted = excluded.fitted, report = excluded.report",
+            )
+            .bind(&job.model_id)
+            .bind(&job.output)
+            .bind(fitted)
+            .bind(report)
+            .execute(&mut *tx)
+            .await?;
+            let (left,): (i64,) = sqlx::query_as(
+                "SELECT COUNT(*) FROM jobs WHERE model_id = $1 AND state <> 'succeeded'",
+            )
+            .bind(&job.model_id)
+            .fetch_one(&mut *tx)
+            .await?;
+            let completion = if left == 0 {
+                let reports: Vec<(String, String)> = sqlx::query_as(
+                    "SELECT output, report FROM model_outputs WHERE model_id = $1 ORDER BY output",
+                )
+                .bind(&job.model_id)
+                .fetch_all(&mut *tx)
+                .await?;
+                let mut outputs = BTreeMap::new();
+                for (output, report) in reports {
+                    outputs.insert(output, serde_json::from_str::<serde_json::Value>(&report)?);
+                }
+                let training = serde_json::json!({ "outputs": outputs });
+                sqlx::query(
+                    "UPDATE models SET status = 'ready', training = $2, updated_at = $3 \
+                     WHERE id = $1",
+                )
+                .bind(&job.model_id)
+                .bind(training.to_string())
+                .bind(&now)
+                .execute(&mut *tx)
+                .await?;
+                Completion::Ready
+            } else {
+                Completion::Partial
+            };
+            tx.commit().await?;
+            Ok(completion)
+        })
     }
 
-    /// Fails a job and its model with `error`; the model's other unfinished jobs are cancelled.
-    #[tracing::instrument(skip_all, fields(job_id))]
-    pub async fn fail_job(&self, job: &ClaimedJob, error: &str) -> Result<(), StoreError> {
-        let mut tx = self.write_tx().await?;
-        let now = now_text();
-        sqlx::query(
-            "UPDATE jobs SET state = 'failed', error = $2, lease_owner = NULL, \
-             lease_expires_at = NULL, updated_at = $3 WHERE id = $1",
-        )
-        .bind(job.id)
-        .bind(error)
-        .bind(&now)
-        .execute(&mut *tx)
-        .await?;
-        fail_model(
-            &mut tx,
-            &job.model_id,
-            &format!("output {}: {error}", job.output),
-            &now,
-        )
-        .await?;
-        tx.commit().await?;
-        Ok(())
+    /// Fails a job and its model with `error` (the model's other unfinished jobs are
+    /// cancelled), while the claim is held. Returns whether it was.
+    #[tracing::instrument(skip_all, fields(job_id = job.id))]
+    pub async fn fail_job(&self, job: &ClaimedJob, error: &str) -> Result<bool, StoreError> {
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            // The model's row before the job's, in the order a cancel takes them.
+            sqlx::query(d.model_status_locked)
+                .bind(&job.model_id)
+                .fetch_optional(&mut *tx)
+                .await?;
+            let now = now_text();
+            let ended = sqlx::query(concat!(
+                "UPDATE jobs SET state = 'failed', error = $4, lease_owner = NULL, \
+                 lease_expires_at = NULL, updated_at = $5 WHERE ",
+                held!()
+            ))
+            .bind(job.id)
+            .bind(&job.owner)
+            .bind(job.attempts)
+            .bind(error)
+            .bind(&now)
+            .execute(&mut *tx)
+            .await?;
+            if ended.rows_affected() == 0 {
+                tx.rollback().await?;
+                return Ok(false);
+            }
+            log_event(&mut *tx, job.id, job.attempts, &job.owner, "failed").await?;
+            fail_model(
+                &mut *tx,
+                &job.model_id,
+                &format!("output {}: {error}", job.output),
+                &now,
+            )
+            .await?;
+            tx.commit().await?;
+            Ok(true)
+        })
     }
 
-    /// Ends a job that stopped because its model was cancelled (only while `owner` holds it: a
-    /// job whose lease ran out may already be another worker's).
-    #[tracing::instrument(skip_all, fields(job_id))]
-    pub async fn cancel_job(&self, job_id: i64, owner: &str) -> Result<(), StoreError> {
-        sqlx::query(
+    /// Ends a job that stopped because its model was cancelled, while the claim is held (a job
+    /// whose lease ran out may already be another worker's).
+    #[tracing::instrument(skip_all, fields(job_id = job.id))]
+    pub async fn cancel_job(&self, job: &ClaimedJob) -> Result<(), StoreError> {
+        self.end_claim(
+            job,
             "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $2 WHERE id = $1 AND state = 'running' AND lease_owner = $3",
+             updated_at = $4 WHERE id = $1 AND lease_owner = $2 AND attempts = $3 \
+             AND state = 'running'",
+            "cancelled",
         )
-        .bind(job_id)
-        .bind(now_text())
-        .bind(owner)
-        .execute(self.pool())
-        .await?;
-        Ok(())
+        .await
     }
 
-    /// Hands a running job `owner` holds back to the queue (shutdown): the interrupted claim does
-    /// not count.
-    #[tracing::instrument(skip_all, fields(job_id))]
-    pub async fn release_job(&self, job_id: i64, owner: &str) -> Result<(), StoreError> {
-        sqlx::query(
+    /// Hands a held job back to the queue (shutdown): the interrupted claim does not count.
+    #[tracing::instrument(skip_all, fields(job_id = job.id))]
+    pub async fn release_job(&self, job: &ClaimedJob) -> Result<(), StoreError> {
+        self.end_claim(
+            job,
             "UPDATE jobs SET state = 'queued', attempts = attempts - 1, lease_owner = NULL, \
-             lease_expires_at = NULL, updated_at = $2 \
-             WHERE id = $1 AND state = 'running' AND lease_owner = $3",
+             lease_expires_at = NULL, updated_at = $4 \
+             WHERE id = $1 AND lease_owner = $2 AND attempts = $3 AND state = 'running'",
+            "released",
         )
-        .bind(job_id)
-        .bind(now_text())
-        .bind(owner)
-        .execute(self.pool())
-        .await?;
-        Ok(())
+        .await
+    }
+
+    /// Runs `update` ($1 id, $2 owner, $3 attempt, $4 now) on a held claim and logs `event` when
+    /// it matched; a requeue wakes the workers.
+    async fn end_claim(
+        &self,
+        job: &ClaimedJob,
+        update: &'static str,
+        event: &'static str,
+    ) -> Result<(), StoreError> {
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            let ended = sqlx::query(update)
+                .bind(job.id)
+                .bind(&job.owner)
+                .bind(job.attempts)
+                .bind(now_text())
+                .execute(&mut *tx)
+                .await?;
+            if ended.rows_affected() == 1 {
+                log_event(&mut *tx, job.id, job.attempts, &job.owner, event).await?;
+                if event == "released" {
+                    notify_jobs(&mut *tx).await?;
+                }
+            }
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
     /// Puts running jobs whose lease ended before `now_ms` back in the queue, or fails them (and
@@ -269,13 +369,15 @@ impl Store {
     /// The distinct holders of running jobs.
     #[tracing::instrument(skip_all)]
     pub async fn running_owners(&self) -> Result<Vec<String>, StoreError> {
-        let owners: Vec<(String,)> = sqlx::query_as(
-            "SELECT DISTINCT lease_owner FROM jobs \
-             WHERE state = 'running' AND lease_owner IS NOT NULL ORDER BY lease_owner",
-        )
-        .fetch_all(self.pool())
-        .await?;
-        Ok(owners.into_iter().map(|(o,)| o).collect())
+        with_pool!(self, |pool, d| {
+            let owners: Vec<(String,)> = sqlx::query_as(
+                "SELECT DISTINCT lease_owner FROM jobs \
+                 WHERE state = 'running' AND lease_owner IS NOT NULL ORDER BY lease_owner",
+            )
+            .fetch_all(pool)
+            .await?;
+            Ok(owners.into_iter().map(|(o,)| o).collect())
+        })
     }
 
     /// Requeues (or fails, or ends if cancelled) the running jobs that are stale: whose lease
@@ -287,97 +389,168 @@ impl Store {
         expired_before: Option<i64>,
         held_by: Option<&str>,
     ) -> Result<u64, StoreError> {
-        let mut tx = self.write_tx().await?;
-        let now = now_text();
-        // A dead worker's job whose model was cancelled meanwhile just ends.
-        sqlx::query(concat!(
-            "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $3 WHERE ",
-            stale!(),
-            " AND model_id IN (SELECT id FROM models WHERE status NOT IN ('queued', 'training'))"
-        ))
-        .bind(expired_before)
-        .bind(held_by)
-        .bind(&now)
-        .execute(&mut *tx)
-        .await?;
-        let exhausted: Vec<(i64, String, String)> = sqlx::query_as(concat!(
-            "UPDATE jobs SET state = 'failed', error = 'the worker stopped responding too often', \
-             lease_owner = NULL, lease_expires_at = NULL, updated_at = $3 \
-             WHERE ",
-            stale!(),
-            " AND attempts >= $4 \
-             RETURNING id, model_id, output"
-        ))
-        .bind(expired_before)
-        .bind(held_by)
-        .bind(&now)
-        .bind(MAX_ATTEMPTS)
-        .fetch_all(&mut *tx)
-        .await?;
-        for (_, model_id, output) in &exhausted {
-            let message = format!("output {output}: training was interrupted {MAX_ATTEMPTS} times");
-            fail_model(&mut tx, model_id, &message, &now).await?;
-        }
-        let requeued = sqlx::query(concat!(
-            "UPDATE jobs SET state = 'queued', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $3 WHERE ",
-            stale!(),
-            ""
-        ))
-        .bind(expired_before)
-        .bind(held_by)
-        .bind(&now)
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
-        tx.commit().await?;
-        Ok(requeued)
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            let now = now_text();
+            // The stale claims end ("expired" in the history); each update keeps
+            // `lease_owner`, the last holder, so that its RETURNING names whose claim ended.
+            // A dead worker's job whose model was cancelled meanwhile just ends.
+            let cancelled: Vec<(i64, i64, String)> = sqlx::query_as(concat!(
+                "UPDATE jobs SET state = 'cancelled', lease_expires_at = NULL, updated_at = $3 \
+                 WHERE ",
+                stale!(),
+                " AND model_id IN (SELECT id FROM models \
+                   WHERE status NOT IN ('queued', 'training')) \
+                 RETURNING id, attempts, lease_owner"
+            ))
+            .bind(expired_before)
+            .bind(held_by)
+            .bind(&now)
+            .fetch_all(&mut *tx)
+            .await?;
+            let exhausted: Vec<(i64, i64, String, String, String)> = sqlx::query_as(concat!(
+                "UPDATE jobs SET state = 'failed', \
+                 error = 'the worker stopped responding too often', \
+                 lease_expires_at = NULL, updated_at = $3 WHERE ",
+                stale!(),
+                " AND attempts >= $4 RETURNING id, attempts, lease_owner, model_id, output"
+            ))
+            .bind(expired_before)
+            .bind(held_by)
+            .bind(&now)
+            .bind(MAX_ATTEMPTS)
+            .fetch_all(&mut *tx)
+            .await?;
+            for (_, _, _, model_id, output) in &exhausted {
+                let message =
+                    format!("output {output}: training was interrupted {MAX_ATTEMPTS} times");
+                fail_model(&mut *tx, model_id, &message, &now).await?;
+            }
+            let requeued: Vec<(i64, i64, String)> = sqlx::query_as(concat!(
+                "UPDATE jobs SET state = 'queued', lease_expires_at = NULL, updated_at = $3 \
+                 WHERE ",
+                stale!(),
+                " RETURNING id, attempts, lease_owner"
+            ))
+            .bind(expired_before)
+            .bind(held_by)
+            .bind(&now)
+            .fetch_all(&mut *tx)
+            .await?;
+            let ended = cancelled
+                .iter()
+                .chain(&requeued)
+                .cloned()
+                .chain(exhausted.into_iter().map(|(id, a, o, _, _)| (id, a, o)));
+            for (id, attempt, owner) in ended {
+                log_event(&mut *tx, id, attempt, &owner, "expired").await?;
+            }
+            let requeued = requeued.len() as u64;
+            if requeued > 0 {
+                notify_jobs(&mut *tx).await?;
+            }
+            tx.commit().await?;
+            Ok(requeued)
+        })
     }
 
     /// The jobs of a model, by output.
     #[tracing::instrument(skip_all, fields(model_id))]
     pub async fn jobs_of(&self, model_id: &str) -> Result<Vec<JobRecord>, StoreError> {
-        Ok(sqlx::query_as(
-            "SELECT output, state, attempts, progress FROM jobs WHERE model_id = $1 ORDER BY id",
-        )
-        .bind(model_id)
-        .fetch_all(self.pool())
-        .await?)
+        with_pool!(self, |pool, d| {
+            Ok(sqlx::query_as(
+                "SELECT output, state, attempts, progress FROM jobs WHERE model_id = $1 ORDER BY id",
+            )
+            .bind(model_id)
+            .fetch_all(pool)
+            .await?)
+        })
     }
 
     /// Jobs per state.
     #[tracing::instrument(skip_all)]
     pub async fn job_counts(&self) -> Result<Vec<(JobState, i64)>, StoreError> {
-        Ok(
-            sqlx::query_as("SELECT state, COUNT(*) FROM jobs GROUP BY state ORDER BY state")
-                .fetch_all(self.pool())
-                .await?,
-        )
+        with_pool!(self, |pool, d| {
+            Ok(
+                sqlx::query_as("SELECT state, COUNT(*) FROM jobs GROUP BY state ORDER BY state")
+                    .fetch_all(pool)
+                    .await?,
+            )
+        })
+    }
+
+    /// Every claim and end of a claim, in the order they were written.
+    #[tracing::instrument(skip_all)]
+    pub async fn job_events(&self) -> Result<Vec<JobEvent>, StoreError> {
+        with_pool!(self, |pool, d| {
+            Ok(sqlx::query_as(
+                "SELECT job_id, attempt, owner, event, at_ms FROM job_events ORDER BY id",
+            )
+            .fetch_all(pool)
+            .await?)
+        })
     }
 }
 
+/// Appends to a job's history inside the caller's transaction.
+async fn log_event(
+    conn: impl Into<Conn<'_>>,
+    job_id: i64,
+    attempt: i64,
+    owner: &str,
+    event: &str,
+) -> Result<(), StoreError> {
+    with_conn!(conn, |conn, d| {
+        sqlx::query(
+            "INSERT INTO job_events (job_id, attempt, owner, event, at_ms) \
+             VALUES ($1, $2, $3, $4, $5)",
+        )
+        .bind(job_id)
+        .bind(attempt)
+        .bind(owner)
+        .bind(event)
+        .bind(now_millis())
+        .execute(conn)
+        .await?;
+        Ok(())
+    })
+}
+
+/// Wakes the idle workers of every process once the caller's transaction commits (PostgreSQL;
+/// nothing on SQLite).
+pub(crate) async fn notify_jobs(conn: impl Into<Conn<'_>>) -> Result<(), StoreError> {
+    with_conn!(conn, |conn, d| {
+        if let Some(notify) = d.notify_jobs {
+            sqlx::query(notify).execute(conn).await?;
+        }
+        Ok(())
+    })
+}
+
 async fn fail_model(
-    conn: &mut sqlx::SqliteConnection,
+    conn: impl Into<Conn<'_>>,
     model_id: &str,
     error: &str,
     now: &str,
 ) -> Result<(), StoreError> {
-    sqlx::query(
-        "UPDATE models SET status = 'failed', error = $2, updated_at = $3 \
-         WHERE id = $1 AND status IN ('queued', 'training')",
-    )
-    .bind(model_id)
-    .bind(error)
-    .bind(now)
-    .execute(&mut *conn)
-    .await?;
-    sqlx::query(
-        "UPDATE jobs SET state = 'cancelled', updated_at = $2 WHERE model_id = $1 AND state = 'queued'",
-    )
-    .bind(model_id)
-    .bind(now)
-    .execute(&mut *conn)
-    .await?;
-    Ok(())
+    with_conn!(conn, |conn, d| {
+        sqlx::query(
+            "UPDATE models SET status = 'failed', error = $2, updated_at = $3 \
+             WHERE id = $1 AND status IN ('queued', 'training')",
+        )
+        .bind(model_id)
+        .bind(error)
+        .bind(now)
+        .execute(&mut *conn)
+        .await?;
+        sqlx::query(
+            "UPDATE jobs SET state = 'cancelled', updated_at = $2 \
+             WHERE model_id = $1 AND state = 'queued'",
+        )
+        .bind(model_id)
+        .bind(now)
+        .execute(&mut *conn)
+        .await?;
+        Ok(())
+    })
 }

@@ -1,28 +1,32 @@
-//! The database: datasets, tasks, observations, models, training jobs and API tokens (sqlx +
-//! SQLite).
+//! The database: datasets, tasks, observations, models, training jobs and API tokens (sqlx, on
+//! SQLite or PostgreSQL, chosen by the URL).
 //!
-//! Queries are checked at run time (`query_as` with `FromRow`), written in SQL that PostgreSQL also
-//! runs wherever a portable form exists (`$n` parameters, `RETURNING`, `ON CONFLICT`), and every one
-//! is covered by a test against an in-memory database.
+//! Queries are checked at run time (`query_as` with `FromRow`) and written once, in SQL both
+//! backends run (`$n` parameters, `RETURNING`, `ON CONFLICT`); [`backend`] expands each per
+//! backend and holds the few statements that differ. Every query is covered by the tests of
+//! `tests.rs`, which run against both.
 
+mod backend;
 pub mod datasets;
 pub mod idempotency;
 pub mod jobs;
 pub mod models;
 pub mod observations;
+mod open;
+pub mod scratch;
 pub mod status;
 pub mod tasks;
 #[cfg(test)]
 mod tests;
 pub mod tokens;
+pub mod wakeups;
 
-use std::str::FromStr;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{SystemTime, UNIX_EPOCH};
 
-use sqlx::SqlitePool;
-
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use backend::{Pool, with_pool};
+pub use open::{OPEN_RETRY_FOR, mask_password};
 pub use status::{JobState, ModelStatus};
+pub use wakeups::JobWakeups;
 
 /// What can go wrong in a query, as the callers need to tell it apart.
 #[derive(Debug, thiserror::Error)]
@@ -33,14 +37,38 @@ pub enum StoreError {
     /// A uniqueness or state conflict (duplicate name, a model still training, ...).
     #[error("{0}")]
     Conflict(String),
-    /// Anything else: the database is unreachable, a row does not decode, ...
+    /// The database cannot be reached (or dropped the connection): worth retrying later.
+    #[error("the database is unavailable: {0}")]
+    Unavailable(String),
+    /// Anything else: a row does not decode, a statement fails, ...
     #[error(transparent)]
     Other(#[from] anyhow::Error),
 }
 
 impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
-        StoreError::Other(e.into())
+        if is_unavailable(&e) {
+            StoreError::Unavailable(e.to_string())
+        } else {
+            StoreError::Other(e.into())
+        }
+    }
+}
+
+/// Whether `e` says the database is out of reach rather than that the statement is wrong: no
+/// connection (refused, reset, timed out waiting for one), or PostgreSQL's connection exceptions
+/// (class 08) and shutdowns (`57P01` admin shutdown, as `pg_terminate_backend` causes; `57P02`
+/// crash shutdown; `57P03` cannot connect now, while it starts).
+fn is_unavailable(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::Io(_)
+        | sqlx::Error::Tls(_)
+        | sqlx::Error::PoolTimedOut
+        | sqlx::Error::PoolClosed => true,
+        sqlx::Error::Database(db) => db
+            .code()
+            .is_some_and(|c| c.starts_with("08") || matches!(&*c, "57P01" | "57P02" | "57P03")),
+        _ => false,
     }
 }
 
@@ -48,48 +76,6 @@ impl From<serde_json::Error> for StoreError {
     fn from(e: serde_json::Error) -> Self {
         StoreError::Other(e.into())
     }
-}
-
-/// How long [`Store::connect`] keeps retrying an open that finds the database locked.
-pub const OPEN_RETRY_FOR: Duration = Duration::from_secs(30);
-
-/// Why one attempt to open the database failed: locked by another opener (worth retrying), or
-/// anything else.
-enum OpenError {
-    Busy(sqlx::Error),
-    Failed(StoreError),
-}
-
-impl OpenError {
-    fn from_sqlx(e: sqlx::Error) -> Self {
-        if is_busy(&e) {
-            OpenError::Busy(e)
-        } else {
-            OpenError::Failed(e.into())
-        }
-    }
-
-    fn from_migrate(e: sqlx::migrate::MigrateError) -> Self {
-        match e {
-            sqlx::migrate::MigrateError::Execute(e)
-            | sqlx::migrate::MigrateError::ExecuteMigration(e, _)
-                if is_busy(&e) =>
-            {
-                OpenError::Busy(e)
-            }
-            e => OpenError::Failed(StoreError::Other(e.into())),
-        }
-    }
-}
-
-/// SQLITE_BUSY or SQLITE_LOCKED, extended codes included (the primary code is the low byte).
-fn is_busy(e: &sqlx::Error) -> bool {
-    let sqlx::Error::Database(db) = e else {
-        return false;
-    };
-    db.code()
-        .and_then(|c| c.parse::<i32>().ok())
-        .is_some_and(|c| matches!(c & 0xff, 5 | 6))
 }
 
 /// Maps a unique-constraint violation to [`StoreError::Conflict`] with `message`.
@@ -100,104 +86,65 @@ pub(crate) fn on_unique(e: sqlx::Error, message: impl FnOnce() -> String) -> Sto
     }
 }
 
-/// The connection pool, cheap to clone.
+/// The connection pool of either backend, cheap to clone.
 #[derive(Debug, Clone)]
 pub struct Store {
-    pool: SqlitePool,
+    pool: Pool,
+}
+
+/// How long [`Store::ping`] waits: a readiness probe must fail fast when the database is gone
+/// (a query would otherwise wait for a connection as long as the pool allows).
+pub const PING_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Which database a [`Store`] is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    /// One file, embedded: the processes sharing it must be on one host.
+    Sqlite,
+    /// A PostgreSQL server: processes on any host may share it.
+    Postgres,
 }
 
 impl Store {
-    /// Opens (creating the file if missing) and migrates the database at `url`, in WAL mode with
-    /// foreign keys on.
+    /// Opens and migrates the database at `url`: `sqlite://…` (the file is created if missing)
+    /// or `postgres://…` / `postgresql://…`. Replicas may open one database at once: the
+    /// migrations run under a lock (SQLite's write lock, PostgreSQL's advisory lock).
     ///
-    /// Several processes may open a fresh file at once (`serve` and `worker` started together).
-    /// Switching a new file to WAL takes an exclusive lock that SQLite's busy timeout does not
-    /// wait for, so the losers get "database is locked" at once; such an open is retried for up
-    /// to [`OPEN_RETRY_FOR`] rather than failing the process.
+    /// A database that cannot be reached is [`StoreError::Unavailable`] with the URL in the
+    /// message, its password masked.
     pub async fn connect(url: &str) -> Result<Self, StoreError> {
-        let deadline = tokio::time::Instant::now() + OPEN_RETRY_FOR;
-        let mut pause = Duration::from_millis(5);
-        loop {
-            match Self::open_once(url).await {
-                Err(OpenError::Busy(e)) if tokio::time::Instant::now() < deadline => {
-                    tracing::debug!(error = %e, "database busy while opening; retrying");
-                    tokio::time::sleep(pause).await;
-                    pause = (pause * 2).min(Duration::from_millis(200));
-                }
-                Err(OpenError::Busy(e)) => return Err(e.into()),
-                Err(OpenError::Failed(e)) => return Err(e),
-                Ok(store) => return Ok(store),
-            }
-        }
-    }
-
-    async fn open_once(url: &str) -> Result<Self, OpenError> {
-        let options = SqliteConnectOptions::from_str(url)
-            .map_err(OpenError::from_sqlx)?
-            .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Wal)
-            // `Full` syncs the WAL at every commit, so an acknowledged write survives a power
-            // loss too, not only a crash of the process (`Normal` may roll the last ones back).
-            .synchronous(SqliteSynchronous::Full)
-            .foreign_keys(true)
-            // A burst of writes leaves the WAL at its high-water mark; truncate it back to this
-            // after each checkpoint.
-            .pragma("journal_size_limit", (8 << 20).to_string())
-            .busy_timeout(Duration::from_secs(10));
-        let pool = SqlitePoolOptions::new()
-            .max_connections(8)
-            .connect_with(options)
-            .await
-            .map_err(OpenError::from_sqlx)?;
-        // Migrate under the write lock, so one opener applies the migrations and the others then
-        // find them applied.
-        let migrated = async {
-            let mut lock = pool
-                .begin_with("BEGIN IMMEDIATE")
-                .await
-                .map_err(OpenError::from_sqlx)?;
-            // (`run_direct` is `run` on a connection; `run(&mut *lock)` makes this future fail
-            // the `Send` check of `tokio::spawn`, see sqlx's comment on it.)
-            sqlx::migrate!("../migrations")
-                .run_direct(None, &mut *lock, false)
-                .await
-                .map_err(OpenError::from_migrate)?;
-            lock.commit().await.map_err(OpenError::from_sqlx)
-        }
-        .await;
-        if let Err(e) = migrated {
-            pool.close().await;
-            return Err(e);
-        }
+        let pool = if open::is_postgres(url) {
+            Pool::Postgres(open::postgres(url).await?)
+        } else {
+            Pool::Sqlite(open::sqlite(url).await?)
+        };
         Ok(Self { pool })
     }
 
-    /// An empty in-memory database (for tests).
+    /// An empty in-memory SQLite database (for tests).
     pub async fn in_memory() -> Result<Self, StoreError> {
         Self::connect("sqlite::memory:").await
     }
 
-    /// The pool.
-    pub fn pool(&self) -> &SqlitePool {
-        &self.pool
+    /// Which database this is.
+    pub fn backend(&self) -> Backend {
+        match self.pool {
+            Pool::Sqlite(_) => Backend::Sqlite,
+            Pool::Postgres(_) => Backend::Postgres,
+        }
     }
 
-    /// A write transaction that takes the write lock up front (`BEGIN IMMEDIATE`), so SQLite never
-    /// has to upgrade a reader mid-transaction (which fails at once instead of waiting).
-    pub(crate) async fn write_tx(
-        &self,
-    ) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>, StoreError> {
-        Ok(self.pool.begin_with("BEGIN IMMEDIATE").await?)
-    }
-
-    /// Whether the database answers.
+    /// Whether the database answers within [`PING_TIMEOUT`].
     pub async fn ping(&self) -> bool {
-        sqlx::query("SELECT 1").execute(&self.pool).await.is_ok()
+        with_pool!(self, |pool, _d| matches!(
+            tokio::time::timeout(PING_TIMEOUT, sqlx::query("SELECT 1").execute(pool)).await,
+            Ok(Ok(_))
+        ))
     }
 
     /// Closes every connection.
     pub async fn close(&self) {
-        self.pool.close().await;
+        with_pool!(self, |pool, _d| pool.close().await)
     }
 }
 

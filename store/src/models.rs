@@ -3,7 +3,9 @@
 use serde::Serialize;
 use sqlx::FromRow;
 
+use super::backend::{BeginWrite, Conn, with_conn, with_pool};
 use super::idempotency::{KeptWrite, forget, keep};
+use super::jobs::notify_jobs;
 use super::observations::{NewObservation, NewTaskRow, insert_rows};
 use super::{ModelStatus, Store, StoreError, now_text};
 
@@ -77,13 +79,14 @@ const COLUMNS: &str = "SELECT id, name, dataset_id, parent_id, config, status, e
                        created_at, updated_at FROM models";
 
 async fn insert_model(
-    conn: &mut sqlx::SqliteConnection,
+    conn: impl Into<Conn<'_>>,
     m: &NewModel,
     status: ModelStatus,
     training: Option<&str>,
 ) -> Result<(), StoreError> {
-    let now = now_text();
-    sqlx::query(
+    with_conn!(conn, |conn, d| {
+        let now = now_text();
+        sqlx::query(
         "INSERT INTO models (id, name, dataset_id, parent_id, config, snapshot, status, training, \
          created_at, updated_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $9)",
     )
@@ -98,7 +101,8 @@ async fn insert_model(
     .bind(&now)
     .execute(conn)
     .await?;
-    Ok(())
+        Ok(())
+    })
 }
 
 impl Store {
@@ -112,28 +116,31 @@ impl Store {
         rows: &[NewObservation],
         kept: Option<&KeptWrite>,
     ) -> Result<(), StoreError> {
-        let mut tx = self.write_tx().await?;
-        keep(&mut tx, kept, &m.id).await?;
-        if let Some(dataset_id) = &m.dataset_id
-            && !rows.is_empty()
-        {
-            insert_rows(&mut tx, dataset_id, new_tasks, rows).await?;
-        }
-        insert_model(&mut tx, m, ModelStatus::Queued, None).await?;
-        let now = now_text();
-        for output in &m.outputs {
-            sqlx::query(
-                "INSERT INTO jobs (model_id, output, state, attempts, created_at, updated_at) \
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            keep(&mut *tx, kept, &m.id).await?;
+            if let Some(dataset_id) = &m.dataset_id
+                && !rows.is_empty()
+            {
+                insert_rows(&mut *tx, dataset_id, new_tasks, rows).await?;
+            }
+            insert_model(&mut *tx, m, ModelStatus::Queued, None).await?;
+            let now = now_text();
+            for output in &m.outputs {
+                sqlx::query(
+                    "INSERT INTO jobs (model_id, output, state, attempts, created_at, updated_at) \
                  VALUES ($1, $2, 'queued', 0, $3, $3)",
-            )
-            .bind(&m.id)
-            .bind(output)
-            .bind(&now)
-            .execute(&mut *tx)
-            .await?;
-        }
-        tx.commit().await?;
-        Ok(())
+                )
+                .bind(&m.id)
+                .bind(output)
+                .bind(&now)
+                .execute(&mut *tx)
+                .await?;
+            }
+            notify_jobs(&mut *tx).await?;
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
     /// Stores a ready model with its fitted outputs and the new task and rows it adds to its
@@ -146,14 +153,15 @@ impl Store {
         rows: &[NewObservation],
         kept: Option<&KeptWrite>,
     ) -> Result<(), StoreError> {
-        let mut tx = self.write_tx().await?;
-        keep(&mut tx, kept, &r.model.id).await?;
-        if let Some(dataset_id) = &r.model.dataset_id {
-            insert_rows(&mut tx, dataset_id, new_tasks, rows).await?;
-        }
-        insert_model(&mut tx, &r.model, ModelStatus::Ready, Some(&r.training)).await?;
-        for o in &r.outputs {
-            sqlx::query(
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            keep(&mut *tx, kept, &r.model.id).await?;
+            if let Some(dataset_id) = &r.model.dataset_id {
+                insert_rows(&mut *tx, dataset_id, new_tasks, rows).await?;
+            }
+            insert_model(&mut *tx, &r.model, ModelStatus::Ready, Some(&r.training)).await?;
+            for o in &r.outputs {
+                sqlx::query(
                 "INSERT INTO model_outputs (model_id, output, fitted, report) VALUES ($1, $2, $3, $4)",
             )
             .bind(&r.model.id)
@@ -162,29 +170,34 @@ impl Store {
             .bind(&o.report)
             .execute(&mut *tx)
             .await?;
-        }
-        tx.commit().await?;
-        Ok(())
+            }
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
     /// The model `id`.
     #[tracing::instrument(skip_all, fields(id))]
     pub async fn model(&self, id: &str) -> Result<ModelRecord, StoreError> {
-        sqlx::query_as(sqlx::AssertSqlSafe(format!("{COLUMNS} WHERE id = $1")))
-            .bind(id)
-            .fetch_optional(self.pool())
-            .await?
-            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))
+        with_pool!(self, |pool, d| {
+            sqlx::query_as(sqlx::AssertSqlSafe(format!("{COLUMNS} WHERE id = $1")))
+                .bind(id)
+                .fetch_optional(pool)
+                .await?
+                .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))
+        })
     }
 
     /// Every model, oldest first.
     #[tracing::instrument(skip_all)]
     pub async fn models(&self) -> Result<Vec<ModelRecord>, StoreError> {
-        Ok(sqlx::query_as(sqlx::AssertSqlSafe(format!(
-            "{COLUMNS} ORDER BY created_at, id"
-        )))
-        .fetch_all(self.pool())
-        .await?)
+        with_pool!(self, |pool, d| {
+            Ok(sqlx::query_as(sqlx::AssertSqlSafe(format!(
+                "{COLUMNS} ORDER BY created_at, id"
+            )))
+            .fetch_all(pool)
+            .await?)
+        })
     }
 
     /// The ready models whose status changed at or after `since` (RFC 3339 text, as
@@ -194,92 +207,123 @@ impl Store {
         &self,
         since: &str,
     ) -> Result<Vec<(String, String)>, StoreError> {
-        Ok(sqlx::query_as(
-            "SELECT id, updated_at FROM models WHERE status = 'ready' AND updated_at >= $1 \
+        with_pool!(self, |pool, d| {
+            Ok(sqlx::query_as(
+                "SELECT id, updated_at FROM models WHERE status = 'ready' AND updated_at >= $1 \
              ORDER BY updated_at DESC, id",
-        )
-        .bind(since)
-        .fetch_all(self.pool())
-        .await?)
+            )
+            .bind(since)
+            .fetch_all(pool)
+            .await?)
+        })
     }
 
     /// The training rows a model was created with (JSON text).
     #[tracing::instrument(skip_all, fields(id))]
     pub async fn model_snapshot(&self, id: &str) -> Result<String, StoreError> {
-        let row: Option<(String,)> = sqlx::query_as("SELECT snapshot FROM models WHERE id = $1")
-            .bind(id)
-            .fetch_optional(self.pool())
-            .await?;
-        Ok(row
-            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?
-            .0)
+        with_pool!(self, |pool, d| {
+            let row: Option<(String,)> =
+                sqlx::query_as("SELECT snapshot FROM models WHERE id = $1")
+                    .bind(id)
+                    .fetch_optional(pool)
+                    .await?;
+            Ok(row
+                .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?
+                .0)
+        })
     }
 
     /// The fitted outputs of a model, by output name.
     #[tracing::instrument(skip_all, fields(id))]
     pub async fn model_outputs(&self, id: &str) -> Result<Vec<ModelOutput>, StoreError> {
-        Ok(sqlx::query_as(
+        with_pool!(self, |pool, d| {
+            Ok(sqlx::query_as(
             "SELECT output, fitted, report FROM model_outputs WHERE model_id = $1 ORDER BY output",
         )
         .bind(id)
-        .fetch_all(self.pool())
+        .fetch_all(pool)
         .await?)
+        })
     }
 
     /// Cancels a queued or training model and its unfinished jobs (a running job stops at its next
     /// heartbeat). Cancelling a cancelled model is a no-op; a ready or failed one is a conflict.
     #[tracing::instrument(skip_all, fields(id))]
     pub async fn cancel_model(&self, id: &str) -> Result<(), StoreError> {
-        let mut tx = self.write_tx().await?;
-        let (status,): (ModelStatus,) = sqlx::query_as("SELECT status FROM models WHERE id = $1")
-            .bind(id)
-            .fetch_optional(&mut *tx)
-            .await?
-            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?;
-        match status {
-            ModelStatus::Cancelled => return Ok(()),
-            ModelStatus::Queued | ModelStatus::Training => {}
-            other => return Err(StoreError::Conflict(format!("model is already {other}"))),
-        }
-        let now = now_text();
-        sqlx::query("UPDATE models SET status = 'cancelled', updated_at = $2 WHERE id = $1")
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            let (status,): (ModelStatus,) = sqlx::query_as(d.model_status_locked)
+                .bind(id)
+                .fetch_optional(&mut *tx)
+                .await?
+                .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?;
+            match status {
+                ModelStatus::Cancelled => return Ok(()),
+                ModelStatus::Queued | ModelStatus::Training => {}
+                other => return Err(StoreError::Conflict(format!("model is already {other}"))),
+            }
+            let now = now_text();
+            sqlx::query("UPDATE models SET status = 'cancelled', updated_at = $2 WHERE id = $1")
+                .bind(id)
+                .bind(&now)
+                .execute(&mut *tx)
+                .await?;
+            sqlx::query(
+                "UPDATE jobs SET state = 'cancelled', updated_at = $2 \
+             WHERE model_id = $1 AND state = 'queued'",
+            )
             .bind(id)
             .bind(&now)
             .execute(&mut *tx)
             .await?;
-        sqlx::query(
-            "UPDATE jobs SET state = 'cancelled', updated_at = $2 \
-             WHERE model_id = $1 AND state = 'queued'",
-        )
-        .bind(id)
-        .bind(&now)
-        .execute(&mut *tx)
-        .await?;
-        tx.commit().await?;
-        Ok(())
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
     /// Deletes a model that is not queued or training (those are a conflict: cancel them first).
     /// Its children keep their own rows and lose only the parent link.
     #[tracing::instrument(skip_all, fields(id))]
     pub async fn delete_model(&self, id: &str) -> Result<(), StoreError> {
-        let mut tx = self.write_tx().await?;
-        let (status,): (ModelStatus,) = sqlx::query_as("SELECT status FROM models WHERE id = $1")
-            .bind(id)
-            .fetch_optional(&mut *tx)
-            .await?
-            .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?;
-        if status.is_active() {
-            return Err(StoreError::Conflict(format!(
-                "model is {status}; cancel it before deleting"
-            )));
-        }
-        sqlx::query("DELETE FROM models WHERE id = $1")
-            .bind(id)
-            .execute(&mut *tx)
-            .await?;
-        forget(&mut tx, id).await?;
-        tx.commit().await?;
-        Ok(())
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            let (status,): (ModelStatus,) = sqlx::query_as(d.model_status_locked)
+                .bind(id)
+                .fetch_optional(&mut *tx)
+                .await?
+                .ok_or_else(|| StoreError::NotFound(format!("model {id:?}")))?;
+            if status.is_active() {
+                return Err(StoreError::Conflict(format!(
+                    "model is {status}; cancel it before deleting"
+                )));
+            }
+            sqlx::query("DELETE FROM models WHERE id = $1")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+            forget(&mut *tx, id).await?;
+            tx.commit().await?;
+            Ok(())
+        })
+    }
+
+    /// Which of `ids` name stored models: what a replica checks its cached models against, so a
+    /// model deleted through another replica stops answering here too.
+    #[tracing::instrument(skip_all, fields(ids = ids.len()))]
+    pub async fn existing_models(&self, ids: &[String]) -> Result<Vec<String>, StoreError> {
+        with_pool!(self, |pool, d| {
+            let mut found = Vec::with_capacity(ids.len());
+            for chunk in ids.chunks(500) {
+                let mut query = sqlx::QueryBuilder::new("SELECT id FROM models WHERE id IN (");
+                let mut list = query.separated(", ");
+                for id in chunk {
+                    list.push_bind(id);
+                }
+                query.push(")");
+                let rows: Vec<(String,)> = query.build_query_as().fetch_all(pool).await?;
+                found.extend(rows.into_iter().map(|(id,)| id));
+            }
+            Ok(found)
+        })
     }
 }

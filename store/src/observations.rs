@@ -3,7 +3,9 @@
 use std::collections::HashMap;
 
 use serde::Serialize;
-use sqlx::{FromRow, QueryBuilder, Sqlite, SqliteConnection};
+use sqlx::{FromRow, QueryBuilder};
+
+use super::backend::{BeginWrite, Conn, with_conn, with_pool};
 
 use super::idempotency::{KeptWrite, keep};
 use super::tasks::{ensure_task, task_ids};
@@ -45,37 +47,42 @@ struct ObservationRow {
     vals: String,
 }
 
-/// Rows per multi-row `INSERT` (4 parameters each, well under SQLite's limit).
+/// Rows per multi-row `INSERT` (3 parameters each, well under either backend's limit).
 const INSERT_CHUNK: usize = 200;
 
 /// Creates `new_tasks` and inserts `rows` inside the caller's transaction. Every row's task must
 /// exist afterwards (else [`StoreError::NotFound`]). Returns the number of rows inserted.
 pub(crate) async fn insert_rows(
-    conn: &mut SqliteConnection,
+    conn: impl Into<Conn<'_>>,
     dataset_id: &str,
     new_tasks: &[NewTaskRow],
     rows: &[NewObservation],
 ) -> Result<usize, StoreError> {
-    for task in new_tasks {
-        ensure_task(conn, dataset_id, &task.name, &task.attributes).await?;
-    }
-    let ids: HashMap<String, i64> = task_ids(conn, dataset_id).await?.into_iter().collect();
-    let mut encoded = Vec::with_capacity(rows.len());
-    for row in rows {
-        let task_id = *ids
-            .get(&row.task)
-            .ok_or_else(|| StoreError::NotFound(format!("task {:?}", row.task)))?;
-        encoded.push((task_id, serde_json::to_string(&row.values)?));
-    }
-    for chunk in encoded.chunks(INSERT_CHUNK) {
-        let mut insert: QueryBuilder<Sqlite> =
-            QueryBuilder::new("INSERT INTO observations (dataset_id, task_id, vals) ");
-        insert.push_values(chunk, |mut b, (task_id, vals)| {
-            b.push_bind(dataset_id).push_bind(*task_id).push_bind(vals);
-        });
-        insert.build().execute(&mut *conn).await?;
-    }
-    Ok(rows.len())
+    with_conn!(conn, |conn, d| {
+        for task in new_tasks {
+            ensure_task(&mut *conn, dataset_id, &task.name, &task.attributes).await?;
+        }
+        let ids: HashMap<String, i64> = task_ids(&mut *conn, dataset_id)
+            .await?
+            .into_iter()
+            .collect();
+        let mut encoded = Vec::with_capacity(rows.len());
+        for row in rows {
+            let task_id = *ids
+                .get(&row.task)
+                .ok_or_else(|| StoreError::NotFound(format!("task {:?}", row.task)))?;
+            encoded.push((task_id, serde_json::to_string(&row.values)?));
+        }
+        for chunk in encoded.chunks(INSERT_CHUNK) {
+            let mut insert =
+                QueryBuilder::new("INSERT INTO observations (dataset_id, task_id, vals) ");
+            insert.push_values(chunk, |mut b, (task_id, vals)| {
+                b.push_bind(dataset_id).push_bind(*task_id).push_bind(vals);
+            });
+            insert.build().execute(&mut *conn).await?;
+        }
+        Ok(rows.len())
+    })
 }
 
 impl Store {
@@ -88,11 +95,13 @@ impl Store {
         rows: &[NewObservation],
         kept: Option<&KeptWrite>,
     ) -> Result<usize, StoreError> {
-        let mut tx = self.write_tx().await?;
-        let n = insert_rows(&mut tx, dataset_id, new_tasks, rows).await?;
-        keep(&mut tx, kept, &n.to_string()).await?;
-        tx.commit().await?;
-        Ok(n)
+        with_pool!(self, |pool, d| {
+            let mut tx = pool.begin_write().await?;
+            let n = insert_rows(&mut *tx, dataset_id, new_tasks, rows).await?;
+            keep(&mut *tx, kept, &n.to_string()).await?;
+            tx.commit().await?;
+            Ok(n)
+        })
     }
 
     /// Up to `limit` rows of a dataset with ids above `after`, optionally of one task, by id.
@@ -104,27 +113,29 @@ impl Store {
         after: i64,
         limit: i64,
     ) -> Result<Vec<Observation>, StoreError> {
-        let rows: Vec<ObservationRow> = sqlx::query_as(
-            "SELECT o.id, t.name AS task, o.vals FROM observations o \
+        with_pool!(self, |pool, d| {
+            let rows: Vec<ObservationRow> = sqlx::query_as(
+                "SELECT o.id, t.name AS task, o.vals FROM observations o \
              JOIN tasks t ON t.id = o.task_id \
              WHERE o.dataset_id = $1 AND o.id > $2 AND ($3 IS NULL OR t.name = $3) \
              ORDER BY o.id LIMIT $4",
-        )
-        .bind(dataset_id)
-        .bind(after)
-        .bind(task)
-        .bind(limit)
-        .fetch_all(self.pool())
-        .await?;
-        rows.into_iter()
-            .map(|r| {
-                Ok(Observation {
-                    id: r.id,
-                    task: r.task,
-                    values: serde_json::from_str(&r.vals)?,
+            )
+            .bind(dataset_id)
+            .bind(after)
+            .bind(task)
+            .bind(limit)
+            .fetch_all(pool)
+            .await?;
+            rows.into_iter()
+                .map(|r| {
+                    Ok(Observation {
+                        id: r.id,
+                        task: r.task,
+                        values: serde_json::from_str(&r.vals)?,
+                    })
                 })
-            })
-            .collect()
+                .collect()
+        })
     }
 
     /// Every row of a dataset, by id.

@@ -1,8 +1,9 @@
-//! Every query against a fresh in-memory database.
+//! Every query, on a fresh database of each backend: in-memory SQLite, and a scratch PostgreSQL
+//! database when `MTGP_TEST_POSTGRES_URL` names a server.
 
 use serde_json::Map;
 
-use super::jobs::{Completion, MAX_ATTEMPTS};
+use super::jobs::{ClaimedJob, Completion, MAX_ATTEMPTS};
 use super::models::NewModel;
 use super::observations::{NewObservation, NewTaskRow};
 use super::{JobState, ModelStatus, Store, StoreError, now_millis};
@@ -45,9 +46,7 @@ fn model(id: &str, dataset_id: &str, outputs: &[&str]) -> NewModel {
     }
 }
 
-#[tokio::test]
-async fn datasets_are_found_by_id_or_name_and_names_are_unique() {
-    let store = Store::in_memory().await.unwrap();
+async fn datasets_are_found_by_id_or_name_and_names_are_unique(store: Store) {
     let d = store
         .create_dataset("bha", &cols(&["p1", "c4"]), Some("x"), None)
         .await
@@ -66,9 +65,7 @@ async fn datasets_are_found_by_id_or_name_and_names_are_unique() {
     assert!(store.datasets().await.unwrap().is_empty());
 }
 
-#[tokio::test]
-async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor() {
-    let store = Store::in_memory().await.unwrap();
+async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor(store: Store) {
     let id = dataset_with_rows(&store, 450).await;
     let d = store.dataset(&id).await.unwrap();
     assert_eq!((d.task_count, d.observation_count), (1, 450));
@@ -110,9 +107,7 @@ async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor() {
     assert_eq!(seen, (0..450).map(|i| i as f64).collect::<Vec<_>>());
 }
 
-#[tokio::test]
-async fn a_model_becomes_ready_when_its_last_output_is_fitted() {
-    let store = Store::in_memory().await.unwrap();
+async fn a_model_becomes_ready_when_its_last_output_is_fitted(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
         .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None)
@@ -128,11 +123,15 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted() {
     );
     assert!(
         store
-            .heartbeat(a.id, "w", lease, Some("{\"iteration\":3}"))
+            .heartbeat(&a, lease, Some("{\"iteration\":3}"))
             .await
             .unwrap()
     );
-    assert!(!store.heartbeat(a.id, "other", lease, None).await.unwrap());
+    let other = ClaimedJob {
+        owner: "other".into(),
+        ..a.clone()
+    };
+    assert!(!store.heartbeat(&other, lease, None).await.unwrap());
     assert_eq!(
         store.complete_job(&a, "{}", "{\"n\":3}").await.unwrap(),
         Completion::Partial
@@ -161,9 +160,7 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted() {
     assert_eq!(store.model("m").await.unwrap().dataset_id, None);
 }
 
-#[tokio::test]
-async fn expired_leases_are_requeued_until_the_attempts_run_out() {
-    let store = Store::in_memory().await.unwrap();
+async fn expired_leases_are_requeued_until_the_attempts_run_out(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
         .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
@@ -184,9 +181,7 @@ async fn expired_leases_are_requeued_until_the_attempts_run_out() {
     assert!(m.error.unwrap().contains("interrupted"));
 }
 
-#[tokio::test]
-async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
-    let store = Store::in_memory().await.unwrap();
+async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
         .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
@@ -197,7 +192,11 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
         .await
         .unwrap()
         .unwrap();
-    store.release_job(job.id, "someone else").await.unwrap();
+    let someone_else = ClaimedJob {
+        owner: "someone else".into(),
+        ..job.clone()
+    };
+    store.release_job(&someone_else).await.unwrap();
     assert!(
         store
             .claim_job("w", now_millis() + 60_000)
@@ -205,7 +204,7 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
             .unwrap()
             .is_none()
     );
-    store.release_job(job.id, "w").await.unwrap();
+    store.release_job(&job).await.unwrap();
     let again = store
         .claim_job("w", now_millis() + 60_000)
         .await
@@ -215,7 +214,7 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
     store.cancel_model("m").await.unwrap();
     assert!(
         !store
-            .heartbeat(job.id, "w", now_millis() + 60_000, None)
+            .heartbeat(&again, now_millis() + 60_000, None)
             .await
             .unwrap()
     );
@@ -234,9 +233,7 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back() {
     ));
 }
 
-#[tokio::test]
-async fn a_failed_job_fails_its_model_and_cancels_its_siblings() {
-    let store = Store::in_memory().await.unwrap();
+async fn a_failed_job_fails_its_model_and_cancels_its_siblings(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
         .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None)
@@ -264,9 +261,7 @@ async fn a_failed_job_fails_its_model_and_cancels_its_siblings() {
     assert_eq!(states, [JobState::Failed, JobState::Cancelled]);
 }
 
-#[tokio::test]
-async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
-    let store = Store::in_memory().await.unwrap();
+async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
         .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
@@ -285,9 +280,7 @@ async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued() {
     assert_eq!(states, [JobState::Cancelled]);
 }
 
-#[tokio::test]
-async fn a_dead_owners_jobs_are_requeued_whatever_their_lease() {
-    let store = Store::in_memory().await.unwrap();
+async fn a_dead_owners_jobs_are_requeued_whatever_their_lease(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
         .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[], None)
@@ -311,12 +304,10 @@ async fn a_dead_owners_jobs_are_requeued_whatever_their_lease() {
     // The interrupted claim counts: the job comes back as its second attempt.
     let again = store.claim_job("me", far).await.unwrap().unwrap();
     assert_eq!((again.id, again.attempts), (old.id, 2));
-    assert!(store.heartbeat(mine.id, "me", far, None).await.unwrap());
+    assert!(store.heartbeat(&mine, far, None).await.unwrap());
 }
 
-#[tokio::test]
-async fn dead_owners_jobs_fail_once_their_attempts_run_out() {
-    let store = Store::in_memory().await.unwrap();
+async fn dead_owners_jobs_fail_once_their_attempts_run_out(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
         .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
@@ -362,9 +353,45 @@ async fn processes_opening_a_fresh_file_at_once_all_find_it_migrated() {
     }
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn replicas_opening_a_fresh_postgres_database_at_once_all_find_it_migrated() {
+    for _round in 0..5 {
+        let Some(db) = crate::scratch::ScratchDatabase::from_env().await else {
+            return;
+        };
+        let opening: Vec<_> = (0..4)
+            .map(|_| {
+                let url = db.url().to_owned();
+                tokio::spawn(async move { Store::connect(&url).await })
+            })
+            .collect();
+        for o in opening {
+            let store = o
+                .await
+                .unwrap()
+                .expect("every replica migrates or finds it migrated");
+            assert_eq!(store.backend(), crate::Backend::Postgres);
+            assert!(store.datasets().await.unwrap().is_empty());
+            store.close().await;
+        }
+    }
+}
+
 #[tokio::test]
-async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task() {
-    let store = Store::in_memory().await.unwrap();
+async fn an_unreachable_server_is_unavailable_and_named_without_its_password() {
+    // Port 1 on localhost: nothing listens there, the connection is refused at once.
+    let err = Store::connect("postgres://mtgp:s3cret@127.0.0.1:1/mtgp")
+        .await
+        .unwrap_err();
+    let message = err.to_string();
+    assert!(matches!(err, StoreError::Unavailable(_)), "{message}");
+    assert!(
+        message.contains("postgres://mtgp:****@127.0.0.1:1/mtgp") && !message.contains("s3cret"),
+        "{message}"
+    );
+}
+
+async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task(store: Store) {
     let id = dataset_with_rows(&store, 2).await;
     let new_task = [NewTaskRow {
         name: "430g".into(),
@@ -399,10 +426,8 @@ async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task() {
     ));
 }
 
-#[tokio::test]
-async fn a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_back() {
+async fn a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_back(store: Store) {
     use super::idempotency::KeptWrite;
-    let store = Store::in_memory().await.unwrap();
     let ds = dataset_with_rows(&store, 0).await;
     let kept = KeptWrite {
         key: "k1".into(),
@@ -498,3 +523,145 @@ async fn a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_
     assert!(store.kept_answer("k3").await.unwrap().is_none());
     assert!(store.kept_answer("k1").await.unwrap().is_some());
 }
+
+async fn tokens_are_found_by_hash_until_revoked(store: Store) {
+    let a = store.insert_token(Some("ci"), "write", "aa").await.unwrap();
+    let b = store.insert_token(None, "read", "bb").await.unwrap();
+    assert_eq!(a.scope, "write");
+    assert_eq!(b.name, None);
+    // A second token may have no name; a name is unique.
+    store.insert_token(None, "read", "cc").await.unwrap();
+    assert!(matches!(
+        store.insert_token(Some("ci"), "read", "dd").await,
+        Err(StoreError::Conflict(_))
+    ));
+    // An unknown scope is refused by the table itself.
+    assert!(store.insert_token(None, "admin", "ee").await.is_err());
+
+    let found = store.active_token("aa").await.unwrap().unwrap();
+    assert_eq!(
+        (found.id.as_str(), found.scope.as_str()),
+        (a.id.as_str(), "write")
+    );
+    assert_eq!(store.active_token("zz").await.unwrap(), None);
+
+    let revoked = store.revoke_token("ci").await.unwrap();
+    assert_eq!(revoked.id, a.id);
+    assert!(revoked.revoked_at.is_some());
+    assert_eq!(store.active_token("aa").await.unwrap(), None);
+    assert!(matches!(
+        store.revoke_token(&a.id).await,
+        Err(StoreError::Conflict(_))
+    ));
+    assert!(matches!(
+        store.revoke_token("nope").await,
+        Err(StoreError::NotFound(_))
+    ));
+    // By id works too.
+    store.revoke_token(&b.id).await.unwrap();
+
+    assert_eq!(store.active_token_count().await.unwrap(), 1);
+    let listed = store.list_tokens().await.unwrap();
+    assert_eq!(listed.len(), 3);
+    let revoked_count = listed.iter().filter(|t| t.revoked_at.is_some()).count();
+    assert_eq!(revoked_count, 2);
+}
+
+async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one_holder_at_a_time(
+    store: Store,
+) {
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
+        .await
+        .unwrap();
+    // "a" stalls past its lease; the job goes back to the queue and "b" takes it.
+    let a = store.claim_job("a", 1000).await.unwrap().unwrap();
+    assert_eq!(store.requeue_expired(2000).await.unwrap(), 1);
+    let far = now_millis() + 60_000;
+    let b = store.claim_job("b", far).await.unwrap().unwrap();
+    assert_eq!((b.id, b.attempts), (a.id, 2));
+    // Every write of the old claim is refused and changes nothing.
+    assert!(!store.heartbeat(&a, far, Some("{}")).await.unwrap());
+    assert_eq!(
+        store.complete_job(&a, "{}", "{}").await.unwrap(),
+        Completion::Lost
+    );
+    assert!(!store.fail_job(&a, "late").await.unwrap());
+    store.cancel_job(&a).await.unwrap();
+    store.release_job(&a).await.unwrap();
+    // So is a stale attempt of the very owner that holds the job now.
+    let stale_b = ClaimedJob {
+        attempts: 1,
+        ..b.clone()
+    };
+    assert_eq!(
+        store.complete_job(&stale_b, "{}", "{}").await.unwrap(),
+        Completion::Lost
+    );
+    assert_eq!(
+        store.model("m").await.unwrap().status,
+        ModelStatus::Training
+    );
+    let jobs = store.jobs_of("m").await.unwrap();
+    assert_eq!((jobs[0].state, jobs[0].attempts), (JobState::Running, 2));
+    assert!(store.heartbeat(&b, far, None).await.unwrap());
+    assert_eq!(
+        store.complete_job(&b, "{}", "{}").await.unwrap(),
+        Completion::Ready
+    );
+    let history: Vec<(i64, String, String)> = store
+        .job_events()
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|e| (e.attempt, e.owner, e.event))
+        .collect();
+    let expected = [
+        (1, "a", "claimed"),
+        (1, "a", "expired"),
+        (2, "b", "claimed"),
+        (2, "b", "succeeded"),
+    ]
+    .map(|(n, o, e)| (n, o.to_owned(), e.to_owned()));
+    assert_eq!(history, expected);
+}
+
+/// Runs each test once on a fresh in-memory SQLite database and once on a fresh PostgreSQL
+/// database (dropped afterwards; skipped, with a note, without a server).
+macro_rules! on_both_backends {
+    ($($name:ident),* $(,)?) => {
+        $(mod $name {
+            #[tokio::test]
+            async fn sqlite() {
+                super::$name(crate::Store::in_memory().await.unwrap()).await
+            }
+
+            #[tokio::test]
+            async fn postgres() {
+                let Some(db) = crate::scratch::ScratchDatabase::from_env().await else {
+                    return;
+                };
+                let store = crate::Store::connect(db.url()).await.unwrap();
+                super::$name(store.clone()).await;
+                store.close().await;
+            }
+        })*
+    };
+}
+
+on_both_backends!(
+    datasets_are_found_by_id_or_name_and_names_are_unique,
+    uploads_are_all_or_nothing_and_pages_follow_the_cursor,
+    a_model_becomes_ready_when_its_last_output_is_fitted,
+    expired_leases_are_requeued_until_the_attempts_run_out,
+    cancel_stops_heartbeats_and_release_gives_the_attempt_back,
+    a_failed_job_fails_its_model_and_cancels_its_siblings,
+    a_dead_workers_job_of_a_cancelled_model_is_not_requeued,
+    a_dead_owners_jobs_are_requeued_whatever_their_lease,
+    dead_owners_jobs_fail_once_their_attempts_run_out,
+    two_uploads_that_create_the_same_new_task_both_land_on_one_task,
+    tokens_are_found_by_hash_until_revoked,
+    a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_back,
+    a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one_holder_at_a_time,
+);

@@ -2,6 +2,7 @@
 
 use sqlx::FromRow;
 
+use super::backend::with_pool;
 use super::{Store, StoreError, new_id, now_text, on_unique};
 
 /// A token as listed: everything but its hash.
@@ -45,133 +46,104 @@ impl Store {
         scope: &str,
         token_hash: &str,
     ) -> Result<TokenRecord, StoreError> {
-        sqlx::query_as::<_, TokenRecord>(concat!(
-            "INSERT INTO api_tokens (id, name, scope, token_hash, created_at) \
+        with_pool!(self, |pool, d| {
+            sqlx::query_as::<_, TokenRecord>(concat!(
+                "INSERT INTO api_tokens (id, name, scope, token_hash, created_at) \
              VALUES ($1, $2, $3, $4, $5) RETURNING ",
-            columns!()
-        ))
-        .bind(new_id())
-        .bind(name)
-        .bind(scope)
-        .bind(token_hash)
-        .bind(now_text())
-        .fetch_one(self.pool())
-        .await
-        .map_err(|e| {
-            on_unique(e, || match name {
-                Some(n) => format!("a token named \"{n}\" already exists"),
-                None => "a token with this hash already exists".into(),
+                columns!()
+            ))
+            .bind(new_id())
+            .bind(name)
+            .bind(scope)
+            .bind(token_hash)
+            .bind(now_text())
+            .fetch_one(pool)
+            .await
+            .map_err(|e| {
+                on_unique(e, || match name {
+                    Some(n) => format!("a token named \"{n}\" already exists"),
+                    None => "a token with this hash already exists".into(),
+                })
             })
         })
     }
 
     /// Every token, oldest first.
     pub async fn list_tokens(&self) -> Result<Vec<TokenRecord>, StoreError> {
-        Ok(sqlx::query_as::<_, TokenRecord>(concat!(
-            "SELECT ",
-            columns!(),
-            " FROM api_tokens ORDER BY created_at, id"
-        ))
-        .fetch_all(self.pool())
-        .await?)
+        with_pool!(self, |pool, d| {
+            Ok(sqlx::query_as::<_, TokenRecord>(concat!(
+                "SELECT ",
+                columns!(),
+                " FROM api_tokens ORDER BY created_at, id"
+            ))
+            .fetch_all(pool)
+            .await?)
+        })
     }
 
     /// The unrevoked token with this hash, if any.
     pub async fn active_token(&self, token_hash: &str) -> Result<Option<ActiveToken>, StoreError> {
-        Ok(sqlx::query_as::<_, ActiveToken>(
-            "SELECT id, scope, token_hash FROM api_tokens \
+        with_pool!(self, |pool, d| {
+            Ok(sqlx::query_as::<_, ActiveToken>(
+                "SELECT id, scope, token_hash FROM api_tokens \
              WHERE token_hash = $1 AND revoked_at IS NULL",
-        )
-        .bind(token_hash)
-        .fetch_optional(self.pool())
-        .await?)
+            )
+            .bind(token_hash)
+            .fetch_optional(pool)
+            .await?)
+        })
     }
 
     /// How many tokens are not revoked.
     pub async fn active_token_count(&self) -> Result<i64, StoreError> {
-        let (n,): (i64,) =
-            sqlx::query_as("SELECT COUNT(*) FROM api_tokens WHERE revoked_at IS NULL")
-                .fetch_one(self.pool())
-                .await?;
-        Ok(n)
+        with_pool!(self, |pool, d| {
+            let (n,): (i64,) =
+                sqlx::query_as("SELECT COUNT(*) FROM api_tokens WHERE revoked_at IS NULL")
+                    .fetch_one(pool)
+                    .await?;
+            Ok(n)
+        })
     }
 
     /// Revokes the token with this id or name; revoking a revoked token is a conflict.
     pub async fn revoke_token(&self, id_or_name: &str) -> Result<TokenRecord, StoreError> {
-        let revoked = sqlx::query_as::<_, TokenRecord>(concat!(
-            "UPDATE api_tokens SET revoked_at = $1 \
+        with_pool!(self, |pool, d| {
+            let revoked = sqlx::query_as::<_, TokenRecord>(concat!(
+                "UPDATE api_tokens SET revoked_at = $1 \
              WHERE (id = $2 OR name = $2) AND revoked_at IS NULL RETURNING ",
-            columns!()
-        ))
-        .bind(now_text())
-        .bind(id_or_name)
-        .fetch_all(self.pool())
-        .await?;
-        match revoked.into_iter().next() {
-            Some(one) => Ok(one),
-            None => {
-                let exists: Option<(String,)> =
-                    sqlx::query_as("SELECT id FROM api_tokens WHERE id = $1 OR name = $1")
-                        .bind(id_or_name)
-                        .fetch_optional(self.pool())
-                        .await?;
-                match exists {
-                    Some(_) => Err(StoreError::Conflict(format!(
-                        "token \"{id_or_name}\" is already revoked"
-                    ))),
-                    None => Err(StoreError::NotFound(format!("token \"{id_or_name}\""))),
+                columns!()
+            ))
+            .bind(now_text())
+            .bind(id_or_name)
+            .fetch_all(pool)
+            .await?;
+            match revoked.into_iter().next() {
+                Some(one) => Ok(one),
+                None => {
+                    let exists: Option<(String,)> =
+                        sqlx::query_as("SELECT id FROM api_tokens WHERE id = $1 OR name = $1")
+                            .bind(id_or_name)
+                            .fetch_optional(pool)
+                            .await?;
+                    match exists {
+                        Some(_) => Err(StoreError::Conflict(format!(
+                            "token \"{id_or_name}\" is already revoked"
+                        ))),
+                        None => Err(StoreError::NotFound(format!("token \"{id_or_name}\""))),
+                    }
                 }
             }
-        }
+        })
     }
-}
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[tokio::test]
-    async fn tokens_are_found_by_hash_until_revoked() {
-        let store = Store::in_memory().await.unwrap();
-        let a = store.insert_token(Some("ci"), "write", "aa").await.unwrap();
-        let b = store.insert_token(None, "read", "bb").await.unwrap();
-        assert_eq!(a.scope, "write");
-        assert_eq!(b.name, None);
-        // A second token may have no name; a name is unique.
-        store.insert_token(None, "read", "cc").await.unwrap();
-        assert!(matches!(
-            store.insert_token(Some("ci"), "read", "dd").await,
-            Err(StoreError::Conflict(_))
-        ));
-        // An unknown scope is refused by the table itself.
-        assert!(store.insert_token(None, "admin", "ee").await.is_err());
-
-        let found = store.active_token("aa").await.unwrap().unwrap();
-        assert_eq!(
-            (found.id.as_str(), found.scope.as_str()),
-            (a.id.as_str(), "write")
-        );
-        assert_eq!(store.active_token("zz").await.unwrap(), None);
-
-        let revoked = store.revoke_token("ci").await.unwrap();
-        assert_eq!(revoked.id, a.id);
-        assert!(revoked.revoked_at.is_some());
-        assert_eq!(store.active_token("aa").await.unwrap(), None);
-        assert!(matches!(
-            store.revoke_token(&a.id).await,
-            Err(StoreError::Conflict(_))
-        ));
-        assert!(matches!(
-            store.revoke_token("nope").await,
-            Err(StoreError::NotFound(_))
-        ));
-        // By id works too.
-        store.revoke_token(&b.id).await.unwrap();
-
-        assert_eq!(store.active_token_count().await.unwrap(), 1);
-        let listed = store.list_tokens().await.unwrap();
-        assert_eq!(listed.len(), 3);
-        let revoked_count = listed.iter().filter(|t| t.revoked_at.is_some()).count();
-        assert_eq!(revoked_count, 2);
+    /// Every stored hash, oldest token first: all the database keeps of the tokens themselves.
+    pub async fn token_hashes(&self) -> Result<Vec<String>, StoreError> {
+        with_pool!(self, |pool, d| {
+            let rows: Vec<(String,)> =
+                sqlx::query_as("SELECT token_hash FROM api_tokens ORDER BY created_at, id")
+                    .fetch_all(pool)
+                    .await?;
+            Ok(rows.into_iter().map(|(h,)| h).collect())
+        })
     }
 }

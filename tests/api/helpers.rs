@@ -16,6 +16,30 @@ pub const COLUMNS: [&str; 12] = [
     "p1", "p2", "p3", "p4", "p5", "p6", "c1", "c2", "c3", "c4", "c5", "c6",
 ];
 
+/// Whether this is the suite's PostgreSQL run (target `api_postgres`): every database a test
+/// makes with [`temp_db`] is then a scratch PostgreSQL database.
+pub const ON_POSTGRES: bool = matches!(env!("CARGO_CRATE_NAME").as_bytes(), b"api_postgres");
+
+/// A test's database, removed when dropped: a SQLite file in a temporary directory, or a scratch
+/// PostgreSQL database; the directory is there in both cases (for logs and other files).
+pub struct TestDb {
+    dir: tempfile::TempDir,
+    _postgres: Option<mtgp_store::scratch::ScratchDatabase>,
+}
+
+impl TestDb {
+    /// The temporary directory.
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// Ends every connection to the PostgreSQL database (as a server restart would); how many.
+    pub async fn terminate_connections(&self) -> u64 {
+        let db = self._postgres.as_ref().expect("a PostgreSQL test database");
+        db.terminate_connections().await.expect("terminating")
+    }
+}
+
 /// A running app.
 pub struct TestApp {
     pub base: String,
@@ -24,14 +48,33 @@ pub struct TestApp {
     pub core: mtgp_core::Core,
     stop: Option<oneshot::Sender<()>>,
     served: Option<tokio::task::JoinHandle<anyhow::Result<()>>>,
-    _dir: Option<tempfile::TempDir>,
+    _dir: Option<TestDb>,
 }
 
-/// A fresh temporary directory for a database.
-pub fn temp_db() -> (tempfile::TempDir, String) {
+/// A fresh database and its URL ([`ON_POSTGRES`] decides which backend).
+pub fn temp_db() -> (TestDb, String) {
     let dir = tempfile::tempdir().expect("temp dir");
+    if ON_POSTGRES {
+        let admin = std::env::var(mtgp_store::scratch::ENV).expect("checked at start-up");
+        let db = mtgp_store::scratch::ScratchDatabase::create_blocking(&admin)
+            .unwrap_or_else(|e| panic!("creating a test database on {admin}: {e:#}"));
+        let url = db.url().to_owned();
+        return (
+            TestDb {
+                dir,
+                _postgres: Some(db),
+            },
+            url,
+        );
+    }
     let url = format!("sqlite://{}", dir.path().join("mtgp.db").display());
-    (dir, url)
+    (
+        TestDb {
+            dir,
+            _postgres: None,
+        },
+        url,
+    )
 }
 
 /// Test settings: fast heartbeats and short leases.
@@ -163,7 +206,7 @@ impl TestApp {
     }
 
     /// Graceful shutdown.
-    pub async fn stop(mut self) -> Option<tempfile::TempDir> {
+    pub async fn stop(mut self) -> Option<TestDb> {
         if let Some(stop) = self.stop.take() {
             let _ = stop.send(());
         }

@@ -13,7 +13,7 @@ use serde_json::{Value, json};
 use crate::helpers::*;
 
 /// An app with 0 workers whose config `tune` adjusts.
-async fn app_with(tune: impl FnOnce(&mut Config)) -> (tempfile::TempDir, TestApp) {
+async fn app_with(tune: impl FnOnce(&mut Config)) -> (TestDb, TestApp) {
     let (dir, url) = temp_db();
     let mut config = test_config(&url, 0);
     tune(&mut config);

@@ -1,6 +1,7 @@
 //! The worker threads of a process: `n` threads looping over [`Worker::run_one`], woken when a job
-//! is queued, sweeping abandoned jobs back into the queue as they go, and stopped on shutdown
-//! with their jobs handed back.
+//! is queued (by this process, or on PostgreSQL by any process, through its notifications),
+//! sweeping abandoned jobs back into the queue as they go, and stopped on shutdown with their jobs
+//! handed back. The idle poll stays as the safety net for a wake-up that was missed.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -9,7 +10,7 @@ use std::thread::JoinHandle;
 use std::time::Instant;
 
 use mtgp_gp::Parallelism;
-use mtgp_store::{Store, StoreError};
+use mtgp_store::{JobWakeups, Store, StoreError};
 
 use super::owner;
 use super::recovery::requeue_abandoned;
@@ -29,6 +30,7 @@ pub async fn start_pool(
         tracing::info!(jobs = requeued, "re-queued jobs of exited processes");
     }
     tracing::debug!(owner = me, "worker identity");
+    let poll = settings.poll;
     let worker = Worker::new(
         store.clone(),
         tokio::runtime::Handle::current(),
@@ -36,7 +38,29 @@ pub async fn start_pool(
         parallelism,
         me,
     );
-    Ok(WorkerPool::start(worker, n))
+    let pool = WorkerPool::start(worker, n);
+    if n > 0
+        && let Some(wakeups) = store.job_wakeups().await?
+    {
+        let wakeup = pool.wakeup.clone();
+        let listening = tokio::spawn(relay_wakeups(wakeups, wakeup, poll));
+        *pool.listener.lock().unwrap_or_else(|p| p.into_inner()) = Some(listening);
+    }
+    Ok(pool)
+}
+
+/// Wakes the idle threads at every notification of a queued job. After an error (the database
+/// went away) it pauses for a poll and listens again; the threads poll meanwhile.
+async fn relay_wakeups(mut wakeups: JobWakeups, wakeup: Arc<Wakeup>, pause: std::time::Duration) {
+    loop {
+        match wakeups.next().await {
+            Ok(()) => wakeup.raise(),
+            Err(e) => {
+                tracing::warn!(error = %e, "listening for queued jobs failed; retrying");
+                tokio::time::sleep(pause).await;
+            }
+        }
+    }
 }
 
 /// A wake-up call for idle workers.
@@ -44,6 +68,15 @@ pub async fn start_pool(
 struct Wakeup {
     pending: Mutex<bool>,
     signal: Condvar,
+}
+
+impl Wakeup {
+    fn raise(&self) {
+        if let Ok(mut pending) = self.pending.lock() {
+            *pending = true;
+            self.signal.notify_all();
+        }
+    }
 }
 
 /// Called with a model's id when a thread of the pool made it ready.
@@ -55,6 +88,8 @@ pub struct WorkerPool {
     wakeup: Arc<Wakeup>,
     on_ready: Arc<OnceLock<OnReady>>,
     threads: Mutex<Vec<JoinHandle<()>>>,
+    /// The task relaying the database's notifications to `wakeup` (PostgreSQL).
+    listener: Mutex<Option<tokio::task::JoinHandle<()>>>,
     size: usize,
     alive: Arc<AtomicUsize>,
 }
@@ -86,6 +121,7 @@ impl WorkerPool {
             wakeup,
             on_ready,
             threads: Mutex::new(threads),
+            listener: Mutex::new(None),
             size: n,
             alive,
         }
@@ -93,10 +129,7 @@ impl WorkerPool {
 
     /// Tells idle workers a job was queued.
     pub fn notify(&self) {
-        if let Ok(mut pending) = self.wakeup.pending.lock() {
-            *pending = true;
-            self.wakeup.signal.notify_all();
-        }
+        self.wakeup.raise();
     }
 
     /// Sets what is called (on the worker's thread, so it should only hand the id on) with the id
@@ -124,6 +157,14 @@ impl WorkerPool {
     /// Blocking.
     pub fn shutdown(&self) {
         self.worker.shutdown.store(true, Ordering::SeqCst);
+        if let Some(listening) = self
+            .listener
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take()
+        {
+            listening.abort();
+        }
         self.notify();
         let threads = std::mem::take(&mut *self.threads.lock().unwrap_or_else(|p| p.into_inner()));
         for t in threads {

@@ -11,7 +11,7 @@ use mtgp_gp::{GpError, Parallelism, Progress};
 use tokio::runtime::Handle;
 
 use mtgp_store::jobs::{ClaimedJob, Completion};
-use mtgp_store::{Store, now_millis};
+use mtgp_store::{Store, StoreError, now_millis};
 
 use super::snapshot::TrainingSnapshot;
 use crate::report::output_report;
@@ -68,6 +68,12 @@ pub enum Outcome {
         /// The model.
         model_id: String,
     },
+    /// The claim ran out while the fit ran (the lease was not renewed in time, e.g. the
+    /// database was out of reach); the job went back to the queue and the result was dropped.
+    Lost {
+        /// The model.
+        model_id: String,
+    },
 }
 
 /// Runs jobs one at a time. Blocking: call it from a worker thread or `spawn_blocking`, never from
@@ -110,6 +116,28 @@ impl Worker {
             parallelism,
             owner,
             shutdown: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    /// Runs the write that ends a claim, retrying while the database is out of reach: a fit's
+    /// result is worth waiting for, and the claim's fence decides afterwards whether it still
+    /// counts. Gives up after four leases (the job has long been someone else's by then).
+    fn write_result<T, F, Fut>(&self, mut write: F) -> Result<T, StoreError>
+    where
+        F: FnMut() -> Fut,
+        Fut: std::future::Future<Output = Result<T, StoreError>>,
+    {
+        let deadline = Instant::now() + self.settings.lease * 4;
+        let mut pause = Duration::from_millis(100);
+        loop {
+            match self.runtime.block_on(write()) {
+                Err(StoreError::Unavailable(why)) if Instant::now() < deadline => {
+                    tracing::warn!(error = %why, "the database is unavailable; retrying the result");
+                    std::thread::sleep(pause);
+                    pause = (pause * 2).min(Duration::from_secs(2));
+                }
+                done => return done,
+            }
         }
     }
 
@@ -162,7 +190,7 @@ impl Worker {
         let running = Arc::new(Running::default());
         let beat = self
             .runtime
-            .spawn(heartbeat(self.clone(), job.id, running.clone()));
+            .spawn(heartbeat(self.clone(), job.clone(), running.clone()));
 
         let started = Instant::now();
         let fitted = catch_unwind(AssertUnwindSafe(|| {
@@ -194,14 +222,18 @@ impl Worker {
                 metrics::counter!("mtgp_cholesky_jitter_retries_total").increment(jittered as u64);
                 let report = output_report(&fit.model, &fit.report, seconds);
                 let fitted = serde_json::to_string(&fit.model)?;
-                let completion = self.runtime.block_on(self.store.complete_job(
-                    job,
-                    &fitted,
-                    &report.to_string(),
-                ))?;
+                let report = report.to_string();
+                let completion =
+                    self.write_result(|| self.store.complete_job(job, &fitted, &report))?;
                 tracing::info!(seconds, ?completion, "fitted");
                 Ok(match completion {
                     Completion::Dropped => Outcome::Cancelled { model_id },
+                    Completion::Lost => {
+                        tracing::warn!(
+                            "the claim was lost meanwhile (its lease ran out); the result is dropped"
+                        );
+                        Outcome::Lost { model_id }
+                    }
                     c => Outcome::Succeeded {
                         model_id,
                         output: job.output.clone(),
@@ -210,27 +242,25 @@ impl Worker {
                 })
             }
             Ok(Err(GpError::Cancelled)) if !running.stopped_by_user.load(Ordering::SeqCst) => {
-                self.runtime
-                    .block_on(self.store.release_job(job.id, &self.owner))?;
+                self.write_result(|| self.store.release_job(job))?;
                 tracing::info!("handed back to the queue");
                 Ok(Outcome::Released { model_id })
             }
             Ok(Err(GpError::Cancelled)) => {
-                self.runtime
-                    .block_on(self.store.cancel_job(job.id, &self.owner))?;
+                self.write_result(|| self.store.cancel_job(job))?;
                 tracing::info!("cancelled");
                 Ok(Outcome::Cancelled { model_id })
             }
             Ok(Err(e)) => {
                 let error = e.to_string();
                 tracing::warn!(error, "fit failed");
-                self.runtime.block_on(self.store.fail_job(job, &error))?;
+                self.write_result(|| self.store.fail_job(job, &error))?;
                 Ok(Outcome::Failed { model_id, error })
             }
             Err(_) => {
                 let error = "internal error in the fit".to_string();
                 tracing::error!("the fit panicked");
-                self.runtime.block_on(self.store.fail_job(job, &error))?;
+                self.write_result(|| self.store.fail_job(job, &error))?;
                 Ok(Outcome::Failed { model_id, error })
             }
         }
@@ -239,7 +269,7 @@ impl Worker {
 
 /// Every `settings.heartbeat`: extend the lease and write the latest progress; raise `cancel` when
 /// the model was cancelled (`stopped_by_user`) or the process shuts down.
-async fn heartbeat(worker: Worker, job_id: i64, running: Arc<Running>) {
+async fn heartbeat(worker: Worker, job: ClaimedJob, running: Arc<Running>) {
     let settings = &worker.settings;
     let mut tick = tokio::time::interval(settings.heartbeat);
     loop {
@@ -254,7 +284,7 @@ async fn heartbeat(worker: Worker, job_id: i64, running: Arc<Running>) {
         let lease_until = now_millis() + settings.lease.as_millis() as i64;
         match worker
             .store
-            .heartbeat(job_id, &worker.owner, lease_until, latest.as_deref())
+            .heartbeat(&job, lease_until, latest.as_deref())
             .await
         {
             Ok(true) => {}

@@ -89,6 +89,14 @@ impl ModelCache {
         }
     }
 
+    /// The ids of the cached models (not marking them used).
+    pub fn ids(&self) -> Vec<String> {
+        self.entries
+            .lock()
+            .map(|e| e.lru.iter().map(|(id, _)| id.clone()).collect())
+            .unwrap_or_default()
+    }
+
     /// Number of cached models.
     pub fn len(&self) -> usize {
         self.entries.lock().map(|e| e.lru.len()).unwrap_or(0)

@@ -13,7 +13,7 @@ use super::{assert_problem, call, new_dataset};
 use crate::helpers::*;
 
 /// `mtgp serve` with `args` on a fresh database and a clean environment plus `env`.
-fn serve_command(args: &[&str], env: &[(&str, &str)]) -> (Command, tempfile::TempDir) {
+fn serve_command(args: &[&str], env: &[(&str, &str)]) -> (Command, TestDb) {
     let (dir, url) = temp_db();
     let mut cmd = Command::new(binary());
     cmd.env_clear()
@@ -123,12 +123,7 @@ async fn the_token_command_creates_lists_and_revokes() {
     assert!(!listed.contains(&write[5..]) && !listed.contains(&read[5..]));
     // The database holds the hash, never the token.
     let store = open_store(&url).await;
-    let stored: Vec<(String,)> =
-        sqlx::query_as("SELECT token_hash FROM api_tokens ORDER BY created_at")
-            .fetch_all(store.pool())
-            .await
-            .expect("hashes");
-    let mut hashes: Vec<String> = stored.into_iter().map(|(h,)| h).collect();
+    let mut hashes = store.token_hashes().await.expect("hashes");
     hashes.sort();
     let mut expected = vec![
         mtgp_core::tokens::hash(&write),
