@@ -74,6 +74,9 @@ impl From<StoreError> for CoreError {
             StoreError::NotFound(what) => CoreError::NotFound(what),
             StoreError::Conflict(what) => CoreError::Conflict(what),
             StoreError::Unavailable(why) => CoreError::Unavailable(why),
+            StoreError::AtCapacity { busy } => {
+                CoreError::Conflict(format!("the dataset already has {busy} models in training"))
+            }
             StoreError::Other(e) => CoreError::Internal(e),
         }
     }

@@ -10,11 +10,10 @@ pub mod views;
 
 use std::sync::Arc;
 
-use mtgp_store::Store;
 use mtgp_store::models::NewModel;
 use mtgp_store::observations::{NewObservation, NewTaskRow};
+use mtgp_store::{Store, StoreError};
 use serde_json::{Value, json};
-use tokio::sync::Mutex;
 
 pub use crate::model_config::{
     HyperparametersConfig, ModelConfig, ObjectiveConfig, TaskSimilarityConfig,
@@ -35,9 +34,6 @@ pub struct Models {
     workers: Arc<WorkerPool>,
     loaded: LoadedModels,
     limits: Limits,
-    /// Held while a new training model is checked against its dataset's cap and stored, so that
-    /// two requests cannot both take the last slot.
-    admission: Arc<Mutex<()>>,
 }
 
 impl Models {
@@ -52,7 +48,6 @@ impl Models {
             workers,
             loaded,
             limits: limits.clone(),
-            admission: Arc::default(),
         }
     }
 
@@ -119,36 +114,22 @@ impl Models {
             snapshot: serde_json::to_string(snapshot).map_err(|e| CoreError::Internal(e.into()))?,
             outputs: snapshot.outputs.keys().cloned().collect(),
         };
-        // Checked and stored under one guard: concurrent requests cannot both take the last slot.
-        let _admitted = self.admission.lock().await;
-        self.check_training_capacity(dataset_id).await?;
+        // The cap is checked in the transaction that stores the model, under the dataset's lock:
+        // concurrent requests, through any replica, cannot both take the last slot.
         let kept = request.map(|k| k.kept(202));
+        let cap = self.limits.max_training_per_dataset;
         self.store
-            .create_model(&m, new_tasks, rows, kept.as_ref())
-            .await?;
+            .create_model(&m, new_tasks, rows, kept.as_ref(), Some(cap))
+            .await
+            .map_err(|e| match e {
+                StoreError::AtCapacity { busy } => CoreError::Conflict(format!(
+                    "the dataset already has {busy} models queued or training, the most allowed \
+                     (--max-training-per-dataset {cap}); wait for one to finish or cancel one"
+                )),
+                e => e.into(),
+            })?;
         self.workers.notify();
         Ok(m.id)
-    }
-
-    /// A 409 when dataset `dataset_id` already has `max_training_per_dataset` models queued or
-    /// training (ready, failed and cancelled models do not count).
-    async fn check_training_capacity(&self, dataset_id: &str) -> CoreResult<()> {
-        let busy = self
-            .store
-            .models()
-            .await?
-            .iter()
-            .filter(|m| m.dataset_id.as_deref() == Some(dataset_id))
-            .filter(|m| m.status.is_active())
-            .count();
-        let cap = self.limits.max_training_per_dataset;
-        if busy >= cap {
-            return Err(CoreError::Conflict(format!(
-                "the dataset already has {busy} models queued or training, the most allowed \
-                 (--max-training-per-dataset {cap}); wait for one to finish or cancel one"
-            )));
-        }
-        Ok(())
     }
 
     /// A model with its progress (while queued or training) and training report (when ready).

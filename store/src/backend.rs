@@ -51,6 +51,15 @@ pub(crate) struct Dialect {
     pub claim: &'static str,
     /// Wakes the idle workers of every process once the transaction commits.
     pub notify_jobs: Option<&'static str>,
+    /// Locks the models of the jobs a sweep takes back ($1 lease ended before, $2 held by), before
+    /// their jobs, in the order a completion or a cancel takes them.
+    pub lock_stale_models: Option<&'static str>,
+    /// Locks a dataset's row against other uploads, but not against the foreign-key checks of
+    /// rows that refer to it (new tasks and models); serializes the uploads into one dataset.
+    pub lock_dataset_for_rows: Option<&'static str>,
+    /// Drops the expired idempotency keys, skipping those another transaction holds (so no
+    /// keyed write ever waits on another over a key neither of them uses).
+    pub delete_expired_keys: &'static str,
 }
 
 /// The channel [`Dialect::notify_jobs`] notifies.
@@ -75,13 +84,25 @@ pub(crate) const SQLITE: Dialect = Dialect {
     lock_dataset: None,
     claim: claim_sql!(""),
     notify_jobs: None,
+    lock_stale_models: None,
+    lock_dataset_for_rows: None,
+    delete_expired_keys: "DELETE FROM idempotency_keys WHERE created_at < $1",
 };
 
 pub(crate) const POSTGRES: Dialect = Dialect {
-    model_status_locked: "SELECT status FROM models WHERE id = $1 FOR UPDATE",
+    // `NO KEY UPDATE`: conflicts with itself and with a delete, not with the key-share locks of
+    // the foreign-key checks of a child model or an output being inserted.
+    model_status_locked: "SELECT status FROM models WHERE id = $1 FOR NO KEY UPDATE",
     lock_dataset: Some("SELECT id FROM datasets WHERE id = $1 FOR UPDATE"),
     claim: claim_sql!(" FOR UPDATE OF j SKIP LOCKED"),
     notify_jobs: Some("SELECT pg_notify('mtgp_jobs', '')"),
+    lock_stale_models: Some(
+        "SELECT id FROM models WHERE id IN (SELECT model_id FROM jobs WHERE state = 'running' \
+         AND (lease_expires_at < $1 OR lease_owner = $2)) ORDER BY id FOR NO KEY UPDATE",
+    ),
+    lock_dataset_for_rows: Some("SELECT id FROM datasets WHERE id = $1 FOR NO KEY UPDATE"),
+    delete_expired_keys: "DELETE FROM idempotency_keys WHERE key IN (SELECT key FROM \
+         idempotency_keys WHERE created_at < $1 FOR UPDATE SKIP LOCKED)",
 };
 
 /// Runs `$body` with `$pool` bound to the store's pool and `$dialect` to its [`Dialect`], once

@@ -79,7 +79,7 @@ pub(crate) async fn keep(
             return Ok(());
         };
         let cutoff = cutoff();
-        sqlx::query("DELETE FROM idempotency_keys WHERE created_at < $1")
+        sqlx::query(d.delete_expired_keys)
             .bind(&cutoff)
             .execute(&mut *conn)
             .await?;

@@ -74,10 +74,14 @@ macro_rules! stale {
 }
 
 /// A claim still held: the job runs under this owner and this attempt ($1 id, $2 owner,
-/// $3 attempt).
+/// $3 attempt, and the job's model in the placeholder given: SQLite may give a deleted model's
+/// job id to a new job, which the same process may hold under the same attempt number).
 macro_rules! held {
-    () => {
-        "id = $1 AND lease_owner = $2 AND attempts = $3 AND state = 'running'"
+    ($model:literal) => {
+        concat!(
+            "id = $1 AND lease_owner = $2 AND attempts = $3 AND state = 'running' AND model_id = ",
+            $model
+        )
     };
 }
 
@@ -123,15 +127,19 @@ impl Store {
             log_event(&mut *tx, job.id, job.attempts, owner, "claimed").await?;
             tx.commit().await?;
             // Outside the claim's transaction, so the claim never waits on a model row while
-            // holding a job row (a cancel locks them the other way round).
-            sqlx::query(
+            // holding a job row (a cancel locks them the other way round). The claim stands
+            // even if this fails: heartbeats and the completion take a queued model as training.
+            if let Err(e) = sqlx::query(
                 "UPDATE models SET status = 'training', updated_at = $2 \
                  WHERE id = $1 AND status = 'queued'",
             )
             .bind(&job.model_id)
             .bind(&now)
             .execute(pool)
-            .await?;
+            .await
+            {
+                tracing::warn!(error = %e, model_id = %job.model_id, "marking the model training failed");
+            }
             Ok(Some(job))
         })
     }
@@ -149,9 +157,9 @@ impl Store {
             let done = sqlx::query(concat!(
                 "UPDATE jobs SET lease_expires_at = $4, progress = COALESCE($5, progress), \
                  updated_at = $6 WHERE ",
-                held!(),
+                held!("$7"),
                 " AND EXISTS (SELECT 1 FROM models m \
-                   WHERE m.id = jobs.model_id AND m.status = 'training')"
+                   WHERE m.id = jobs.model_id AND m.status IN ('queued', 'training'))"
             ))
             .bind(job.id)
             .bind(&job.owner)
@@ -159,6 +167,7 @@ impl Store {
             .bind(lease_until)
             .bind(progress)
             .bind(now_text())
+            .bind(&job.model_id)
             .execute(pool)
             .await?;
             Ok(done.rows_affected() == 1)
@@ -184,11 +193,13 @@ impl Store {
                 .fetch_optional(&mut *tx)
                 .await?;
             let now = now_text();
-            let training = status.map(|s| s.0) == Some(ModelStatus::Training);
+            // Queued too: the claim marks its model training in a statement of its own, which a
+            // lost connection may have kept from running.
+            let training = status.is_some_and(|s| s.0.is_active());
             let ended = sqlx::query(concat!(
                 "UPDATE jobs SET state = $4, lease_owner = NULL, lease_expires_at = NULL, \
                  updated_at = $5 WHERE ",
-                held!()
+                held!("$6")
             ))
             .bind(job.id)
             .bind(&job.owner)
@@ -199,11 +210,13 @@ impl Store {
                 JobState::Cancelled
             })
             .bind(&now)
+            .bind(&job.model_id)
             .execute(&mut *tx)
             .await?;
             if ended.rows_affected() == 0 {
                 tx.rollback().await?;
-                return Ok(Completion::Lost);
+                // A retry after a commit whose answer was lost finds its own success.
+                return self.already_completed(job).await;
             }
             if !training {
                 log_event(&mut *tx, job.id, job.attempts, &job.owner, "dropped").await?;
@@ -258,6 +271,36 @@ impl Store {
         })
     }
 
+    /// What a completion whose claim is no longer held finds: its own earlier success (a retry
+    /// after a commit whose answer was lost, the last event of this claim says `succeeded`), or
+    /// a claim lost to a sweep.
+    async fn already_completed(&self, job: &ClaimedJob) -> Result<Completion, StoreError> {
+        with_pool!(self, |pool, d| {
+            let last: Option<(String,)> = sqlx::query_as(
+                "SELECT event FROM job_events WHERE job_id = $1 AND attempt = $2 AND owner = $3 \
+                 ORDER BY id DESC LIMIT 1",
+            )
+            .bind(job.id)
+            .bind(job.attempts)
+            .bind(&job.owner)
+            .fetch_optional(pool)
+            .await?;
+            if last.is_none_or(|(event,)| event != "succeeded") {
+                return Ok(Completion::Lost);
+            }
+            let (status,): (ModelStatus,) =
+                sqlx::query_as("SELECT status FROM models WHERE id = $1")
+                    .bind(&job.model_id)
+                    .fetch_one(pool)
+                    .await?;
+            Ok(if status == ModelStatus::Ready {
+                Completion::Ready
+            } else {
+                Completion::Partial
+            })
+        })
+    }
+
     /// Fails a job and its model with `error` (the model's other unfinished jobs are
     /// cancelled), while the claim is held. Returns whether it was.
     #[tracing::instrument(skip_all, fields(job_id = job.id))]
@@ -273,13 +316,14 @@ impl Store {
             let ended = sqlx::query(concat!(
                 "UPDATE jobs SET state = 'failed', error = $4, lease_owner = NULL, \
                  lease_expires_at = NULL, updated_at = $5 WHERE ",
-                held!()
+                held!("$6")
             ))
             .bind(job.id)
             .bind(&job.owner)
             .bind(job.attempts)
             .bind(error)
             .bind(&now)
+            .bind(&job.model_id)
             .execute(&mut *tx)
             .await?;
             if ended.rows_affected() == 0 {
@@ -305,9 +349,11 @@ impl Store {
     pub async fn cancel_job(&self, job: &ClaimedJob) -> Result<(), StoreError> {
         self.end_claim(
             job,
-            "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, lease_expires_at = NULL, \
-             updated_at = $4 WHERE id = $1 AND lease_owner = $2 AND attempts = $3 \
-             AND state = 'running'",
+            concat!(
+                "UPDATE jobs SET state = 'cancelled', lease_owner = NULL, \
+                 lease_expires_at = NULL, updated_at = $4 WHERE ",
+                held!("$5")
+            ),
             "cancelled",
         )
         .await
@@ -318,16 +364,18 @@ impl Store {
     pub async fn release_job(&self, job: &ClaimedJob) -> Result<(), StoreError> {
         self.end_claim(
             job,
-            "UPDATE jobs SET state = 'queued', attempts = attempts - 1, lease_owner = NULL, \
-             lease_expires_at = NULL, updated_at = $4 \
-             WHERE id = $1 AND lease_owner = $2 AND attempts = $3 AND state = 'running'",
+            concat!(
+                "UPDATE jobs SET state = 'queued', attempts = attempts - 1, lease_owner = NULL, \
+                 lease_expires_at = NULL, updated_at = $4 WHERE ",
+                held!("$5")
+            ),
             "released",
         )
         .await
     }
 
-    /// Runs `update` ($1 id, $2 owner, $3 attempt, $4 now) on a held claim and logs `event` when
-    /// it matched; a requeue wakes the workers.
+    /// Runs `update` ($1 id, $2 owner, $3 attempt, $4 now, $5 model) on a held claim and logs
+    /// `event` when it matched; a requeue wakes the workers.
     async fn end_claim(
         &self,
         job: &ClaimedJob,
@@ -341,6 +389,7 @@ impl Store {
                 .bind(&job.owner)
                 .bind(job.attempts)
                 .bind(now_text())
+                .bind(&job.model_id)
                 .execute(&mut *tx)
                 .await?;
             if ended.rows_affected() == 1 {
@@ -392,6 +441,15 @@ impl Store {
         with_pool!(self, |pool, d| {
             let mut tx = pool.begin_write().await?;
             let now = now_text();
+            // The models of the stale jobs first, in the order completions and cancels lock
+            // them (model, then job), so that no status changes under the statements below.
+            if let Some(lock) = d.lock_stale_models {
+                sqlx::query(lock)
+                    .bind(expired_before)
+                    .bind(held_by)
+                    .execute(&mut *tx)
+                    .await?;
+            }
             // The stale claims end ("expired" in the history); each update keeps
             // `lease_owner`, the last holder, so that its RETURNING names whose claim ended.
             // A dead worker's job whose model was cancelled meanwhile just ends.

@@ -37,7 +37,14 @@ pub enum StoreError {
     /// A uniqueness or state conflict (duplicate name, a model still training, ...).
     #[error("{0}")]
     Conflict(String),
-    /// The database cannot be reached (or dropped the connection): worth retrying later.
+    /// A dataset already has this many models queued or training, its cap.
+    #[error("the dataset already has {busy} models queued or training")]
+    AtCapacity {
+        /// Models queued or training on the dataset.
+        busy: i64,
+    },
+    /// The database cannot serve the request now (out of reach, dropped the connection, or a
+    /// transient conflict): worth retrying later.
     #[error("the database is unavailable: {0}")]
     Unavailable(String),
     /// Anything else: a row does not decode, a statement fails, ...
@@ -55,19 +62,28 @@ impl From<sqlx::Error> for StoreError {
     }
 }
 
-/// Whether `e` says the database is out of reach rather than that the statement is wrong: no
-/// connection (refused, reset, timed out waiting for one), or PostgreSQL's connection exceptions
-/// (class 08) and shutdowns (`57P01` admin shutdown, as `pg_terminate_backend` causes; `57P02`
-/// crash shutdown; `57P03` cannot connect now, while it starts).
+/// Whether `e` says the database cannot serve the statement now, rather than that the statement
+/// is wrong: no connection (refused, reset, timed out waiting for one); PostgreSQL's connection
+/// exceptions (class 08, but not `08P01`, a protocol violation, which is a bug), too many
+/// connections (`53300`), shutdowns (`57P01` admin shutdown, as `pg_terminate_backend` causes;
+/// `57P02` crash shutdown; `57P03` cannot connect now, while it starts; `57P05` idle session
+/// timeout), and the transient conflicts a retry resolves (`40001` serialization failure,
+/// `40P01` deadlock victim); SQLite still busy after its timeout.
 fn is_unavailable(e: &sqlx::Error) -> bool {
     match e {
         sqlx::Error::Io(_)
         | sqlx::Error::Tls(_)
         | sqlx::Error::PoolTimedOut
-        | sqlx::Error::PoolClosed => true,
-        sqlx::Error::Database(db) => db
-            .code()
-            .is_some_and(|c| c.starts_with("08") || matches!(&*c, "57P01" | "57P02" | "57P03")),
+        | sqlx::Error::PoolClosed
+        | sqlx::Error::WorkerCrashed => true,
+        sqlx::Error::Database(db) => db.code().is_some_and(|c| {
+            (c.starts_with("08") && c != "08P01")
+                || matches!(
+                    &*c,
+                    "53300" | "57P01" | "57P02" | "57P03" | "57P05" | "40001" | "40P01"
+                )
+                || open::is_sqlite_busy_code(&c)
+        }),
         _ => false,
     }
 }

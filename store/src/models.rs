@@ -107,7 +107,9 @@ async fn insert_model(
 
 impl Store {
     /// Stores a queued model and its jobs, and optionally (for a retrain from adaptation) new rows
-    /// of its dataset, in one transaction.
+    /// of its dataset, in one transaction; [`StoreError::AtCapacity`] when `cap` models of its
+    /// dataset are already queued or training (counted in that transaction, under the dataset's
+    /// lock, so concurrent creations through any process cannot both take the last slot).
     #[tracing::instrument(skip_all, fields(model_id = %m.id))]
     pub async fn create_model(
         &self,
@@ -115,10 +117,26 @@ impl Store {
         new_tasks: &[NewTaskRow],
         rows: &[NewObservation],
         kept: Option<&KeptWrite>,
+        cap: Option<usize>,
     ) -> Result<(), StoreError> {
         with_pool!(self, |pool, d| {
             let mut tx = pool.begin_write().await?;
             keep(&mut *tx, kept, &m.id).await?;
+            if let (Some(cap), Some(dataset_id)) = (cap, &m.dataset_id) {
+                if let Some(lock) = d.lock_dataset_for_rows {
+                    sqlx::query(lock).bind(dataset_id).execute(&mut *tx).await?;
+                }
+                let (busy,): (i64,) = sqlx::query_as(
+                    "SELECT COUNT(*) FROM models WHERE dataset_id = $1 \
+                     AND status IN ('queued', 'training')",
+                )
+                .bind(dataset_id)
+                .fetch_one(&mut *tx)
+                .await?;
+                if busy >= cap as i64 {
+                    return Err(StoreError::AtCapacity { busy });
+                }
+            }
             if let Some(dataset_id) = &m.dataset_id
                 && !rows.is_empty()
             {

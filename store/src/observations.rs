@@ -59,6 +59,15 @@ pub(crate) async fn insert_rows(
     rows: &[NewObservation],
 ) -> Result<usize, StoreError> {
     with_conn!(conn, |conn, d| {
+        // One upload into a dataset at a time (SQLite's write lock gives that already): the
+        // rows' ids then commit in increasing order, so a reader paging by id never skips a row
+        // that a slower upload commits later under a smaller id.
+        if let Some(lock) = d.lock_dataset_for_rows {
+            sqlx::query(lock)
+                .bind(dataset_id)
+                .execute(&mut *conn)
+                .await?;
+        }
         for task in new_tasks {
             ensure_task(&mut *conn, dataset_id, &task.name, &task.attributes).await?;
         }

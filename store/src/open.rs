@@ -173,9 +173,13 @@ fn is_busy(e: &sqlx::Error) -> bool {
     let sqlx::Error::Database(db) = e else {
         return false;
     };
-    db.code()
-        .and_then(|c| c.parse::<i32>().ok())
-        .is_some_and(|c| matches!(c & 0xff, 5 | 6))
+    db.code().is_some_and(|c| is_sqlite_busy_code(&c))
+}
+
+/// Whether a database error code is SQLite's BUSY or LOCKED (numeric codes; PostgreSQL's are
+/// five characters with letters or a leading class that is never all digits below 256).
+pub(crate) fn is_sqlite_busy_code(code: &str) -> bool {
+    code.len() < 5 && code.parse::<i32>().is_ok_and(|c| matches!(c & 0xff, 5 | 6))
 }
 
 #[cfg(test)]

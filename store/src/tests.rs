@@ -110,7 +110,7 @@ async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor(store: Store) {
 async fn a_model_becomes_ready_when_its_last_output_is_fitted(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None, None)
         .await
         .unwrap();
     let lease = now_millis() + 60_000;
@@ -163,7 +163,7 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted(store: Store) {
 async fn expired_leases_are_requeued_until_the_attempts_run_out(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
         .await
         .unwrap();
     for attempt in 1..=MAX_ATTEMPTS {
@@ -184,7 +184,7 @@ async fn expired_leases_are_requeued_until_the_attempts_run_out(store: Store) {
 async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
         .await
         .unwrap();
     let job = store
@@ -236,7 +236,7 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back(store: Store
 async fn a_failed_job_fails_its_model_and_cancels_its_siblings(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None, None)
         .await
         .unwrap();
     let job = store
@@ -264,7 +264,7 @@ async fn a_failed_job_fails_its_model_and_cancels_its_siblings(store: Store) {
 async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
         .await
         .unwrap();
     store.claim_job("w", 1000).await.unwrap().unwrap();
@@ -283,7 +283,7 @@ async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued(store: Store) {
 async fn a_dead_owners_jobs_are_requeued_whatever_their_lease(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[], None, None)
         .await
         .unwrap();
     let far = now_millis() + 3_600_000;
@@ -310,7 +310,7 @@ async fn a_dead_owners_jobs_are_requeued_whatever_their_lease(store: Store) {
 async fn dead_owners_jobs_fail_once_their_attempts_run_out(store: Store) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
         .await
         .unwrap();
     let far = now_millis() + 3_600_000;
@@ -504,12 +504,24 @@ async fn a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_
         format!("{}/{}", d.id, t.id)
     );
     store
-        .create_model(&model("m1", &d.id, &["a"]), &[], &[], Some(&other("k4")))
+        .create_model(
+            &model("m1", &d.id, &["a"]),
+            &[],
+            &[],
+            Some(&other("k4")),
+            None,
+        )
         .await
         .unwrap();
     assert!(
         store
-            .create_model(&model("m2", &d.id, &["a"]), &[], &[], Some(&other("k4")))
+            .create_model(
+                &model("m2", &d.id, &["a"]),
+                &[],
+                &[],
+                Some(&other("k4")),
+                None
+            )
             .await
             .is_err()
     );
@@ -572,7 +584,7 @@ async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one
 ) {
     let ds = dataset_with_rows(&store, 3).await;
     store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None)
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
         .await
         .unwrap();
     // "a" stalls past its lease; the job goes back to the queue and "b" takes it.
@@ -627,6 +639,109 @@ async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one
     assert_eq!(history, expected);
 }
 
+async fn an_old_claim_never_touches_a_new_job_that_took_its_id(store: Store) {
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m1", &ds, &["c4"]), &[], &[], None, None)
+        .await
+        .unwrap();
+    let far = now_millis() + 60_000;
+    let old = store.claim_job("w", far).await.unwrap().unwrap();
+    store.cancel_model("m1").await.unwrap();
+    store.delete_model("m1").await.unwrap();
+    // SQLite may hand the deleted job's id to the next job; the same process claims it.
+    store
+        .create_model(&model("m2", &ds, &["c4"]), &[], &[], None, None)
+        .await
+        .unwrap();
+    let new = store.claim_job("w", far).await.unwrap().unwrap();
+    assert_eq!((new.owner.as_str(), new.attempts), ("w", 1));
+    if store.backend() == crate::Backend::Sqlite {
+        assert_eq!(
+            new.id, old.id,
+            "the id was not reused; this test shows nothing"
+        );
+    }
+    assert!(!store.heartbeat(&old, far, None).await.unwrap());
+    store.cancel_job(&old).await.unwrap();
+    assert_eq!(
+        store.complete_job(&old, "{}", "{}").await.unwrap(),
+        Completion::Lost
+    );
+    let jobs = store.jobs_of("m2").await.unwrap();
+    assert_eq!(jobs[0].state, JobState::Running);
+    assert_eq!(
+        store.complete_job(&new, "{}", "{}").await.unwrap(),
+        Completion::Ready
+    );
+}
+
+async fn a_completion_retried_after_its_commit_finds_its_own_success(store: Store) {
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None, None)
+        .await
+        .unwrap();
+    let far = now_millis() + 60_000;
+    let a = store.claim_job("w", far).await.unwrap().unwrap();
+    let b = store.claim_job("w", far).await.unwrap().unwrap();
+    assert_eq!(
+        store.complete_job(&a, "{}", "{}").await.unwrap(),
+        Completion::Partial
+    );
+    assert_eq!(
+        store.complete_job(&a, "{}", "{}").await.unwrap(),
+        Completion::Partial
+    );
+    assert_eq!(
+        store.complete_job(&b, "{}", "{}").await.unwrap(),
+        Completion::Ready
+    );
+    assert_eq!(
+        store.complete_job(&b, "{}", "{}").await.unwrap(),
+        Completion::Ready
+    );
+    let succeeded = store
+        .job_events()
+        .await
+        .unwrap()
+        .iter()
+        .filter(|e| e.event == "succeeded")
+        .count();
+    assert_eq!(succeeded, 2);
+}
+
+async fn concurrent_creations_never_exceed_the_training_cap(store: Store) {
+    let ds = dataset_with_rows(&store, 3).await;
+    let creating: Vec<_> = (0..8)
+        .map(|i| {
+            let store = store.clone();
+            let ds = ds.clone();
+            tokio::spawn(async move {
+                store
+                    .create_model(
+                        &model(&format!("m{i}"), &ds, &["c4"]),
+                        &[],
+                        &[],
+                        None,
+                        Some(3),
+                    )
+                    .await
+            })
+        })
+        .collect();
+    let mut stored = 0;
+    for c in creating {
+        match c.await.unwrap() {
+            Ok(()) => stored += 1,
+            Err(StoreError::AtCapacity { busy }) => assert_eq!(busy, 3),
+            Err(e) => panic!("{e}"),
+        }
+    }
+    assert_eq!(stored, 3);
+    assert_eq!(store.models().await.unwrap().len(), 3);
+}
+
 /// Runs each test once on a fresh in-memory SQLite database and once on a fresh PostgreSQL
 /// database (dropped afterwards; skipped, with a note, without a server).
 macro_rules! on_both_backends {
@@ -664,4 +779,7 @@ on_both_backends!(
     tokens_are_found_by_hash_until_revoked,
     a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_back,
     a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one_holder_at_a_time,
+    an_old_claim_never_touches_a_new_job_that_took_its_id,
+    a_completion_retried_after_its_commit_finds_its_own_success,
+    concurrent_creations_never_exceed_the_training_cap,
 );

@@ -159,6 +159,15 @@ impl Worker {
         tracing::info!(attempt = job.attempts, "training");
         match self.fit(&job) {
             Ok(outcome) => Ok(outcome),
+            Err(e) if is_unavailable(&e) => {
+                // The database went away, not the job: hand it back (once it answers again) so
+                // that another claim fits it; if even that fails, its lease runs out.
+                tracing::warn!(error = %format!("{e:#}"), "the database is unavailable; handing the job back");
+                self.write_result(|| self.store.release_job(&job))?;
+                Ok(Outcome::Released {
+                    model_id: job.model_id.clone(),
+                })
+            }
             Err(e) => {
                 // Not the fit's fault (e.g. the snapshot does not decode): fail the model so it
                 // does not come back forever.
@@ -265,6 +274,16 @@ impl Worker {
             }
         }
     }
+}
+
+/// Whether an error of a job's step came from the database being out of reach.
+fn is_unavailable(e: &anyhow::Error) -> bool {
+    e.chain().any(|cause| {
+        matches!(
+            cause.downcast_ref::<StoreError>(),
+            Some(StoreError::Unavailable(_))
+        )
+    })
 }
 
 /// Every `settings.heartbeat`: extend the lease and write the latest progress; raise `cancel` when
