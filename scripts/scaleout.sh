@@ -5,7 +5,8 @@
 #    iterations) are queued at once through a `serve` without workers; then 1 (and, in a second
 #    round on a fresh database, 2) `mtgp worker` processes of one thread each start, and the
 #    time until all 200 are ready is measured. On two cores the second worker shows the queue's
-#    overhead and contention (SKIP LOCKED claims, fenced completions), not more compute.
+#    overhead and contention (SKIP LOCKED claims, fenced completions), not more compute. The same
+#    two rounds on SQLite (processes sharing one file) are the peer, in the same run.
 # 2. Claim latency of an idle worker (queued -> running): 30 models posted one at a time, 300 ms
 #    apart, while the workers idle; each job's claim time minus its creation time, p50 and p99.
 #    The LISTEN/NOTIFY wake-up is what keeps this far below the idle poll (`--poll-ms`, 1 s).
@@ -89,16 +90,19 @@ queue_model() {
     -d "{\"dataset\":\"bha\",\"inputs\":[\"p1\"],\"outputs\":[\"c4\"],\"restarts\":1,\"max_iterations\":10,\"seed\":$2}" >/dev/null
 }
 
-# url -> models ready
-ready_count() { psql "$1" -qAtc "SELECT COUNT(*) FROM models WHERE status = 'ready'"; }
+# base -> models ready
+ready_count() { curl -sf "$1/v1/models" | jq '[.models[] | select(.status == "ready")] | length'; }
 
 now() { date +%s.%N; }
 
 echo "== queue throughput: $MODELS models queued at once"
 THROUGHPUT=()
-for workers in 1 2; do
-  url=$(fresh_database)
-  port=$((PORT + workers))
+round=0
+for setup in "postgres 1" "postgres 2" "sqlite 1" "sqlite 2"; do
+  read -r backend workers <<<"$setup"
+  round=$((round + 1))
+  if [[ $backend == postgres ]]; then url=$(fresh_database); else url="sqlite://$TMP/queue-$round.db"; fi
+  port=$((PORT + round))
   start_serve "$url" "$port" --workers 0
   base="http://127.0.0.1:$port"
   upload "$base"
@@ -108,23 +112,25 @@ for workers in 1 2; do
     RUST_LOG=warn "$MTGP_BIN" worker --database-url "$url" --workers 1 >>"$TMP/worker.log" 2>&1 &
     PIDS+=($!)
   done
-  until [[ $(ready_count "$url") -ge $MODELS ]]; do sleep 0.05; done
+  until [[ $(ready_count "$base") -ge $MODELS ]]; do sleep 0.05; done
   seconds=$(echo "$(now) - $started" | bc -l)
-  failed=$(psql "$url" -qAtc "SELECT COUNT(*) FROM models WHERE status <> 'ready'")
-  overlaps=$(psql "$url" -qAtc "SELECT COUNT(*) FROM job_events e WHERE e.event = 'claimed' AND (
-      SELECT COUNT(*) FROM job_events f WHERE f.job_id = e.job_id AND f.event = 'claimed') > 1")
-  THROUGHPUT+=("$(printf '%d worker(s): %d models ready in %.2f s (%.1f models/s), %s not ready, %s jobs claimed twice' \
-    "$workers" "$MODELS" "$seconds" "$(echo "$MODELS / $seconds" | bc -l)" "$failed" "$overlaps")")
-  echo "${THROUGHPUT[-1]}"
-
-  if [[ $workers == 2 ]]; then
+  line=$(printf '%-8s %d worker process(es): %d models ready in %.2f s (%.1f models/s)' \
+    "$backend" "$workers" "$MODELS" "$seconds" "$(echo "$MODELS / $seconds" | bc -l)")
+  if [[ $backend == postgres ]]; then
+    reclaimed=$(psql "$url" -qAtc "SELECT COUNT(DISTINCT job_id) FROM job_events e WHERE e.event = 'claimed' AND (
+        SELECT COUNT(*) FROM job_events f WHERE f.job_id = e.job_id AND f.event = 'claimed') > 1")
+    line="$line, $reclaimed jobs claimed more than once"
+  fi
+  THROUGHPUT+=("$line")
+  echo "$line"
+  if [[ $backend == postgres && $workers == 2 ]]; then
     echo "== claim latency of idle workers (30 models, one every 300 ms)"
     psql "$url" -qAtc "TRUNCATE job_events" >/dev/null
     for i in $(seq 30); do
       queue_model "$base" $((10000 + i))
       sleep 0.3
     done
-    until [[ $(ready_count "$url") -ge $((MODELS + 30)) ]]; do sleep 0.05; done
+    until [[ $(ready_count "$base") -ge $((MODELS + 30)) ]]; do sleep 0.05; done
     LATENCY=$(psql "$url" -qAtc "
       SELECT format('p50 %s ms, p99 %s ms, max %s ms over %s jobs',
         round(percentile_cont(0.5) WITHIN GROUP (ORDER BY ms)::numeric, 1),
@@ -135,6 +141,9 @@ for workers in 1 2; do
             WHERE e.event = 'claimed' AND e.attempt = 1) claims")
     echo "claim latency: $LATENCY"
   fi
+  # Stop this round's processes, so the next round has the cores to itself.
+  for pid in $(jobs -p); do kill "$pid" 2>/dev/null || true; done
+  for pid in $(jobs -p); do wait "$pid" 2>/dev/null || true; done
 done
 
 echo "== single-point predict: one serve on PostgreSQL, one on SQLite"
