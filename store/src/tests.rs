@@ -742,6 +742,51 @@ async fn concurrent_creations_never_exceed_the_training_cap(store: Store) {
     assert_eq!(store.models().await.unwrap().len(), 3);
 }
 
+#[tokio::test]
+async fn on_postgres_idle_workers_are_notified_of_every_queued_job() {
+    let Some(db) = crate::scratch::ScratchDatabase::from_env().await else {
+        return;
+    };
+    let store = Store::connect(db.url()).await.unwrap();
+    let mut wakeups = store.job_wakeups().await.unwrap().expect("a listener");
+    // A liveness bound, not a timing claim: a missed notification would hang here.
+    async fn next(
+        w: &mut crate::JobWakeups,
+    ) -> Result<Result<(), StoreError>, tokio::time::error::Elapsed> {
+        tokio::time::timeout(std::time::Duration::from_secs(30), w.next()).await
+    }
+    let ds = dataset_with_rows(&store, 3).await;
+    store
+        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
+        .await
+        .unwrap();
+    next(&mut wakeups).await.expect("queued").unwrap();
+    let job = store.claim_job("w", 1000).await.unwrap().unwrap();
+    assert_eq!(store.requeue_expired(2000).await.unwrap(), 1);
+    next(&mut wakeups).await.expect("requeued").unwrap();
+    let again = store
+        .claim_job("w", now_millis() + 60_000)
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(again.id, job.id);
+    store.release_job(&again).await.unwrap();
+    next(&mut wakeups).await.expect("released").unwrap();
+    // SQLite has no channel: its workers are woken by the process that queues.
+    assert!(
+        Store::in_memory()
+            .await
+            .unwrap()
+            .job_wakeups()
+            .await
+            .unwrap()
+            .is_none()
+    );
+    // The listener holds one of the pool's connections until it is dropped.
+    drop(wakeups);
+    store.close().await;
+}
+
 /// Runs each test once on a fresh in-memory SQLite database and once on a fresh PostgreSQL
 /// database (dropped afterwards; skipped, with a note, without a server).
 macro_rules! on_both_backends {
