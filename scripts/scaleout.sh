@@ -51,13 +51,14 @@ trap 'exit 130' INT TERM
 
 "$MTGP_BIN" simulate --preset small >"$TMP/small.csv"
 
-# -> the URL of a fresh database on the server
+# -> FRESH_URL: a fresh database on the server (dropped on exit; not in a subshell, which
+# would lose the record of it)
 fresh_database() {
   local name
   name="mtgp_bench_$(date +%s%N)"
   psql "$ADMIN" -qAtc "CREATE DATABASE $name" >/dev/null
   DATABASES+=("$name")
-  echo "${ADMIN%/*}/$name"
+  FRESH_URL="${ADMIN%/*}/$name"
 }
 
 # url, port, extra args... -> starts `serve`, waits until ready
@@ -101,7 +102,7 @@ round=0
 for setup in "postgres 1" "postgres 2" "sqlite 1" "sqlite 2"; do
   read -r backend workers <<<"$setup"
   round=$((round + 1))
-  if [[ $backend == postgres ]]; then url=$(fresh_database); else url="sqlite://$TMP/queue-$round.db"; fi
+  if [[ $backend == postgres ]]; then fresh_database; url=$FRESH_URL; else url="sqlite://$TMP/queue-$round.db"; fi
   port=$((PORT + round))
   start_serve "$url" "$port" --workers 0
   base="http://127.0.0.1:$port"
@@ -147,7 +148,8 @@ for setup in "postgres 1" "postgres 2" "sqlite 1" "sqlite 2"; do
 done
 
 echo "== single-point predict: one serve on PostgreSQL, one on SQLite"
-pg_url=$(fresh_database)
+fresh_database
+pg_url=$FRESH_URL
 sqlite_url="sqlite://$TMP/bench.db"
 declare -A BASES MODEL
 for backend in postgres sqlite; do
