@@ -15,6 +15,8 @@
 //!   dense work of fitting and factoring, and to a prediction of a few points.
 //! * [`suggest`] picks which inputs to measure next for a task, from each output's
 //!   [`CandidatePosterior`].
+//! * [`fit_shared`] fits several outputs with one set of task features for all
+//!   ([`SharedProblem`] is their joint objective).
 //! * [`nll`] and [`rmse`] score held-out rows.
 //!
 //! Units: a [`FittedModel`] stores rows and hyperparameters in original units and the
@@ -39,6 +41,7 @@ mod objective;
 mod optimize;
 mod parallelism;
 mod predict;
+mod shared_features;
 pub mod spec;
 mod suggest;
 #[cfg(feature = "testkit")]
@@ -56,6 +59,7 @@ pub use model::FittedModel;
 pub use normalize::Normalization;
 pub use parallelism::{HelperThread, InverseSplit, Parallelism};
 pub use predict::{Posterior, PredictOptions, Prediction, TaskId};
+pub use shared_features::{SharedProblem, fit_shared};
 pub use spec::{
     DataKernel, FitOptions, FreeFormParametrization, ModelKind, ModelSpec, NoiseModel, Objective,
     TaskSimilarity,

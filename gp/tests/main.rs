@@ -13,5 +13,6 @@ mod fit;
 mod kronecker;
 mod optimize;
 mod predict;
+mod shared_features;
 mod suggest;
 mod tasks;

@@ -1,0 +1,269 @@
+//! Task features shared by several outputs: the joint objective is the outputs' objectives summed,
+//! each with the shared features in place of its own (value and gradient, against each output
+//! evaluated alone and against finite differences); one output alone is today's model; a joint fit
+//! gives every output the same features and an optimum no start of it beats.
+
+use std::sync::atomic::AtomicBool;
+
+use mtgp_gp::spec::{ModelKind, Objective, TaskSimilarity};
+use mtgp_gp::testkit::gradients::{assert_gradient, test_theta};
+use mtgp_gp::testkit::objective::{Workspace, evaluate};
+use mtgp_gp::testkit::synthetic::{data, model_spec};
+use mtgp_gp::testkit::{Layout, quiet_fit};
+use mtgp_gp::{
+    GpError, ModelHyperparameters, ModelSpec, Parallelism, SharedProblem, TrainingData, fit_shared,
+};
+
+/// Output `o` of a two-output problem on the same 4 tasks: the second output is another smooth
+/// function of the same inputs.
+fn output(o: usize) -> TrainingData {
+    let base = data(4, 9, 2, 11);
+    if o == 0 {
+        return base;
+    }
+    let outputs: Vec<f64> = (0..base.len())
+        .map(|i| {
+            let x = base.input(i);
+            let t = base.tasks()[i] as f64;
+            -1.0 + (0.9 * x[1] - 0.5 * t).cos() + 0.2 * x[0] + 1e-3 * (i as f64).sin()
+        })
+        .collect();
+    TrainingData::new(
+        base.inputs().to_vec(),
+        base.dim(),
+        base.tasks().to_vec(),
+        outputs,
+        base.task_names().to_vec(),
+        base.task_attributes().to_vec(),
+    )
+    .unwrap()
+}
+
+fn spec(objective: Objective) -> ModelSpec {
+    ModelSpec {
+        objective,
+        ..model_spec(ModelKind::Multitask, false)
+    }
+}
+
+fn problem(outputs: &[usize], objective: Objective) -> SharedProblem {
+    SharedProblem::new(
+        outputs
+            .iter()
+            .map(|&o| (spec(objective), output(o)))
+            .collect(),
+    )
+    .unwrap()
+}
+
+/// A point of `ω` away from the defaults.
+fn test_omega(p: &SharedProblem) -> Vec<f64> {
+    let thetas: Vec<Vec<f64>> = (0..p.outputs())
+        .map(|o| test_theta(p.layout(o), 5 + o as u64))
+        .collect();
+    p.join(&thetas)
+}
+
+#[test]
+fn the_joint_objective_sums_the_outputs_with_the_shared_features_in_place() {
+    for objective in [
+        Objective::MarginalLikelihood,
+        Objective::CrossValidation { folds: 3 },
+    ] {
+        let p = problem(&[0, 1], objective);
+        let omega = test_omega(&p);
+        let joint = p
+            .evaluate_in(&mut p.workspaces(Parallelism::SEQUENTIAL), &omega, true)
+            .unwrap();
+        let thetas = p.split(&omega);
+        assert_eq!(p.join(&thetas), omega, "split and join are inverse");
+        let mut sum = 0.0;
+        let mut feature_gradient = None::<Vec<f64>>;
+        for (o, theta) in thetas.iter().enumerate() {
+            let layout = p.layout(o);
+            let alone = evaluate(&spec(objective), layout, &output(o), None, theta, true).unwrap();
+            sum += alone.value;
+            let names = layout.names();
+            let features: Vec<f64> = names
+                .iter()
+                .zip(&alone.gradient)
+                .filter(|(n, _)| n.starts_with("task_feature"))
+                .map(|(_, g)| *g)
+                .collect();
+            feature_gradient = Some(match feature_gradient {
+                None => features,
+                Some(acc) => acc.iter().zip(&features).map(|(a, b)| a + b).collect(),
+            });
+            // Both outputs carry the shared features.
+            let shared: Vec<f64> = names
+                .iter()
+                .zip(theta)
+                .filter(|(n, _)| n.starts_with("task_feature"))
+                .map(|(_, v)| *v)
+                .collect();
+            assert_eq!(shared, omega[..shared.len()]);
+        }
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1.0);
+        assert!(rel(joint.value, sum) < 1e-12, "{} vs {sum}", joint.value);
+        let features = feature_gradient.unwrap();
+        for (k, (a, b)) in joint.gradient.iter().zip(&features).enumerate() {
+            assert!(rel(*a, *b) < 1e-12, "feature coordinate {k}: {a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn the_joint_gradient_matches_finite_differences() {
+    for objective in [
+        Objective::MarginalLikelihood,
+        Objective::CrossValidation { folds: 3 },
+    ] {
+        let p = problem(&[0, 1], objective);
+        let omega = test_omega(&p);
+        let mut workspaces = p.workspaces(Parallelism::SEQUENTIAL);
+        let analytic = p
+            .evaluate_in(&mut workspaces, &omega, true)
+            .unwrap()
+            .gradient;
+        let h = 1e-5;
+        let numeric: Vec<f64> = (0..omega.len())
+            .map(|j| {
+                let mut at = omega.clone();
+                at[j] += h;
+                let up = p.evaluate_in(&mut workspaces, &at, false).unwrap().value;
+                at[j] -= 2.0 * h;
+                let down = p.evaluate_in(&mut workspaces, &at, false).unwrap().value;
+                (up - down) / (2.0 * h)
+            })
+            .collect();
+        let names: Vec<String> = (0..omega.len()).map(|j| format!("ω[{j}]")).collect();
+        assert_gradient(&format!("{objective:?}"), &names, &analytic, &numeric, 1e-5);
+    }
+}
+
+#[test]
+fn one_output_alone_is_the_ordinary_model() {
+    let p = problem(&[0], Objective::MarginalLikelihood);
+    let layout: &Layout = p.layout(0);
+    let theta = test_theta(layout, 9);
+    // ω is θ reordered: the features first.
+    let omega = p.join(std::slice::from_ref(&theta));
+    assert_eq!(p.split(&omega), std::slice::from_ref(&theta));
+    let joint = p
+        .evaluate_in(&mut [Workspace::default()], &omega, true)
+        .unwrap();
+    let alone = evaluate(
+        &spec(Objective::MarginalLikelihood),
+        layout,
+        &output(0),
+        None,
+        &theta,
+        true,
+    )
+    .unwrap();
+    assert_eq!(joint.value, alone.value);
+    assert_eq!(joint.gradient, p.join(&[alone.gradient]));
+    // Fitted alone and jointly, one output reaches an optimum at least as good as the ordinary
+    // fit's (whose restarts are screened and reparametrized, so the paths differ).
+    let ordinary = quiet_fit(output(0), &spec(Objective::MarginalLikelihood)).unwrap();
+    let shared = fit_shared(
+        vec![(spec(Objective::MarginalLikelihood), output(0))],
+        Parallelism::SEQUENTIAL,
+        &mut |_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let (a, b) = (shared[0].report.objective, ordinary.report.objective);
+    assert!(
+        a >= b - 1e-6 * b.abs().max(1.0),
+        "joint {a} vs ordinary {b}"
+    );
+}
+
+#[test]
+fn a_joint_fit_gives_every_output_the_same_features_at_an_optimum_no_start_beats() {
+    let fits = fit_shared(
+        vec![
+            (spec(Objective::MarginalLikelihood), output(0)),
+            (spec(Objective::MarginalLikelihood), output(1)),
+        ],
+        Parallelism::SEQUENTIAL,
+        &mut |_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert_eq!(fits.len(), 2);
+    let features = |o: usize| match &fits[o].model.hyperparameters() {
+        ModelHyperparameters::Shared(h) => h.task_features.clone().unwrap(),
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(features(0), features(1));
+    // Each output keeps its own kernel.
+    let lengthscales = |o: usize| match &fits[o].model.hyperparameters() {
+        ModelHyperparameters::Shared(h) => h.lengthscales.clone(),
+        other => panic!("{other:?}"),
+    };
+    assert_ne!(lengthscales(0), lengthscales(1));
+    let report = &fits[0].report;
+    let best = report
+        .restarts
+        .iter()
+        .filter_map(|r| r.final_objective)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(report.objective, best);
+    assert_eq!(fits[1].report.objective, best);
+    // The optimum is the joint objective at the reported hyperparameters: the sum of what each
+    // output's own objective gives there (normalized units, as optimized).
+    let p = problem(&[0, 1], Objective::MarginalLikelihood);
+    let thetas: Vec<Vec<f64>> = (0..2)
+        .map(|o| {
+            let h = match fits[o].model.hyperparameters() {
+                ModelHyperparameters::Shared(h) => h.clone(),
+                other => panic!("{other:?}"),
+            };
+            p.layout(o).to_theta(&h).unwrap()
+        })
+        .collect();
+    let at = p
+        .evaluate_in(
+            &mut p.workspaces(Parallelism::SEQUENTIAL),
+            &p.join(&thetas),
+            false,
+        )
+        .unwrap()
+        .value;
+    assert!(
+        (at - best).abs() <= 1e-8 * best.abs().max(1.0),
+        "{at} vs {best}"
+    );
+}
+
+#[test]
+fn outputs_that_cannot_share_features_are_refused() {
+    let pooled = ModelSpec {
+        kind: ModelKind::Pooled,
+        ..spec(Objective::MarginalLikelihood)
+    };
+    let other_dim = ModelSpec {
+        task_similarity: TaskSimilarity::Features { dim: 3 },
+        ..spec(Objective::MarginalLikelihood)
+    };
+    for second in [pooled, other_dim] {
+        let refused = SharedProblem::new(vec![
+            (spec(Objective::MarginalLikelihood), output(0)),
+            (second, output(1)),
+        ]);
+        assert!(
+            matches!(refused, Err(GpError::InvalidSpec { ref field, .. }) if field == "task_similarity"),
+            "{refused:?}"
+        );
+    }
+    let fewer_tasks = data(3, 9, 2, 11);
+    assert!(
+        SharedProblem::new(vec![
+            (spec(Objective::MarginalLikelihood), output(0)),
+            (spec(Objective::MarginalLikelihood), fewer_tasks),
+        ])
+        .is_err()
+    );
+}
