@@ -211,7 +211,7 @@ impl Adapter {
                 targets: &targets,
                 optimize,
             };
-            let adapted = adapt_outputs(work.outputs(), &rows)?;
+            let adapted = adapt_outputs(work.outputs(), &rows, work.shared_features())?;
             adapted_records(
                 work.inputs(),
                 adapted,
@@ -268,13 +268,16 @@ impl Adapter {
         self.store
             .create_ready_model(&ready, new_tasks, rows, kept.as_ref())
             .await?;
-        self.loaded.insert(Arc::new(LoadedModel::new(
-            id.clone(),
-            Some(dataset_id.to_owned()),
-            parent.inputs().to_vec(),
-            parent.descriptors().map(<[String]>::to_vec),
-            posteriors,
-        )?));
+        self.loaded.insert(Arc::new(
+            LoadedModel::new(
+                id.clone(),
+                Some(dataset_id.to_owned()),
+                parent.inputs().to_vec(),
+                parent.descriptors().map(<[String]>::to_vec),
+                posteriors,
+            )?
+            .with_shared_features(parent.shared_features()),
+        ));
         let view = self.models.get(&id).await?;
         answered(&self.store, request, &view).await;
         Ok(AdaptOutcome::Ready(view))
@@ -375,31 +378,54 @@ fn adapt_output(name: &str, post: &mtgp_gp::Posterior, rows: &NewRows<'_>) -> Co
     let y = &rows.targets[name];
     Ok(match post.task(rows.task) {
         Some(t) => post.condition(t, rows.points, y)?,
-        None => post.adapt(
-            NewTask {
-                name: rows.task.to_owned(),
-                attributes: rows.descriptor.to_vec(),
-                inputs: rows.points.to_vec(),
-                outputs: y.clone(),
-            },
-            AdaptOptions {
-                optimize: rows.optimize,
-                ..AdaptOptions::default()
-            },
-        )?,
+        None => post.adapt(new_task_rows(name, rows), adapt_options(rows))?,
     })
 }
 
 /// Every output's adaptation, in output order. They are independent: with more than one output
 /// half of them run on a second thread (each reads its own parent factor, so two cores read two
-/// factors at once). Blocking.
+/// factors at once). Outputs that share their task features (`shared`) adapt to a new task
+/// together: its features are fitted once on all their rows (docs/design.md §1.12). Blocking.
 pub(crate) fn adapt_outputs(
     outputs: &[(String, mtgp_gp::Posterior)],
     rows: &NewRows<'_>,
+    shared: bool,
 ) -> CoreResult<Vec<(String, Adapted)>> {
+    let new_task = outputs
+        .first()
+        .is_some_and(|(_, post)| post.task(rows.task).is_none());
+    if shared && new_task {
+        let tasks = outputs
+            .iter()
+            .map(|(name, post)| (post, new_task_rows(name, rows)))
+            .collect();
+        let adapted = mtgp_gp::Posterior::adapt_shared(tasks, adapt_options(rows))?;
+        return Ok(outputs
+            .iter()
+            .map(|(name, _)| name.clone())
+            .zip(adapted)
+            .collect());
+    }
     in_two_halves(outputs, |(name, post)| {
         Ok((name.clone(), adapt_output(name, post, rows)?))
     })
+}
+
+/// Output `name`'s rows of the new task.
+fn new_task_rows(name: &str, rows: &NewRows<'_>) -> NewTask {
+    NewTask {
+        name: rows.task.to_owned(),
+        attributes: rows.descriptor.to_vec(),
+        inputs: rows.points.to_vec(),
+        outputs: rows.targets[name].clone(),
+    }
+}
+
+fn adapt_options(rows: &NewRows<'_>) -> AdaptOptions {
+    AdaptOptions {
+        optimize: rows.optimize,
+        ..AdaptOptions::default()
+    }
 }
 
 #[cfg(test)]

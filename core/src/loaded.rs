@@ -29,6 +29,8 @@ pub struct LoadedModel {
     inputs: Vec<String>,
     descriptors: Option<Vec<String>>,
     outputs: Vec<(String, Posterior)>,
+    /// Whether its outputs share one set of task features.
+    shared_features: bool,
 }
 
 impl LoadedModel {
@@ -62,7 +64,19 @@ impl LoadedModel {
             inputs,
             descriptors,
             outputs,
+            shared_features: false,
         })
+    }
+
+    /// The model with its outputs marked as sharing one set of task features (or not).
+    pub fn with_shared_features(mut self, shared: bool) -> Self {
+        self.shared_features = shared;
+        self
+    }
+
+    /// Whether its outputs share one set of task features.
+    pub fn shared_features(&self) -> bool {
+        self.shared_features
     }
 
     /// Its id.
@@ -154,11 +168,16 @@ impl LoadedModels {
                     .map_err(|e| CoreError::Internal(e.into()))?;
                 posteriors.push((o.output, posterior));
             }
+            let shared = matches!(
+                config.task_similarity,
+                TaskSimilarityConfig::Features { shared: true, .. }
+            );
             let descriptors = match config.task_similarity {
                 TaskSimilarityConfig::Descriptors { attributes, .. } => Some(attributes),
                 _ => None,
             };
             LoadedModel::new(id, m.dataset_id, config.inputs, descriptors, posteriors)
+                .map(|m| m.with_shared_features(shared))
         })
         .await?
     }

@@ -18,6 +18,11 @@ pub enum TaskSimilarityConfig {
         /// `D_φ`.
         #[serde(default = "two")]
         dim: usize,
+        /// One set of features for all outputs (a `multitask` model): trained on the sum of the
+        /// outputs' objectives, each output keeping its own data kernel, signal variance and
+        /// noise. Default false: each output learns its own.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        shared: bool,
     },
     /// The task covariance learned directly.
     FreeForm {
@@ -182,7 +187,10 @@ fn se_ard() -> DataKernel {
     DataKernel::SeArd
 }
 fn features() -> TaskSimilarityConfig {
-    TaskSimilarityConfig::Features { dim: 2 }
+    TaskSimilarityConfig::Features {
+        dim: 2,
+        shared: false,
+    }
 }
 fn shared() -> NoiseModel {
     NoiseModel::Shared

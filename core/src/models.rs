@@ -112,7 +112,7 @@ impl Models {
             parent_id,
             config: config.to_string(),
             snapshot: serde_json::to_string(snapshot).map_err(|e| CoreError::Internal(e.into()))?,
-            outputs: snapshot.outputs.keys().cloned().collect(),
+            outputs: snapshot.job_outputs(),
         };
         // The cap is checked in the transaction that stores the model, under the dataset's lock:
         // concurrent requests, through any replica, cannot both take the last slot.

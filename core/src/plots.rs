@@ -153,7 +153,11 @@ impl Plots {
             .ok_or_else(|| CoreError::invalid("output", "this model has no task features"))?;
         let tasks = TaskFeatures::of_tasks(fitted.data().task_names(), features);
         let plot = FeaturesPlot {
-            title: format!("task features for {output}"),
+            title: if model.shared_features() {
+                "task features shared by all outputs".to_owned()
+            } else {
+                format!("task features for {output}")
+            },
             tasks,
             size: q.size,
         };
@@ -176,7 +180,11 @@ impl Plots {
             ));
         }
         let plot = SimilarityPlot {
-            title: format!("task similarity for {output}"),
+            title: if model.shared_features() {
+                "task similarity shared by all outputs".to_owned()
+            } else {
+                format!("task similarity for {output}")
+            },
             tasks: fitted.data().task_names().to_vec(),
             matrix: fitted.task_similarity(),
             scale: None,

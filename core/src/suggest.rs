@@ -99,7 +99,7 @@ impl Suggester {
                         targets: &rows.targets,
                         optimize: true,
                     };
-                    let adapted = adapt_outputs(work.outputs(), &new)?;
+                    let adapted = adapt_outputs(work.outputs(), &new, work.shared_features())?;
                     selected
                         .iter()
                         .map(|&k| adapted[k].1.posterior.clone())

@@ -96,6 +96,25 @@ impl Posterior {
     /// relate a new task to the known ones), a task name the model knows, rows of the wrong
     /// dimension, non-finite values, no rows, a Schur complement that is not positive definite.
     pub fn adapt(&self, task: NewTask, options: AdaptOptions) -> Result<Adapted, GpError> {
+        self.check_adaptable(&task)?;
+        let objective = NewTaskObjective::new(self, &task)?;
+        let (phi, starts) = if objective.dim() == 0 {
+            (Vec::new(), 0)
+        } else {
+            choose_features(&objective.known, &options, &|phi: &[f64]| {
+                let (value, gradient) = objective.evaluate(phi)?;
+                Ok(Evaluation {
+                    value,
+                    gradient,
+                    jitter: 0.0,
+                })
+            })?
+        };
+        self.adapted_with(task, &objective, phi, starts)
+    }
+
+    /// Errors of [`Posterior::adapt`] that depend on the model and the task's name alone.
+    fn check_adaptable(&self, task: &NewTask) -> Result<(), GpError> {
         let spec = self.model().spec();
         if spec.kind == ModelKind::Independent
             || matches!(spec.task_similarity, TaskSimilarity::FreeForm { .. })
@@ -116,19 +135,17 @@ impl Posterior {
                 ),
             });
         }
-        let objective = NewTaskObjective::new(self, &task)?;
-        let (phi, starts) = if objective.dim() == 0 {
-            (Vec::new(), 0)
-        } else {
-            choose_features(&objective.known, &options, &|phi: &[f64]| {
-                let (value, gradient) = objective.evaluate(phi)?;
-                Ok(Evaluation {
-                    value,
-                    gradient,
-                    jitter: 0.0,
-                })
-            })?
-        };
+        Ok(())
+    }
+
+    /// The child of `task` with its features at `phi` (found from `starts` starts).
+    fn adapted_with(
+        &self,
+        task: NewTask,
+        objective: &NewTaskObjective<'_>,
+        phi: Vec<f64>,
+        starts: usize,
+    ) -> Result<Adapted, GpError> {
         let (c, c_self) = objective.row(&phi)?;
         let e = objective.pieces.evaluate(&c, c_self)?;
         let (v, l22) = objective.pieces.extension(&c, c_self)?;
@@ -140,7 +157,7 @@ impl Posterior {
                 task: self.model().data().task_count(),
                 new_task: Some(NewTaskParts {
                     name: task.name,
-                    attributes: objective.attributes,
+                    attributes: objective.attributes.clone(),
                     features,
                 }),
                 inputs: &task.inputs,
@@ -160,6 +177,58 @@ impl Posterior {
                 starts,
             },
         })
+    }
+
+    /// Adapts several outputs whose task features are shared (docs/design.md §1.12) to one new
+    /// task: its features are fitted once, on the sum of the outputs' `log p(y_new | y_old)`
+    /// over the rows each output is given, and every output's child takes them. Each pair is an
+    /// output's posterior and its rows of the task (every output needs at least one).
+    ///
+    /// Errors: as [`Posterior::adapt`] for any output, and [`GpError::InvalidSpec`] when the
+    /// outputs do not hold the same task features.
+    pub fn adapt_shared(
+        outputs: Vec<(&Posterior, NewTask)>,
+        options: AdaptOptions,
+    ) -> Result<Vec<Adapted>, GpError> {
+        let mut objectives = Vec::with_capacity(outputs.len());
+        for (posterior, task) in &outputs {
+            posterior.check_adaptable(task)?;
+            objectives.push(NewTaskObjective::new(posterior, task)?);
+        }
+        let Some(first) = objectives.first() else {
+            return Ok(Vec::new());
+        };
+        if objectives.iter().any(|o| o.known != first.known) {
+            return Err(GpError::InvalidSpec {
+                field: "task_similarity".into(),
+                message: "the outputs do not share their task features".into(),
+            });
+        }
+        let (phi, starts) = if first.dim() == 0 {
+            (Vec::new(), 0)
+        } else {
+            choose_features(&first.known, &options, &|phi: &[f64]| {
+                let mut value = 0.0;
+                let mut gradient = vec![0.0; phi.len()];
+                for o in &objectives {
+                    let (v, g) = o.evaluate(phi)?;
+                    value += v;
+                    gradient.iter_mut().zip(g).for_each(|(a, b)| *a += b);
+                }
+                Ok(Evaluation {
+                    value,
+                    gradient,
+                    jitter: 0.0,
+                })
+            })?
+        };
+        outputs
+            .into_iter()
+            .zip(&objectives)
+            .map(|((posterior, task), objective)| {
+                posterior.adapted_with(task, objective, phi.clone(), starts)
+            })
+            .collect()
     }
 
     /// Appends rows to a known task without re-optimizing anything.

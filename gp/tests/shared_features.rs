@@ -1,17 +1,20 @@
 //! Task features shared by several outputs: the joint objective is the outputs' objectives summed,
 //! each with the shared features in place of its own (value and gradient, against each output
 //! evaluated alone and against finite differences); one output alone is today's model; a joint fit
-//! gives every output the same features and an optimum no start of it beats.
+//! gives every output the same features and an optimum no start of it beats; a shared adaptation
+//! fits the new task's features once, on the sum of the outputs' conditional likelihoods.
 
 use std::sync::atomic::AtomicBool;
 
 use mtgp_gp::spec::{ModelKind, Objective, TaskSimilarity};
+use mtgp_gp::testkit::adapt::parent_and_new_with;
 use mtgp_gp::testkit::gradients::{assert_gradient, test_theta};
 use mtgp_gp::testkit::objective::{Workspace, evaluate};
-use mtgp_gp::testkit::synthetic::{data, model_spec};
-use mtgp_gp::testkit::{Layout, quiet_fit};
+use mtgp_gp::testkit::synthetic::{data, hyper, model_spec};
+use mtgp_gp::testkit::{Layout, adapt_objective, quiet_fit};
 use mtgp_gp::{
-    GpError, ModelHyperparameters, ModelSpec, Parallelism, SharedProblem, TrainingData, fit_shared,
+    AdaptOptions, Adapted, GpError, Hyperparameters, ModelHyperparameters, ModelSpec, NewTask,
+    Parallelism, Posterior, SharedProblem, TrainingData, fit_shared,
 };
 
 /// Output `o` of a two-output problem on the same 4 tasks: the second output is another smooth
@@ -265,5 +268,102 @@ fn outputs_that_cannot_share_features_are_refused() {
             (spec(Objective::MarginalLikelihood), fewer_tasks),
         ])
         .is_err()
+    );
+}
+
+/// Two outputs' parents on tasks 0..3 with the same task features (their own kernels), and each
+/// output's rows of the new task 3.
+fn shared_parents(k: usize) -> Vec<(Posterior, NewTask)> {
+    let first = data(4, 14, 2, 21);
+    let second = TrainingData::new(
+        first.inputs().to_vec(),
+        2,
+        first.tasks().to_vec(),
+        (0..first.len())
+            .map(|i| {
+                let x = first.input(i);
+                1.0 + (0.8 * x[1] + 0.3 * first.tasks()[i] as f64).cos() - 0.2 * x[0]
+            })
+            .collect(),
+        first.task_names().to_vec(),
+        vec![],
+    )
+    .unwrap();
+    let h = hyper(3, 2);
+    let other = Hyperparameters {
+        signal_variance: 0.6,
+        lengthscales: vec![1.4, 0.5],
+        noise_variance: 0.01,
+        ..h.clone()
+    };
+    [(first, h), (second, other)]
+        .into_iter()
+        .map(|(all, h)| {
+            let (model, task, _) = parent_and_new_with(all, true, k, h);
+            (model.posterior().unwrap(), task)
+        })
+        .collect()
+}
+
+#[test]
+fn a_shared_adaptation_fits_one_set_of_features_on_the_sum_of_the_outputs_objectives() {
+    let options = AdaptOptions::default();
+    let parents = shared_parents(4);
+    let adapted = Posterior::adapt_shared(
+        parents.iter().map(|(p, t)| (p, t.clone())).collect(),
+        options,
+    )
+    .unwrap();
+    let new_features = |a: &Adapted| match a.model.hyperparameters() {
+        ModelHyperparameters::Shared(h) => h.task_features.clone().unwrap()[3].clone(),
+        other => panic!("{other:?}"),
+    };
+    let phi = new_features(&adapted[0]);
+    assert_eq!(new_features(&adapted[1]), phi);
+    // Each child's objective is its output's `log p(y_new | y_old)` at the shared features.
+    let joint = |phi: &[f64]| -> (f64, Vec<f64>) {
+        parents
+            .iter()
+            .fold((0.0, vec![0.0; phi.len()]), |(v, g), (p, t)| {
+                let (value, gradient) = adapt_objective(p, t, phi).unwrap();
+                (
+                    v + value,
+                    g.iter().zip(&gradient).map(|(a, b)| a + b).collect(),
+                )
+            })
+    };
+    for ((p, t), a) in parents.iter().zip(&adapted) {
+        let own = adapt_objective(p, t, &phi).unwrap().0;
+        assert!((a.report.objective - own).abs() <= 1e-10 * own.abs().max(1.0));
+    }
+    // The features maximize the sum: stationary there, and no better than any start or than
+    // either output's own adaptation.
+    let (at, gradient) = joint(&phi);
+    let largest = gradient.iter().fold(0.0_f64, |m, g| m.max(g.abs()));
+    assert!(largest < 1e-3, "joint gradient {gradient:?}");
+    let known = match parents[0].0.model().hyperparameters() {
+        ModelHyperparameters::Shared(h) => h.task_features.clone().unwrap(),
+        other => panic!("{other:?}"),
+    };
+    for (p, t) in &parents {
+        let alone = p.adapt(t.clone(), options).unwrap();
+        let own_phi = new_features(&alone);
+        assert!(joint(&own_phi).0 <= at + 1e-9);
+    }
+    for f in &known {
+        assert!(joint(f).0 <= at + 1e-9);
+    }
+}
+
+#[test]
+fn a_shared_adaptation_of_one_output_is_the_ordinary_one() {
+    let options = AdaptOptions::default();
+    let (p, t) = shared_parents(3).remove(0);
+    let shared = Posterior::adapt_shared(vec![(&p, t.clone())], options).unwrap();
+    let alone = p.adapt(t, options).unwrap();
+    assert_eq!(shared[0].report, alone.report);
+    assert_eq!(
+        shared[0].model.hyperparameters(),
+        alone.model.hyperparameters()
     );
 }

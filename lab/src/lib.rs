@@ -9,6 +9,7 @@
 
 pub mod collection;
 pub mod experiment;
+pub mod sharing;
 pub mod sim;
 
 /// A name that is none of a list's, e.g. a preset that does not exist.

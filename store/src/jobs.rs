@@ -19,6 +19,7 @@ use serde::Serialize;
 use sqlx::FromRow;
 
 use super::backend::{BeginWrite, Conn, with_conn, with_pool};
+use super::models::ModelOutput;
 use super::{JobState, ModelStatus, Store, StoreError, now_millis, now_text};
 
 /// A job may be claimed this many times; after that an expired lease fails it.
@@ -174,15 +175,15 @@ impl Store {
         })
     }
 
-    /// Stores a fitted output and marks its job succeeded; the last one makes the model ready
-    /// with `training` built from every output's report. Nothing is written unless the claim is
+    /// Stores the outputs a job fitted (its own, or all of a model whose outputs share their task
+    /// features) and marks it succeeded; the last job makes the model ready with `training` built
+    /// from every output's report. Nothing is written unless the claim is
     /// still held ([`Completion::Lost`]) and the model still training ([`Completion::Dropped`]).
     #[tracing::instrument(skip_all, fields(job_id = job.id))]
     pub async fn complete_job(
         &self,
         job: &ClaimedJob,
-        fitted: &str,
-        report: &str,
+        outputs: &[ModelOutput],
     ) -> Result<Completion, StoreError> {
         with_pool!(self, |pool, d| {
             let mut tx = pool.begin_write().await?;
@@ -224,17 +225,19 @@ impl Store {
                 return Ok(Completion::Dropped);
             }
             log_event(&mut *tx, job.id, job.attempts, &job.owner, "succeeded").await?;
-            sqlx::query(
-                "INSERT INTO model_outputs (model_id, output, fitted, report) \
-                 VALUES ($1, $2, $3, $4) ON CONFLICT (model_id, output) \
-                 DO UPDATE SET fitted = excluded.fitted, report = excluded.report",
-            )
-            .bind(&job.model_id)
-            .bind(&job.output)
-            .bind(fitted)
-            .bind(report)
-            .execute(&mut *tx)
-            .await?;
+            for o in outputs {
+                sqlx::query(
+                    "INSERT INTO model_outputs (model_id, output, fitted, report) \
+                     VALUES ($1, $2, $3, $4) ON CONFLICT (model_id, output) \
+                     DO UPDATE SET fitted = excluded.fitted, report = excluded.report",
+                )
+                .bind(&job.model_id)
+                .bind(&o.output)
+                .bind(&o.fitted)
+                .bind(&o.report)
+                .execute(&mut *tx)
+                .await?;
+            }
             let (left,): (i64,) = sqlx::query_as(
                 "SELECT COUNT(*) FROM jobs WHERE model_id = $1 AND state <> 'succeeded'",
             )

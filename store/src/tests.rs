@@ -4,7 +4,7 @@
 use serde_json::Map;
 
 use super::jobs::{ClaimedJob, Completion, MAX_ATTEMPTS};
-use super::models::NewModel;
+use super::models::{ModelOutput, NewModel};
 use super::observations::{NewObservation, NewTaskRow};
 use super::{JobState, ModelStatus, Store, StoreError, now_millis};
 
@@ -32,6 +32,15 @@ async fn dataset_with_rows(store: &Store, rows: usize) -> String {
         .await
         .unwrap();
     d.id
+}
+
+/// What a worker stores for `job`'s output, with `report`.
+fn output(job: &ClaimedJob, report: &str) -> ModelOutput {
+    ModelOutput {
+        output: job.output.clone(),
+        fitted: "{}".into(),
+        report: report.into(),
+    }
 }
 
 fn model(id: &str, dataset_id: &str, outputs: &[&str]) -> NewModel {
@@ -133,12 +142,18 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted(store: Store) {
     };
     assert!(!store.heartbeat(&other, lease, None).await.unwrap());
     assert_eq!(
-        store.complete_job(&a, "{}", "{\"n\":3}").await.unwrap(),
+        store
+            .complete_job(&a, &[output(&a, "{\"n\":3}")])
+            .await
+            .unwrap(),
         Completion::Partial
     );
     assert!(store.ready_models_since("").await.unwrap().is_empty());
     assert_eq!(
-        store.complete_job(&b, "{}", "{\"n\":3}").await.unwrap(),
+        store
+            .complete_job(&b, &[output(&b, "{\"n\":3}")])
+            .await
+            .unwrap(),
         Completion::Ready
     );
     let m = store.model("m").await.unwrap();
@@ -219,7 +234,10 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back(store: Store
             .unwrap()
     );
     assert_eq!(
-        store.complete_job(&again, "{}", "{}").await.unwrap(),
+        store
+            .complete_job(&again, &[output(&again, "{}")])
+            .await
+            .unwrap(),
         Completion::Dropped
     );
     assert!(matches!(
@@ -596,7 +614,7 @@ async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one
     // Every write of the old claim is refused and changes nothing.
     assert!(!store.heartbeat(&a, far, Some("{}")).await.unwrap());
     assert_eq!(
-        store.complete_job(&a, "{}", "{}").await.unwrap(),
+        store.complete_job(&a, &[output(&a, "{}")]).await.unwrap(),
         Completion::Lost
     );
     assert!(!store.fail_job(&a, "late").await.unwrap());
@@ -608,7 +626,10 @@ async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one
         ..b.clone()
     };
     assert_eq!(
-        store.complete_job(&stale_b, "{}", "{}").await.unwrap(),
+        store
+            .complete_job(&stale_b, &[output(&stale_b, "{}")])
+            .await
+            .unwrap(),
         Completion::Lost
     );
     assert_eq!(
@@ -619,7 +640,7 @@ async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one
     assert_eq!((jobs[0].state, jobs[0].attempts), (JobState::Running, 2));
     assert!(store.heartbeat(&b, far, None).await.unwrap());
     assert_eq!(
-        store.complete_job(&b, "{}", "{}").await.unwrap(),
+        store.complete_job(&b, &[output(&b, "{}")]).await.unwrap(),
         Completion::Ready
     );
     let history: Vec<(i64, String, String)> = store
@@ -665,13 +686,19 @@ async fn an_old_claim_never_touches_a_new_job_that_took_its_id(store: Store) {
     assert!(!store.heartbeat(&old, far, None).await.unwrap());
     store.cancel_job(&old).await.unwrap();
     assert_eq!(
-        store.complete_job(&old, "{}", "{}").await.unwrap(),
+        store
+            .complete_job(&old, &[output(&old, "{}")])
+            .await
+            .unwrap(),
         Completion::Lost
     );
     let jobs = store.jobs_of("m2").await.unwrap();
     assert_eq!(jobs[0].state, JobState::Running);
     assert_eq!(
-        store.complete_job(&new, "{}", "{}").await.unwrap(),
+        store
+            .complete_job(&new, &[output(&new, "{}")])
+            .await
+            .unwrap(),
         Completion::Ready
     );
 }
@@ -686,19 +713,19 @@ async fn a_completion_retried_after_its_commit_finds_its_own_success(store: Stor
     let a = store.claim_job("w", far).await.unwrap().unwrap();
     let b = store.claim_job("w", far).await.unwrap().unwrap();
     assert_eq!(
-        store.complete_job(&a, "{}", "{}").await.unwrap(),
+        store.complete_job(&a, &[output(&a, "{}")]).await.unwrap(),
         Completion::Partial
     );
     assert_eq!(
-        store.complete_job(&a, "{}", "{}").await.unwrap(),
+        store.complete_job(&a, &[output(&a, "{}")]).await.unwrap(),
         Completion::Partial
     );
     assert_eq!(
-        store.complete_job(&b, "{}", "{}").await.unwrap(),
+        store.complete_job(&b, &[output(&b, "{}")]).await.unwrap(),
         Completion::Ready
     );
     assert_eq!(
-        store.complete_job(&b, "{}", "{}").await.unwrap(),
+        store.complete_job(&b, &[output(&b, "{}")]).await.unwrap(),
         Completion::Ready
     );
     let succeeded = store

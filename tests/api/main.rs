@@ -21,6 +21,7 @@ mod numerics;
 mod openapi;
 mod recovery;
 mod scale_out;
+mod shared_features;
 mod spawned;
 mod suggest;
 mod warm;

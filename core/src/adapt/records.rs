@@ -32,9 +32,12 @@ pub(super) fn adapted_records(
     let internal = |e: serde_json::Error| CoreError::Internal(e.into());
     let mut outputs = Vec::new();
     let mut reports = BTreeMap::new();
+    // An adapted child is never trained from its snapshot as a whole (a retrain makes a new
+    // model from its config), so its outputs are listed one by one.
     let mut snapshot = TrainingSnapshot {
         inputs: inputs.to_vec(),
         outputs: BTreeMap::new(),
+        shared_features: false,
     };
     let mut posteriors = Vec::new();
     for (name, a) in adapted {

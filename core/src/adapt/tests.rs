@@ -79,7 +79,7 @@ fn outputs_adapted_on_two_threads_equal_one_by_one_in_output_order() {
             targets: &targets,
             optimize: true,
         };
-        let together = adapt_outputs(&outs, &rows).unwrap();
+        let together = adapt_outputs(&outs, &rows, false).unwrap();
         assert_eq!(together.len(), 3);
         for ((name, post), (got_name, got)) in outs.iter().zip(&together) {
             assert_eq!(name, got_name);
@@ -124,7 +124,7 @@ fn adapt_timing_six_outputs_n1296() {
             .collect();
         let sequential = started.elapsed();
         let started = Instant::now();
-        let adapted = adapt_outputs(&outs, &rows).unwrap();
+        let adapted = adapt_outputs(&outs, &rows, false).unwrap();
         let parallel = started.elapsed();
         let started = Instant::now();
         adapted_records(&["a".into(), "b".into(), "c".into()], adapted, 0.0, true).unwrap();

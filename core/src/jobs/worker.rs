@@ -11,9 +11,10 @@ use mtgp_gp::{GpError, Parallelism, Progress};
 use tokio::runtime::Handle;
 
 use mtgp_store::jobs::{ClaimedJob, Completion};
+use mtgp_store::models::ModelOutput;
 use mtgp_store::{Store, StoreError, now_millis};
 
-use super::snapshot::TrainingSnapshot;
+use super::snapshot::{OutputSnapshot, TrainingSnapshot};
 use crate::report::output_report;
 
 /// Lease and polling settings.
@@ -190,11 +191,18 @@ impl Worker {
                 .block_on(self.store.model_snapshot(&job.model_id))?,
         )
         .context("decoding the training snapshot")?;
-        let problem = snapshot
-            .outputs
-            .get(&job.output)
-            .with_context(|| format!("no snapshot for output {}", job.output))?
-            .clone();
+        // The outputs this job fits: its own, or all of them when they share task features.
+        let problems: Vec<(String, OutputSnapshot)> = if snapshot.shared_features {
+            snapshot.outputs.into_iter().collect()
+        } else {
+            let problem = snapshot
+                .outputs
+                .get(&job.output)
+                .with_context(|| format!("no snapshot for output {}", job.output))?
+                .clone();
+            vec![(job.output.clone(), problem)]
+        };
+        let shared = snapshot.shared_features;
 
         let running = Arc::new(Running::default());
         let beat = self
@@ -202,38 +210,61 @@ impl Worker {
             .spawn(heartbeat(self.clone(), job.clone(), running.clone()));
 
         let started = Instant::now();
+        let names: Vec<String> = problems.iter().map(|(n, _)| n.clone()).collect();
         let fitted = catch_unwind(AssertUnwindSafe(|| {
-            mtgp_gp::fit(
-                problem.data,
-                &problem.spec,
-                self.parallelism,
-                &mut |p: &Progress| {
-                    if let Ok(mut slot) = running.progress.lock() {
-                        *slot = Some(p.clone());
-                    }
-                },
-                &running.cancel,
-            )
+            let mut progress = |p: &Progress| {
+                if let Ok(mut slot) = running.progress.lock() {
+                    *slot = Some(p.clone());
+                }
+            };
+            if shared {
+                mtgp_gp::fit_shared(
+                    problems
+                        .into_iter()
+                        .map(|(_, p)| (p.spec, p.data))
+                        .collect(),
+                    self.parallelism,
+                    &mut progress,
+                    &running.cancel,
+                )
+            } else {
+                let (_, problem) = problems.into_iter().next().expect("one output");
+                mtgp_gp::fit(
+                    problem.data,
+                    &problem.spec,
+                    self.parallelism,
+                    &mut progress,
+                    &running.cancel,
+                )
+                .map(|fit| vec![fit])
+            }
         }));
         let seconds = started.elapsed().as_secs_f64();
         beat.abort();
 
         let model_id = job.model_id.clone();
         match fitted {
-            Ok(Ok(fit)) => {
+            Ok(Ok(fits)) => {
                 metrics::histogram!("mtgp_training_duration_seconds").record(seconds);
-                let jittered = fit
+                let jittered = fits[0]
                     .report
                     .restarts
                     .iter()
                     .filter(|r| r.jitter > 0.0)
                     .count();
                 metrics::counter!("mtgp_cholesky_jitter_retries_total").increment(jittered as u64);
-                let report = output_report(&fit.model, &fit.report, seconds);
-                let fitted = serde_json::to_string(&fit.model)?;
-                let report = report.to_string();
-                let completion =
-                    self.write_result(|| self.store.complete_job(job, &fitted, &report))?;
+                let outputs = names
+                    .into_iter()
+                    .zip(&fits)
+                    .map(|(output, fit)| {
+                        Ok(ModelOutput {
+                            output,
+                            fitted: serde_json::to_string(&fit.model)?,
+                            report: output_report(&fit.model, &fit.report, seconds).to_string(),
+                        })
+                    })
+                    .collect::<Result<Vec<_>, serde_json::Error>>()?;
+                let completion = self.write_result(|| self.store.complete_job(job, &outputs))?;
                 tracing::info!(seconds, ?completion, "fitted");
                 Ok(match completion {
                     Completion::Dropped => Outcome::Cancelled { model_id },

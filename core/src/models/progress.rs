@@ -13,8 +13,19 @@ use crate::{CoreError, CoreResult};
 /// `progress` of a model from its jobs. At the top, the first running output's restart, phase,
 /// iteration and best objective (what a one-output model shows), and how many outputs are done
 /// and which; under `outputs`, each output's own state and progress, since several outputs train
-/// at once on several workers.
+/// at once on several workers. The one job of outputs that share their task features (named by
+/// them, comma-separated) shows as each of its outputs.
 fn progress_of(jobs: &[JobRecord]) -> Value {
+    let jobs: Vec<JobRecord> = jobs
+        .iter()
+        .flat_map(|j| {
+            j.output.split(',').map(|output| JobRecord {
+                output: output.to_owned(),
+                ..j.clone()
+            })
+        })
+        .collect();
+    let jobs = jobs.as_slice();
     let parsed: Vec<Option<Progress>> = jobs
         .iter()
         .map(|j| {

@@ -32,5 +32,10 @@ pub(super) fn of(m: &LoadedModel) -> ModelTasks {
             },
         );
     }
-    ModelTasks { outputs }
+    // Shared features are one embedding: the first output's is every output's.
+    let shared = m
+        .shared_features()
+        .then(|| outputs.values().next().cloned())
+        .flatten();
+    ModelTasks { outputs, shared }
 }

@@ -183,6 +183,10 @@ pub(crate) async fn snapshot(
         TrainingSnapshot {
             inputs: cfg.inputs.clone(),
             outputs,
+            shared_features: matches!(
+                cfg.task_similarity,
+                TaskSimilarityConfig::Features { shared: true, .. }
+            ),
         },
     ))
 }

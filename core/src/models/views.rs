@@ -77,4 +77,8 @@ pub struct OutputTasks {
 pub struct ModelTasks {
     /// Per output.
     pub outputs: BTreeMap<String, OutputTasks>,
+    /// The one embedding and similarity every output shares, when the model's task features are
+    /// shared (`task_similarity.shared`); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shared: Option<OutputTasks>,
 }

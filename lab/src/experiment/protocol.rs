@@ -351,6 +351,30 @@ impl Problem {
         self.encode_rows(&self.rows[self.new_index()], direction, indices)
     }
 
+    /// Rows `indices` of the new task as `(pressures, cable c)`: the chambers' pressures to cable
+    /// `cable` (0-based, c1..c6), for models of every cable.
+    pub fn new_task_cable_rows(&self, cable: usize, indices: &[usize]) -> (Vec<f64>, Vec<f64>) {
+        self.cable_rows_of(&self.rows[self.new_index()], cable, indices)
+    }
+
+    /// All measured rows of load index `t` as `(pressures, cable c)` (see
+    /// [`Problem::new_task_cable_rows`]).
+    pub fn task_cable_rows(&self, cable: usize, t: usize) -> (Vec<f64>, Vec<f64>) {
+        let all: Vec<usize> = (0..self.rows_per_task()).collect();
+        self.cable_rows_of(&self.rows[t], cable, &all)
+    }
+
+    fn cable_rows_of(&self, rows: &[Row], cable: usize, indices: &[usize]) -> (Vec<f64>, Vec<f64>) {
+        let chambers = self.preset.chambers();
+        let mut inputs = Vec::new();
+        let mut outputs = Vec::new();
+        for &i in indices {
+            inputs.extend_from_slice(&rows[i].pressures[..chambers]);
+            outputs.push(rows[i].cables[cable]);
+        }
+        (inputs, outputs)
+    }
+
     /// All measured rows of load index `t` ([`Problem::loads`] order), encoded.
     pub fn task_rows(&self, direction: Direction, t: usize) -> (Vec<f64>, Vec<f64>) {
         let all: Vec<usize> = (0..self.rows_per_task()).collect();

@@ -35,7 +35,7 @@ pub(super) fn initial_hyperparameters(
     if let Some(f) = &h.task_features {
         by_task("task_features", f.keys().collect())?;
         let dim = match &cfg.task_similarity {
-            TaskSimilarityConfig::Features { dim } => Some(*dim),
+            TaskSimilarityConfig::Features { dim, .. } => Some(*dim),
             TaskSimilarityConfig::Descriptors { extra_features, .. } => Some(*extra_features),
             _ => None,
         };

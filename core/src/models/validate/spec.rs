@@ -16,7 +16,15 @@ pub(super) fn base(cfg: &ModelConfig, errors: &mut Vec<FieldError>) -> ModelSpec
         ObjectiveConfig::CrossValidation { folds } => Objective::CrossValidation { folds },
     };
     let task_similarity = match &cfg.task_similarity {
-        TaskSimilarityConfig::Features { dim } => TaskSimilarity::Features { dim: *dim },
+        TaskSimilarityConfig::Features { dim, shared } => {
+            if *shared && cfg.kind != mtgp_gp::ModelKind::Multitask {
+                errors.push(FieldError::new(
+                    "task_similarity.shared",
+                    "shared task features need a multitask model",
+                ));
+            }
+            TaskSimilarity::Features { dim: *dim }
+        }
         TaskSimilarityConfig::FreeForm {
             parametrization,
             rank,

@@ -1,0 +1,162 @@
+//! Task features shared by every output (`task_similarity.shared`) over HTTP: one job trains all
+//! outputs together, every output reports the same features and `tasks` shows the one shared
+//! embedding; an adaptation fits the new load's features once for all outputs; a shared model of
+//! one output is the ordinary one fitted jointly; and the flag is refused where it cannot apply.
+
+use std::time::Duration;
+
+use serde_json::{Value, json};
+
+use crate::helpers::*;
+
+fn features(tasks: &Value, output: &str) -> Vec<Value> {
+    tasks["outputs"][output]["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["features"].clone())
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shared_features_train_together_show_once_and_adapt_once() {
+    let app = spawn_app(1).await;
+    let (train_csv, held) = split_task(simulated_csv("small"), "430g");
+    dataset_from_csv(&app, "bha-small", &train_csv).await;
+    let config = |shared: bool| {
+        json!({"dataset": "bha-small", "inputs": ["p1"], "outputs": ["c4", "c5"],
+               "task_similarity": {"type": "features", "dim": 2, "shared": shared},
+               "restarts": 2, "max_iterations": 40, "seed": 7})
+    };
+    let shared = queue_model(&app, &config(true)).await;
+    let own = queue_model(&app, &config(false)).await;
+
+    // One job for both outputs; the progress lists each.
+    let store = open_store(&app.db_url).await;
+    let jobs = store.jobs_of(&shared).await.unwrap();
+    assert_eq!(jobs.len(), 1);
+    assert_eq!(jobs[0].output, "c4,c5");
+    assert_eq!(store.jobs_of(&own).await.unwrap().len(), 2);
+    store.close().await;
+    let queued = app.get_json(&format!("/v1/models/{shared}"), 200).await;
+    if let Some(progress) = queued.get("progress").filter(|p| !p.is_null()) {
+        assert_eq!(progress["outputs_total"], 2, "{progress}");
+    }
+
+    for id in [&shared, &own] {
+        let m = app.wait_model(id, Duration::from_secs(180)).await;
+        assert_eq!(m["status"], "ready", "{m}");
+        assert!(m["training"]["outputs"]["c4"].is_object(), "{m}");
+        assert!(m["training"]["outputs"]["c5"].is_object(), "{m}");
+        let flag = m["config"]["task_similarity"]["shared"].as_bool();
+        assert_eq!(flag.unwrap_or(false), id == &shared, "{m}");
+    }
+
+    let tasks = app
+        .get_json(&format!("/v1/models/{shared}/tasks"), 200)
+        .await;
+    assert_eq!(features(&tasks, "c4"), features(&tasks, "c5"));
+    let embedding = &tasks["shared"];
+    assert_eq!(
+        embedding["tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t["features"].clone())
+            .collect::<Vec<_>>(),
+        features(&tasks, "c4")
+    );
+    assert_eq!(
+        embedding["similarity"],
+        tasks["outputs"]["c4"]["similarity"]
+    );
+    // The dashboard's plots say so.
+    for (plot, what) in [
+        ("features", "task features"),
+        ("similarity", "task similarity"),
+    ] {
+        for (id, title) in [
+            (&shared, format!("{what} shared by all outputs")),
+            (&own, format!("{what} for c5")),
+        ] {
+            let svg = app
+                .get(&format!("/v1/models/{id}/plots/{plot}.svg?output=c5"))
+                .await
+                .text()
+                .await
+                .unwrap();
+            assert!(svg.contains(&title), "{plot} of {id}: no {title:?}");
+        }
+    }
+    let separate = app.get_json(&format!("/v1/models/{own}/tasks"), 200).await;
+    assert!(separate.get("shared").is_none(), "{separate}");
+    assert_ne!(features(&separate, "c4"), features(&separate, "c5"));
+
+    // Both outputs predict.
+    let predicted = app
+        .post_json(
+            &format!("/v1/models/{shared}/predict"),
+            &json!({"task": "600g", "inputs": [[0.4], [1.1]]}),
+            200,
+        )
+        .await;
+    assert_eq!(
+        predicted["outputs"].as_object().unwrap().len(),
+        2,
+        "{predicted}"
+    );
+
+    // A new load: its features are fitted once, and every output's child holds them.
+    let rows: Vec<Value> = [0, 15, 30, 45]
+        .iter()
+        .map(|&i| values_row(&held[i], &COLUMNS))
+        .collect();
+    let adapt = json!({"task": "430g", "attributes": {"load_g": 430}, "observations": rows});
+    let child = app
+        .post_json(&format!("/v1/models/{shared}/adapt"), &adapt, 201)
+        .await;
+    let child_id = child["id"].as_str().unwrap();
+    let child_tasks = app
+        .get_json(&format!("/v1/models/{child_id}/tasks"), 200)
+        .await;
+    let (c4, c5) = (features(&child_tasks, "c4"), features(&child_tasks, "c5"));
+    assert_eq!(c4, c5);
+    assert_eq!(c4.len(), features(&tasks, "c4").len() + 1);
+    assert!(child_tasks["shared"].is_object(), "{child_tasks}");
+    // Adapted per output, the separate model's children differ.
+    let own_child = app
+        .post_json(&format!("/v1/models/{own}/adapt"), &adapt, 201)
+        .await;
+    let own_child_tasks = app
+        .get_json(
+            &format!("/v1/models/{}/tasks", own_child["id"].as_str().unwrap()),
+            200,
+        )
+        .await;
+    assert_ne!(
+        features(&own_child_tasks, "c4").last(),
+        features(&own_child_tasks, "c5").last()
+    );
+}
+
+#[tokio::test]
+async fn shared_features_need_a_multitask_model() {
+    let app = spawn_app(0).await;
+    dataset_from_csv(&app, "bha-small", simulated_csv("small")).await;
+    for kind in ["pooled", "independent"] {
+        let body = json!({"dataset": "bha-small", "inputs": ["p1"], "outputs": ["c4"], "kind": kind,
+                          "task_similarity": {"type": "features", "shared": true}});
+        let problem = app.post_json("/v1/models", &body, 422).await;
+        let fields: Vec<&str> = problem["errors"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["field"].as_str().unwrap())
+            .collect();
+        assert!(fields.contains(&"task_similarity.shared"), "{problem}");
+    }
+    let wrong_type = json!({"dataset": "bha-small", "inputs": ["p1"], "outputs": ["c4"],
+                            "task_similarity": {"type": "features", "shared": "yes"}});
+    let problem = app.post("/v1/models", &wrong_type).await;
+    assert!(problem.status().is_client_error());
+}
