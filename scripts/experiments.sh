@@ -4,7 +4,8 @@
 # into docs/figures/<preset>-<direction>/ (results.csv, results.md, the SVG figures), then replaces
 # the tables of docs/experiments.md (between its `tables:begin` and `tables:end` markers) with the
 # four runs' results.md; then the collection study (`mtgp collection`) on each preset with 5 and 1
-# previously seen tasks into docs/figures/<preset>-collection[-prev1]/.
+# previously seen tasks into docs/figures/<preset>-collection[-prev1]/, and the sharing study
+# (`mtgp sharing`) into docs/figures/<preset>-sharing/.
 #
 # Optimizer budget per fit: `small` 3 restarts × at most 200 L-BFGS iterations, `big` 1 start × at
 # most 50 (docs/experiments.md says why). A stopped run carries on where it stopped (`--resume`):
@@ -37,6 +38,12 @@ done
 for preset in small big trajectory; do
   "$MTGP_BIN" collection --preset "$preset" --out "$OUT/$preset-collection"
   "$MTGP_BIN" collection --preset "$preset" --prev 1 --out "$OUT/$preset-collection-prev1"
+done
+
+# The six cables with their own task features and with shared ones (docs/experiments.md): 8 s,
+# 1.5 min and 9 min.
+for preset in small big trajectory; do
+  "$MTGP_BIN" sharing --preset "$preset" --out "$OUT/$preset-sharing"
 done
 
 # Each run's results.md under a heading of its own, its headings two levels down.

@@ -4,7 +4,9 @@
 pub mod collection;
 pub mod experiment;
 pub mod serve;
+pub mod sharing;
 pub mod simulate;
+pub mod study;
 pub mod token;
 pub mod worker;
 

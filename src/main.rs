@@ -32,6 +32,9 @@ enum Command {
     /// Which rows of a new load to measure: the new task's error against its rows when `suggest`
     /// picks them, at random, or evenly spaced.
     Collection(mtgp::cli::collection::CollectionArgs),
+    /// The six cables with their own task features and with shared ones: the new load's error
+    /// per cable at 2, 4 and 8 of its rows and at 70 %.
+    Sharing(mtgp::cli::sharing::SharingArgs),
     /// Create, list and revoke the API's bearer tokens.
     Token(mtgp::cli::token::TokenArgs),
 }
@@ -48,6 +51,7 @@ fn run() -> anyhow::Result<()> {
         Command::Simulate(args) => mtgp_lab::sim::write_csv(&args.into()),
         Command::Experiment(args) => mtgp_lab::experiment::run(&args.into()),
         Command::Collection(args) => mtgp::cli::collection::run(args),
+        Command::Sharing(args) => mtgp::cli::sharing::run(args),
         Command::Token(args) => mtgp::cli::token::run(args),
     }
 }

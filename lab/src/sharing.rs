@@ -312,3 +312,43 @@ fn write_table(
     std::fs::write(path, md).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_cable_is_scored_both_ways_at_every_amount_and_the_files_are_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = Settings {
+            preset: Preset::Small,
+            repeats: 2,
+            seed: 1,
+            restarts: 1,
+            max_iterations: 10,
+            out: dir.path().to_owned(),
+        };
+        let scores = run(&settings).unwrap();
+        assert_eq!(scores.len(), 2 * 2 * (ROWS.len() + 1) * CABLES);
+        assert!(
+            scores
+                .iter()
+                .all(|s| s.rmse.is_finite() && s.nll.is_finite())
+        );
+        for sharing in Sharing::ALL {
+            for cable in 0..CABLES {
+                let rows: Vec<usize> = scores
+                    .iter()
+                    .filter(|s| s.sharing == sharing && s.cable == cable && s.repeat == 0)
+                    .map(|s| s.rows)
+                    .collect();
+                assert_eq!(rows[..3], ROWS);
+                assert!(rows[3] > 8);
+            }
+        }
+        let table = std::fs::read_to_string(dir.path().join("results.md")).unwrap();
+        assert!(table.contains("c6 shared") && table.contains("## nLL"));
+        let csv = std::fs::read_to_string(dir.path().join("results.csv")).unwrap();
+        assert_eq!(csv.lines().count(), scores.len() + 1);
+    }
+}

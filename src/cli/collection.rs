@@ -3,27 +3,14 @@
 use std::path::PathBuf;
 
 use mtgp_lab::collection::{DEFAULT_MAX_ROWS, Settings};
-use mtgp_lab::experiment::{DEFAULT_MAX_ITERATIONS, DEFAULT_REPEATS, DEFAULT_RESTARTS};
-use mtgp_lab::sim::Preset;
+
+use super::study::{StudyArgs, count, written};
 
 /// `mtgp collection` flags.
 #[derive(Debug, Clone, clap::Args)]
 pub struct CollectionArgs {
-    /// Which data set: `small` (input p1), `big` or `trajectory` (inputs p1..p3).
-    #[arg(long, value_parser = super::simulate::preset())]
-    pub preset: Preset,
-    /// Draws of the random order of the new load's rows.
-    #[arg(long, default_value_t = DEFAULT_REPEATS as u64, value_parser = clap::value_parser!(u64).range(1..))]
-    pub repeats: u64,
-    /// Seed of the simulator, the split, the draws and the fit.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Optimizer restarts of the fit on the previously seen loads.
-    #[arg(long, default_value_t = DEFAULT_RESTARTS as u64, value_parser = clap::value_parser!(u64).range(1..))]
-    pub restarts: u64,
-    /// L-BFGS iterations per restart of that fit.
-    #[arg(long, default_value_t = DEFAULT_MAX_ITERATIONS as u64, value_parser = clap::value_parser!(u64).range(1..))]
-    pub max_iterations: u64,
+    #[command(flatten)]
+    pub study: StudyArgs,
     /// The largest number of the new load's rows (from 2).
     #[arg(long, default_value_t = DEFAULT_MAX_ROWS as u64, value_parser = clap::value_parser!(u64).range(2..))]
     pub max_rows: u64,
@@ -37,14 +24,13 @@ pub struct CollectionArgs {
 
 impl From<CollectionArgs> for Settings {
     fn from(args: CollectionArgs) -> Self {
-        // clap's ranges keep every count within usize.
-        let count = |n: u64| usize::try_from(n).unwrap_or(usize::MAX);
+        let s = args.study;
         Settings {
-            preset: args.preset,
-            repeats: count(args.repeats),
-            seed: args.seed,
-            restarts: count(args.restarts),
-            max_iterations: count(args.max_iterations),
+            preset: s.preset,
+            repeats: count(s.repeats),
+            seed: s.seed,
+            restarts: count(s.restarts),
+            max_iterations: count(s.max_iterations),
             max_rows: count(args.max_rows),
             previous: count(args.prev),
             out: args.out,
@@ -56,17 +42,14 @@ impl From<CollectionArgs> for Settings {
 pub fn run(args: CollectionArgs) -> anyhow::Result<()> {
     let settings = Settings::from(args);
     let scores = mtgp_lab::collection::run(&settings)?;
-    eprintln!(
-        "{} scores; {} written",
-        scores.len(),
-        settings.out.join("results.md").display()
-    );
+    written(scores.len(), &settings.out);
     Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use clap::Parser;
+    use mtgp_lab::experiment::{DEFAULT_MAX_ITERATIONS, DEFAULT_REPEATS, DEFAULT_RESTARTS};
 
     use super::*;
 
