@@ -117,6 +117,11 @@ impl Workspace {
         self
     }
 
+    /// The threads its evaluations may use.
+    pub(crate) fn parallelism(&self) -> Parallelism {
+        self.parallelism
+    }
+
     /// The evaluations on each path so far.
     pub fn paths(&self) -> PathCounts {
         self.paths

@@ -46,6 +46,11 @@ impl Parallelism {
         }
     }
 
+    /// Whether it lends threads at all (independent pieces of work may then run side by side).
+    pub(crate) fn is_parallel(self) -> bool {
+        !matches!(self.par, Par::Seq)
+    }
+
     /// faer's parallelism for an `n × n` matrix.
     pub(crate) fn for_rows(self, n: usize) -> Par {
         if n >= self.min_rows {

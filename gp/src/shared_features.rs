@@ -202,7 +202,8 @@ impl SharedProblem {
             .collect()
     }
 
-    /// The joint objective at `ω` (and its gradient): the sum over outputs.
+    /// The joint objective at `ω` (and its gradient): the sum over outputs, the two halves of them
+    /// side by side when the workspaces lend threads.
     pub fn evaluate_in(
         &self,
         workspaces: &mut [Workspace],
@@ -217,21 +218,50 @@ impl SharedProblem {
             });
         }
         let thetas = self.split(omega);
+        let evaluate = |outputs: &[Output], thetas: &[Vec<f64>], workspaces: &mut [Workspace]| {
+            outputs
+                .iter()
+                .zip(thetas)
+                .zip(workspaces)
+                .map(|((output, theta), workspace)| {
+                    objective::evaluate_in(
+                        workspace,
+                        &output.spec,
+                        &output.layout,
+                        &output.data,
+                        output.folds.as_deref(),
+                        theta,
+                        with_gradient,
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
+        // With threads lent, the two halves of the outputs are evaluated side by side (each
+        // evaluation is the same whichever thread runs it; the sum below keeps output order).
+        let parallel = workspaces
+            .first()
+            .is_some_and(|w| w.parallelism().is_parallel());
+        let evaluations = if parallel && self.outputs.len() > 1 {
+            let mid = self.outputs.len() / 2;
+            let (first_outputs, last_outputs) = self.outputs.split_at(mid);
+            let (first_thetas, last_thetas) = thetas.split_at(mid);
+            let (first_spaces, last_spaces) = workspaces.split_at_mut(mid);
+            let (mut first, last) = rayon::join(
+                || evaluate(first_outputs, first_thetas, first_spaces),
+                || evaluate(last_outputs, last_thetas, last_spaces),
+            );
+            first.extend(last);
+            first
+        } else {
+            evaluate(&self.outputs, &thetas, workspaces)
+        };
         let mut value = 0.0;
         let mut jitter: f64 = 0.0;
         let mut gradient = vec![0.0; if with_gradient { omega.len() } else { 0 }];
         let k = self.shared[0].len();
         let mut at = k;
-        for (o, (output, workspace)) in self.outputs.iter().zip(workspaces).enumerate() {
-            let e = objective::evaluate_in(
-                workspace,
-                &output.spec,
-                &output.layout,
-                &output.data,
-                output.folds.as_deref(),
-                &thetas[o],
-                with_gradient,
-            )?;
+        for (o, e) in evaluations.into_iter().enumerate() {
+            let e = e?;
             value += e.value;
             jitter = jitter.max(e.jitter);
             if with_gradient {

@@ -116,6 +116,23 @@ fn the_joint_objective_sums_the_outputs_with_the_shared_features_in_place() {
 }
 
 #[test]
+fn outputs_evaluated_side_by_side_give_the_sequential_sum() {
+    let p = problem(&[0, 1, 0], Objective::MarginalLikelihood);
+    let omega = test_omega(&p);
+    let sequential = p
+        .evaluate_in(&mut p.workspaces(Parallelism::SEQUENTIAL), &omega, true)
+        .unwrap();
+    let parallel = p
+        .evaluate_in(
+            &mut p.workspaces(Parallelism::rayon(2, 1_000_000)),
+            &omega,
+            true,
+        )
+        .unwrap();
+    assert_eq!(sequential, parallel);
+}
+
+#[test]
 fn the_joint_gradient_matches_finite_differences() {
     for objective in [
         Objective::MarginalLikelihood,
