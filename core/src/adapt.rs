@@ -217,6 +217,7 @@ impl Adapter {
                 adapted,
                 started.elapsed().as_secs_f64(),
                 optimize,
+                work.shared_features(),
             )
         })
         .await??;

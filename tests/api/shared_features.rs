@@ -123,6 +123,20 @@ async fn shared_features_train_together_show_once_and_adapt_once() {
     assert_eq!(c4, c5);
     assert_eq!(c4.len(), features(&tasks, "c4").len() + 1);
     assert!(child_tasks["shared"].is_object(), "{child_tasks}");
+    // A retrain of the child with another load's rows shares its features as its parent does.
+    let more: Vec<Value> = [5, 25]
+        .iter()
+        .map(|&i| values_row(&held[i], &COLUMNS))
+        .collect();
+    let retrain = json!({"task": "430g", "observations": more, "optimize": "all"});
+    let queued = app
+        .post_json(&format!("/v1/models/{child_id}/adapt"), &retrain, 202)
+        .await;
+    let store = open_store(&app.db_url).await;
+    let retrain_jobs = store.jobs_of(queued["id"].as_str().unwrap()).await.unwrap();
+    store.close().await;
+    assert_eq!(retrain_jobs.len(), 1);
+    assert_eq!(retrain_jobs[0].output, "c4,c5");
     // Adapted per output, the separate model's children differ.
     let own_child = app
         .post_json(&format!("/v1/models/{own}/adapt"), &adapt, 201)

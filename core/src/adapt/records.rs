@@ -28,16 +28,17 @@ pub(super) fn adapted_records(
     adapted: Vec<(String, Adapted)>,
     seconds: f64,
     optimized: bool,
+    shared_features: bool,
 ) -> CoreResult<AdaptedRecords> {
     let internal = |e: serde_json::Error| CoreError::Internal(e.into());
     let mut outputs = Vec::new();
     let mut reports = BTreeMap::new();
-    // An adapted child is never trained from its snapshot as a whole (a retrain makes a new
-    // model from its config), so its outputs are listed one by one.
+    // A retrain of the child (`"optimize": "all"`) trains from this snapshot: its outputs share
+    // their features as the parent's do.
     let mut snapshot = TrainingSnapshot {
         inputs: inputs.to_vec(),
         outputs: BTreeMap::new(),
-        shared_features: false,
+        shared_features,
     };
     let mut posteriors = Vec::new();
     for (name, a) in adapted {

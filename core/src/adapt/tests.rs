@@ -127,7 +127,14 @@ fn adapt_timing_six_outputs_n1296() {
         let adapted = adapt_outputs(&outs, &rows, false).unwrap();
         let parallel = started.elapsed();
         let started = Instant::now();
-        adapted_records(&["a".into(), "b".into(), "c".into()], adapted, 0.0, true).unwrap();
+        adapted_records(
+            &["a".into(), "b".into(), "c".into()],
+            adapted,
+            0.0,
+            true,
+            false,
+        )
+        .unwrap();
         let records = started.elapsed();
         drop(one_by_one);
         println!(
