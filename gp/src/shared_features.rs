@@ -305,15 +305,33 @@ pub fn fit_shared(
         normalizations.push(normalization);
     }
     let problem = SharedProblem::new(normalized)?;
-    let defaults: Vec<Vec<f64>> = (0..problem.outputs())
+    // The first start: each output's given hyperparameters (the features from the first
+    // output's), or its defaults.
+    let given = |o: usize| match &outputs[o].0.options.initial {
+        Some(ModelHyperparameters::Shared(h)) => Some(h),
+        _ => None,
+    };
+    let firsts: Vec<Vec<f64>> = (0..problem.outputs())
         .map(|o| {
             let layout = problem.layout(o);
-            layout.to_theta(&layout.default_hyperparameters())
+            let start = match given(o) {
+                Some(h) => normalizations[o].hyperparameters_to_normalized(h),
+                None => layout.default_hyperparameters(),
+            };
+            layout.to_theta(&start)
         })
         .collect::<Result<_, _>>()?;
-    let first_start = problem.join(&defaults);
+    let first_start = problem.join(&firsts);
+    let origin = if given(0).is_some() {
+        "given"
+    } else {
+        "default"
+    };
+    if !options.optimize {
+        return as_given(outputs, normalizations, &problem, &first_start, parallelism);
+    }
     let bounds = problem.bounds();
-    let count = if problem.is_empty() || !options.optimize {
+    let count = if problem.is_empty() {
         1
     } else {
         options.restarts.max(1)
@@ -321,11 +339,7 @@ pub fn fit_shared(
     let starts = starts(&first_start, &bounds, count, options.seed);
     let rows: usize = outputs.iter().map(|(_, d)| d.len()).sum();
     let settings = Settings {
-        max_iterations: if options.optimize {
-            options.max_iterations
-        } else {
-            0
-        },
+        max_iterations: options.max_iterations,
         scale: rows as f64,
         tolerance: Tolerance::TIGHT,
     };
@@ -381,7 +395,7 @@ pub fn fit_shared(
                 let start_theta = &problem.split(start)[o];
                 let start =
                     normalization.hyperparameters_to_original(&layout.from_theta(start_theta));
-                let origin = if *r == 0 { "default" } else { "random" }.to_owned();
+                let origin = if *r == 0 { origin } else { "random" }.to_owned();
                 match outcome {
                     Ok(run) => RestartReport {
                         task: None,
@@ -431,6 +445,46 @@ pub fn fit_shared(
         });
     }
     Ok(fits)
+}
+
+/// The fits of `optimize: false`: every output with the hyperparameters given (the features of
+/// the first output's), evaluated once, no restart run.
+fn as_given(
+    outputs: Vec<(ModelSpec, TrainingData)>,
+    normalizations: Vec<Normalization>,
+    problem: &SharedProblem,
+    omega: &[f64],
+    parallelism: Parallelism,
+) -> Result<Vec<Fit>, GpError> {
+    let mut workspaces = problem.workspaces(parallelism);
+    let value = problem.evaluate_in(&mut workspaces, omega, false)?.value;
+    let thetas = problem.split(omega);
+    outputs
+        .into_iter()
+        .zip(normalizations)
+        .enumerate()
+        .map(|(o, ((spec, data), normalization))| {
+            let h = normalization
+                .hyperparameters_to_original(&problem.layout(o).from_theta(&thetas[o]));
+            let model =
+                FittedModel::from_parts(spec, data, normalization, ModelHyperparameters::Shared(h));
+            let log_marginal_likelihood =
+                model.posterior_with(parallelism)?.log_marginal_likelihood();
+            Ok(Fit {
+                model,
+                report: FitReport {
+                    objective: value,
+                    log_marginal_likelihood,
+                    restarts: Vec::new(),
+                    inference: vec![inference_report(
+                        &problem.outputs[o].data,
+                        problem.outputs[o].spec.kernel,
+                        workspaces[o].paths(),
+                    )],
+                },
+            })
+        })
+        .collect()
 }
 
 /// How one output's GP was evaluated over the joint fit.

@@ -384,3 +384,64 @@ fn a_shared_adaptation_of_one_output_is_the_ordinary_one() {
         alone.model.hyperparameters()
     );
 }
+
+#[test]
+fn given_hyperparameters_start_the_joint_fit_and_stand_without_optimizing() {
+    let given = |o: usize| Hyperparameters {
+        signal_variance: 1.0 + o as f64,
+        lengthscales: vec![0.7 + 0.2 * o as f64, 1.1],
+        noise_variance: 0.01,
+        task_features: Some(
+            (0..4)
+                .map(|p| vec![0.3 * p as f64 + o as f64, 0.1 * p as f64])
+                .collect(),
+        ),
+        ..Hyperparameters::default()
+    };
+    let with_given = |o: usize, optimize: bool| {
+        let mut s = spec(Objective::MarginalLikelihood);
+        s.options.initial = Some(ModelHyperparameters::Shared(given(o)));
+        s.options.optimize = optimize;
+        (s, output(o))
+    };
+    let fits = fit_shared(
+        vec![with_given(0, false), with_given(1, false)],
+        Parallelism::SEQUENTIAL,
+        &mut |_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+    for (o, fit) in fits.iter().enumerate() {
+        let ModelHyperparameters::Shared(h) = fit.model.hyperparameters() else {
+            panic!("shared hyperparameters");
+        };
+        let g = given(o);
+        assert!(close(h.signal_variance, g.signal_variance), "{h:?}");
+        assert!(
+            h.lengthscales
+                .iter()
+                .zip(&g.lengthscales)
+                .all(|(a, b)| close(*a, *b))
+        );
+        // Every output takes the first output's features.
+        let first = given(0).task_features.unwrap();
+        let features = h.task_features.as_ref().unwrap();
+        for (f, e) in features.iter().zip(&first) {
+            assert!(f.iter().zip(e).all(|(a, b)| close(*a, *b)), "{features:?}");
+        }
+        assert!(fit.report.restarts.is_empty());
+    }
+    // Optimizing, the given values are the first start.
+    let optimized = fit_shared(
+        vec![with_given(0, true), with_given(1, true)],
+        Parallelism::SEQUENTIAL,
+        &mut |_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let restarts = &optimized[1].report.restarts;
+    assert_eq!(restarts[0].origin, "given");
+    assert!(close(restarts[0].start.signal_variance, 2.0));
+    assert!(optimized[0].report.objective >= fits[0].report.objective);
+}
