@@ -20,7 +20,7 @@ use crate::normalize::Normalization;
 use crate::objective::{self, PathCounts, Workspace};
 use crate::optimize::Stop;
 use crate::parallelism::Parallelism;
-use crate::spec::{ModelKind, ModelSpec, Objective};
+use crate::spec::{DataKernel, ModelKind, ModelSpec, Objective};
 use crate::training_data::TrainingData;
 
 use restarts::{Tracker, starts};
@@ -193,7 +193,8 @@ pub fn fit(
             .as_ref()
             .map(|h| normalization.hyperparameters_to_normalized(h));
         let (h, value, paths) = fit_part(part, index, start, &shared, &mut tracker, &mut reports)?;
-        inference.push(inference_report(part, &data, paths));
+        let task = part.task.map(|t| data.task_names()[t].clone());
+        inference.push(inference_report(&part.data, part.spec.kernel, task, paths));
         objective_total += value;
         found.push(normalization.hyperparameters_to_original(&h));
     }
@@ -214,14 +215,20 @@ pub fn fit(
     })
 }
 
-/// The inference report of a part evaluated `paths` times on each path.
-fn inference_report(part: &Part, data: &TrainingData, paths: PathCounts) -> InferenceReport {
-    let grid = grid::find(&part.data).map(|g| GridReport {
+/// The inference report of the GP of `task` (for `independent`; else `None`) on the normalized
+/// rows `data` with data kernel `kernel`, evaluated `paths` times on each path.
+pub(crate) fn inference_report(
+    data: &TrainingData,
+    kernel: DataKernel,
+    task: Option<String>,
+    paths: PathCounts,
+) -> InferenceReport {
+    let grid = grid::find(data).map(|g| GridReport {
         tasks: g.tasks.len(),
         points: g.points,
         off_grid_rows: g.off_rows(),
         factorial: g.levels.is_some(),
-        pays: g.pays(part.spec.kernel),
+        pays: g.pays(kernel),
     });
     let path = match (paths.kronecker, paths.dense) {
         (0, _) => "dense",
@@ -229,7 +236,7 @@ fn inference_report(part: &Part, data: &TrainingData, paths: PathCounts) -> Infe
         _ => "mixed",
     };
     InferenceReport {
-        task: part.task.map(|t| data.task_names()[t].clone()),
+        task,
         path: path.into(),
         grid,
         kronecker_evaluations: paths.kronecker,

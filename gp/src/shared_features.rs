@@ -15,18 +15,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::error::GpError;
 use crate::fit::restarts::starts;
-use crate::fit::{Fit, FitReport, GridReport, InferenceReport, Progress, RestartReport};
+use crate::fit::{Fit, FitReport, Progress, RestartReport, inference_report};
 use crate::folds;
 use crate::hyperparameters::ModelHyperparameters;
-use crate::kronecker::grid;
 use crate::layout::{Layout, Role};
 use crate::model::FittedModel;
 use crate::normalize::Normalization;
-use crate::objective::PathCounts;
 use crate::objective::{self, Evaluation, Workspace};
 use crate::optimize::{Settings, Stop, Tolerance, maximize};
 use crate::parallelism::Parallelism;
-use crate::spec::DataKernel;
 use crate::spec::{ModelKind, ModelSpec, Objective, TaskSimilarity};
 use crate::training_data::TrainingData;
 
@@ -439,6 +436,7 @@ pub fn fit_shared(
                 inference: vec![inference_report(
                     &problem.outputs[o].data,
                     problem.outputs[o].spec.kernel,
+                    None,
                     workspaces[o].paths(),
                 )],
             },
@@ -479,33 +477,11 @@ fn as_given(
                     inference: vec![inference_report(
                         &problem.outputs[o].data,
                         problem.outputs[o].spec.kernel,
+                        None,
                         workspaces[o].paths(),
                     )],
                 },
             })
         })
         .collect()
-}
-
-/// How one output's GP was evaluated over the joint fit.
-fn inference_report(data: &TrainingData, kernel: DataKernel, paths: PathCounts) -> InferenceReport {
-    let grid = grid::find(data).map(|g| GridReport {
-        tasks: g.tasks.len(),
-        points: g.points,
-        off_grid_rows: g.off_rows(),
-        factorial: g.levels.is_some(),
-        pays: g.pays(kernel),
-    });
-    let path = match (paths.kronecker, paths.dense) {
-        (0, _) => "dense",
-        (_, 0) => "kronecker",
-        _ => "mixed",
-    };
-    InferenceReport {
-        task: None,
-        path: path.into(),
-        grid,
-        kronecker_evaluations: paths.kronecker,
-        dense_evaluations: paths.dense,
-    }
 }

@@ -34,6 +34,16 @@ async fn dataset_with_rows(store: &Store, rows: usize) -> String {
     d.id
 }
 
+/// A dataset of 3 rows with model `id` of `outputs` queued on it; the dataset's id.
+async fn queued_model(store: &Store, id: &str, outputs: &[&str]) -> String {
+    let ds = dataset_with_rows(store, 3).await;
+    store
+        .create_model(&model(id, &ds, outputs), &[], &[], None, None)
+        .await
+        .unwrap();
+    ds
+}
+
 /// What a worker stores for `job`'s output, with `report`.
 fn output(job: &ClaimedJob, report: &str) -> ModelOutput {
     ModelOutput {
@@ -117,11 +127,7 @@ async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor(store: Store) {
 }
 
 async fn a_model_becomes_ready_when_its_last_output_is_fitted(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    let ds = queued_model(&store, "m", &["c1", "c4"]).await;
     let lease = now_millis() + 60_000;
     let a = store.claim_job("w", lease).await.unwrap().unwrap();
     let b = store.claim_job("w", lease).await.unwrap().unwrap();
@@ -176,11 +182,7 @@ async fn a_model_becomes_ready_when_its_last_output_is_fitted(store: Store) {
 }
 
 async fn expired_leases_are_requeued_until_the_attempts_run_out(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    let ds = queued_model(&store, "m", &["c4"]).await;
     for attempt in 1..=MAX_ATTEMPTS {
         let job = store.claim_job("w", 1000).await.unwrap().unwrap();
         assert_eq!(job.attempts, attempt);
@@ -197,11 +199,7 @@ async fn expired_leases_are_requeued_until_the_attempts_run_out(store: Store) {
 }
 
 async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c4"]).await;
     let job = store
         .claim_job("w", now_millis() + 60_000)
         .await
@@ -252,11 +250,7 @@ async fn cancel_stops_heartbeats_and_release_gives_the_attempt_back(store: Store
 }
 
 async fn a_failed_job_fails_its_model_and_cancels_its_siblings(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c1", "c4"]).await;
     let job = store
         .claim_job("w", now_millis() + 60_000)
         .await
@@ -280,11 +274,7 @@ async fn a_failed_job_fails_its_model_and_cancels_its_siblings(store: Store) {
 }
 
 async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c4"]).await;
     store.claim_job("w", 1000).await.unwrap().unwrap();
     store.cancel_model("m").await.unwrap();
     assert_eq!(store.requeue_expired(2000).await.unwrap(), 0);
@@ -299,11 +289,7 @@ async fn a_dead_workers_job_of_a_cancelled_model_is_not_requeued(store: Store) {
 }
 
 async fn a_dead_owners_jobs_are_requeued_whatever_their_lease(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c4", "p1"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c4", "p1"]).await;
     let far = now_millis() + 3_600_000;
     let old = store.claim_job("old", far).await.unwrap().unwrap();
     let mine = store.claim_job("me", far).await.unwrap().unwrap();
@@ -326,11 +312,7 @@ async fn a_dead_owners_jobs_are_requeued_whatever_their_lease(store: Store) {
 }
 
 async fn dead_owners_jobs_fail_once_their_attempts_run_out(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c4"]).await;
     let far = now_millis() + 3_600_000;
     for attempt in 1..=MAX_ATTEMPTS {
         let job = store
@@ -600,11 +582,7 @@ async fn tokens_are_found_by_hash_until_revoked(store: Store) {
 async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one_holder_at_a_time(
     store: Store,
 ) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c4"]).await;
     // "a" stalls past its lease; the job goes back to the queue and "b" takes it.
     let a = store.claim_job("a", 1000).await.unwrap().unwrap();
     assert_eq!(store.requeue_expired(2000).await.unwrap(), 1);
@@ -661,11 +639,7 @@ async fn a_claim_lost_to_an_expired_lease_cannot_write_and_the_history_shows_one
 }
 
 async fn an_old_claim_never_touches_a_new_job_that_took_its_id(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m1", &ds, &["c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    let ds = queued_model(&store, "m1", &["c4"]).await;
     let far = now_millis() + 60_000;
     let old = store.claim_job("w", far).await.unwrap().unwrap();
     store.cancel_model("m1").await.unwrap();
@@ -704,11 +678,7 @@ async fn an_old_claim_never_touches_a_new_job_that_took_its_id(store: Store) {
 }
 
 async fn a_completion_retried_after_its_commit_finds_its_own_success(store: Store) {
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c1", "c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c1", "c4"]).await;
     let far = now_millis() + 60_000;
     let a = store.claim_job("w", far).await.unwrap().unwrap();
     let b = store.claim_job("w", far).await.unwrap().unwrap();
@@ -782,11 +752,7 @@ async fn on_postgres_idle_workers_are_notified_of_every_queued_job() {
     ) -> Result<Result<(), StoreError>, tokio::time::error::Elapsed> {
         tokio::time::timeout(std::time::Duration::from_secs(30), w.next()).await
     }
-    let ds = dataset_with_rows(&store, 3).await;
-    store
-        .create_model(&model("m", &ds, &["c4"]), &[], &[], None, None)
-        .await
-        .unwrap();
+    queued_model(&store, "m", &["c4"]).await;
     next(&mut wakeups).await.expect("queued").unwrap();
     let job = store.claim_job("w", 1000).await.unwrap().unwrap();
     assert_eq!(store.requeue_expired(2000).await.unwrap(), 1);

@@ -31,6 +31,27 @@ async fn send(request: reqwest::RequestBuilder) -> (u16, Value) {
     (status, serde_json::from_str(&text).unwrap_or(Value::Null))
 }
 
+/// Two `serve` replicas without workers on `url` with `env`, up; their base URLs.
+async fn replicas(
+    client: &reqwest::Client,
+    url: &str,
+    env: &[(&str, &str)],
+) -> (Vec<Proc>, Vec<String>) {
+    let ports = [free_port(), free_port()];
+    let serves = ports
+        .iter()
+        .map(|&port| Proc::serve(url, port, 0, env))
+        .collect();
+    let bases: Vec<String> = ports
+        .iter()
+        .map(|port| format!("http://127.0.0.1:{port}"))
+        .collect();
+    for base in &bases {
+        wait_up(client, base).await;
+    }
+    (serves, bases)
+}
+
 /// A model config on one output that takes a moment to fit (so a worker can be killed mid-fit).
 fn config(output: &str, seed: u64) -> Value {
     json!({"dataset": "bha", "inputs": ["p1"], "outputs": [output], "restarts": 2,
@@ -72,22 +93,9 @@ fn rows_csv(task: &str, tag: usize, n: usize) -> String {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_replicas_and_two_workers_share_one_database() {
     let (_db, url) = temp_db();
-    let ports = [free_port(), free_port()];
-    let serves: Vec<Proc> = ports
-        .iter()
-        .map(|&port| {
-            let env = [FAST.as_slice(), &[("MTGP_MAX_TRAINING_PER_DATASET", "64")]].concat();
-            Proc::serve(&url, port, 0, &env)
-        })
-        .collect();
     let client = reqwest::Client::new();
-    let bases: Vec<String> = ports
-        .iter()
-        .map(|port| format!("http://127.0.0.1:{port}"))
-        .collect();
-    for base in &bases {
-        wait_up(&client, base).await;
-    }
+    let env = [FAST.as_slice(), &[("MTGP_MAX_TRAINING_PER_DATASET", "64")]].concat();
+    let (serves, bases) = replicas(&client, &url, &env).await;
     let mut workers = [Proc::worker(&url, 1, &FAST), Proc::worker(&url, 1, &FAST)];
 
     upload_small(&client, [&bases[0], &bases[1]], "").await;
@@ -288,25 +296,14 @@ fn token(url: &str, args: &[&str]) -> String {
 async fn progress_cancel_and_revocations_hold_on_every_replica() {
     let (_db, url) = temp_db();
     let write = token(&url, &["create", "--scope", "write", "--name", "ci"]);
-    let ports = [free_port(), free_port()];
     let env = [
         ("MTGP_HEARTBEAT_MS", "50"),
         ("MTGP_POLL_MS", "100"),
         ("MTGP_AUTH", "writes"),
         ("MTGP_AUTH_CACHE_SECS", "1"),
     ];
-    let _serves: Vec<Proc> = ports
-        .iter()
-        .map(|&port| Proc::serve(&url, port, 0, &env))
-        .collect();
     let client = reqwest::Client::new();
-    let bases: Vec<String> = ports
-        .iter()
-        .map(|port| format!("http://127.0.0.1:{port}"))
-        .collect();
-    for base in &bases {
-        wait_up(&client, base).await;
-    }
+    let (_serves, bases) = replicas(&client, &url, &env).await;
     let _worker = Proc::worker(&url, 1, &FAST);
     let bearer = format!("Bearer {write}");
     upload_small(&client, [&bases[0], &bases[0]], &bearer).await;
