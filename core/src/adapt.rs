@@ -1,11 +1,12 @@
 //! Adaptation to a new load from a few rows: a ready child model made synchronously against the
 //! parent's cached factor (`optimize: "new_task"` or `"none"`), or a queued full retrain (`"all"`).
-//! The new task and its rows go into the dataset in the same transaction as the child model.
+//! The new task and its rows go into the dataset in the same transaction as the child model. A row
+//! may carry only some of the outputs ([`rows`]).
 
 mod records;
+mod rows;
 pub mod views;
 
-use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -17,18 +18,14 @@ use serde_json::{Value, json};
 
 pub use views::{AdaptMode, AdaptRequest};
 
-use crate::datasets::ingest::{RowColumns, read_rows};
-use crate::datasets::views::ValuesIn;
 use crate::jobs::TrainingSnapshot;
 use crate::loaded::LoadedModel;
 use crate::model_config::{ModelConfig, TaskSimilarityConfig};
 use crate::models::views::ModelView;
-use crate::names::{attribute_problems, name_problem};
 use crate::request_key::{RequestKey, answered};
-use crate::{
-    CoreError, CoreResult, FieldError, Limits, LoadedModels, Models, blocking, in_two_halves,
-};
+use crate::{CoreError, CoreResult, Limits, LoadedModels, Models, blocking, in_two_halves};
 use records::{AdaptedRecords, adapted_records};
+pub(crate) use rows::{NewRows, RequestRows, read_request_rows};
 
 /// The adaptation use case.
 #[derive(Clone)]
@@ -134,7 +131,6 @@ impl Adapter {
             rows,
             existing,
             descriptor,
-            points,
             targets,
         } = read_request_rows(
             &self.store,
@@ -175,7 +171,14 @@ impl Adapter {
                     .map_err(|e| CoreError::Internal(e.into()))?;
             let mut snapshot = parent_snapshot.clone();
             for (name, out) in snapshot.outputs.iter_mut() {
-                out.data = extend_data(&out.data, &req.task, &descriptor, &points, &targets[name])?;
+                let rows = &targets[name];
+                out.data = extend_data(
+                    &out.data,
+                    &req.task,
+                    &descriptor,
+                    &rows.points,
+                    &rows.values,
+                )?;
                 out.spec.options.initial = None;
             }
             // A retrain is a new training model of the dataset: held to its cap like any other.
@@ -207,7 +210,6 @@ impl Adapter {
             let rows = NewRows {
                 task: &task,
                 descriptor: &descriptor,
-                points: &points,
                 targets: &targets,
                 optimize,
             };
@@ -285,100 +287,11 @@ impl Adapter {
     }
 }
 
-/// The rows of a request for a task (`task`, with `attributes` when it is new), read against the
-/// dataset of model `id`: what adaptation stores and fits, and what a suggestion adapts to.
-pub(crate) struct RequestRows {
-    /// The model's config.
-    pub cfg: ModelConfig,
-    /// The model's dataset.
-    pub dataset: mtgp_store::datasets::Dataset,
-    /// Every row, in the dataset's column order.
-    pub rows: Vec<Vec<f64>>,
-    /// Whether the dataset has the task already.
-    pub existing: bool,
-    /// The task's attribute vector for a `descriptors` model (empty otherwise).
-    pub descriptor: Vec<f64>,
-    /// The rows' inputs, row-major in the model's input order.
-    pub points: Vec<f64>,
-    /// The rows' values of every output, by output name.
-    pub targets: BTreeMap<String, Vec<f64>>,
-}
-
-/// Reads and checks `observations` (every problem at once, a 422) for [`RequestRows`].
-pub(crate) async fn read_request_rows(
-    store: &Store,
-    parent: &LoadedModel,
-    id: &str,
-    (task, new_attributes): (&str, &serde_json::Map<String, Value>),
-    observations: &[ValuesIn],
-) -> CoreResult<RequestRows> {
-    let record = store.model(id).await?;
-    let cfg: ModelConfig =
-        serde_json::from_str(&record.config).map_err(|e| CoreError::Internal(e.into()))?;
-    let dataset_id = parent
-        .dataset_id()
-        .map(str::to_owned)
-        .ok_or_else(|| CoreError::Conflict("the model's dataset was deleted".into()))?;
-    let dataset = store.dataset(&dataset_id).await?;
-
-    let mut errors = attribute_problems("attributes", new_attributes);
-    if let Some(p) = name_problem(task) {
-        errors.push(FieldError::new("task", p));
-    }
-    if observations.is_empty() {
-        errors.push(FieldError::new("observations", "must not be empty"));
-    }
-    let columns = RowColumns {
-        required: &dataset.columns,
-        ignored: &[],
-        dataset: Some(&dataset.name),
-    };
-    let rows = read_rows(observations, &columns, errors)?;
-    let existing = store
-        .tasks(&dataset.id)
-        .await?
-        .into_iter()
-        .find(|t| t.name == task);
-    let attributes = existing
-        .as_ref()
-        .map_or(new_attributes.clone(), |t| t.attributes.clone());
-    let descriptor = descriptor_vector(&cfg, &attributes)?;
-    let col = |name: &str| dataset.columns.iter().position(|c| c == name).unwrap_or(0);
-    let input_cols: Vec<usize> = parent.inputs().iter().map(|c| col(c)).collect();
-    let points: Vec<f64> = rows
-        .iter()
-        .flat_map(|r| input_cols.iter().map(|&c| r[c]))
-        .collect();
-    let targets: BTreeMap<String, Vec<f64>> = parent
-        .outputs()
-        .iter()
-        .map(|(name, _)| (name.clone(), rows.iter().map(|r| r[col(name)]).collect()))
-        .collect();
-    Ok(RequestRows {
-        cfg,
-        dataset,
-        rows,
-        existing: existing.is_some(),
-        descriptor,
-        points,
-        targets,
-    })
-}
-
-/// The rows an adaptation adds, the same for every output but their values.
-pub(crate) struct NewRows<'a> {
-    pub task: &'a str,
-    pub descriptor: &'a [f64],
-    pub points: &'a [f64],
-    pub targets: &'a BTreeMap<String, Vec<f64>>,
-    pub optimize: bool,
-}
-
 /// Adapts (or conditions) one output's posterior to the new rows.
 fn adapt_output(name: &str, post: &mtgp_gp::Posterior, rows: &NewRows<'_>) -> CoreResult<Adapted> {
-    let y = &rows.targets[name];
+    let mine = &rows.targets[name];
     Ok(match post.task(rows.task) {
-        Some(t) => post.condition(t, rows.points, y)?,
+        Some(t) => post.condition(t, &mine.points, &mine.values)?,
         None => post.adapt(new_task_rows(name, rows), adapt_options(rows))?,
     })
 }
@@ -417,8 +330,8 @@ fn new_task_rows(name: &str, rows: &NewRows<'_>) -> NewTask {
     NewTask {
         name: rows.task.to_owned(),
         attributes: rows.descriptor.to_vec(),
-        inputs: rows.points.to_vec(),
-        outputs: rows.targets[name].clone(),
+        inputs: rows.targets[name].points.clone(),
+        outputs: rows.targets[name].values.clone(),
     }
 }
 

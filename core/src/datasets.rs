@@ -319,11 +319,14 @@ impl Datasets {
             .map(|r| ObservationView {
                 id: r.id,
                 task: r.task,
+                // A column the row has no value of (an adapted row may leave out outputs) is
+                // left out.
                 values: d
                     .columns
                     .iter()
                     .cloned()
                     .zip(r.values)
+                    .filter_map(|(c, v)| v.map(|v| (c, v)))
                     .collect::<BTreeMap<_, _>>(),
             })
             .collect();

@@ -95,7 +95,6 @@ impl Suggester {
                     let new = NewRows {
                         task: &task,
                         descriptor: &rows.descriptor,
-                        points: &rows.points,
                         targets: &rows.targets,
                         optimize: true,
                     };
@@ -120,7 +119,9 @@ impl Suggester {
                 ),
             };
             let outputs = candidate_posteriors(&posteriors, task, &points)?;
-            Ok(mtgp_gp::suggest(outputs, count, criterion)?)
+            // A step's per-output products (a few megabytes each) on two threads at once.
+            let greedy = Parallelism::rayon(2, 0);
+            Ok(mtgp_gp::suggest(outputs, count, criterion, greedy)?)
         })
         .await??;
         let dim = model.inputs().len();

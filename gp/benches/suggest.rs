@@ -84,7 +84,15 @@ fn bench(c: &mut Criterion) {
         let made = candidate_posteriors(&six, t, &x);
         c.bench_function("pieces/greedy_six_outputs", |b| {
             b.iter(|| {
-                black_box(suggest(made.clone(), 5, mtgp_gp::Criterion::IntegratedVariance).unwrap())
+                black_box(
+                    suggest(
+                        made.clone(),
+                        5,
+                        mtgp_gp::Criterion::IntegratedVariance,
+                        Parallelism::rayon(2, 0),
+                    )
+                    .unwrap(),
+                )
             })
         });
         let one = structured
@@ -93,13 +101,20 @@ fn bench(c: &mut Criterion) {
         c.bench_function("pieces/greedy_one_output", |b| {
             b.iter(|| {
                 black_box(
-                    suggest(vec![one.clone()], 5, mtgp_gp::Criterion::IntegratedVariance).unwrap(),
+                    suggest(
+                        vec![one.clone()],
+                        5,
+                        mtgp_gp::Criterion::IntegratedVariance,
+                        Parallelism::SEQUENTIAL,
+                    )
+                    .unwrap(),
                 )
             })
         });
     }
     let mut group = c.benchmark_group("suggest");
     group.sample_size(20);
+    group.measurement_time(std::time::Duration::from_secs(8));
     for (label, post) in [
         ("grid_known", &structured),
         ("grid_new_8_rows", &child),
@@ -114,7 +129,15 @@ fn bench(c: &mut Criterion) {
         group.bench_function(format!("5_of_1000_six_outputs_{label}"), |b| {
             b.iter(|| {
                 let c = candidate_posteriors(&outputs, task, &x);
-                black_box(suggest(c, 5, mtgp_gp::Criterion::IntegratedVariance).unwrap())
+                black_box(
+                    suggest(
+                        c,
+                        5,
+                        mtgp_gp::Criterion::IntegratedVariance,
+                        Parallelism::rayon(2, 0),
+                    )
+                    .unwrap(),
+                )
             })
         });
     }

@@ -19,7 +19,7 @@ use faer::{Mat, Par};
 use crate::covariance;
 use crate::error::GpError;
 use crate::hyperparameters::Hyperparameters;
-use crate::kernel::input::{correlation, scale_inputs, sq_dist};
+use crate::kernel::input::{correlations_in_place, scale_inputs, sq_dist};
 use crate::kronecker::Structure;
 use crate::kronecker::blocks::Rows;
 use crate::kronecker::grid::{self, Grid};
@@ -314,9 +314,12 @@ impl FactoredGp {
         for j in 0..k.ncols() {
             let sj = &star[j * dim..(j + 1) * dim];
             let col = k.col_as_slice_mut(j);
-            for (i, (out, &t)) in (rows.start..).zip(col.iter_mut().zip(tasks)) {
-                let si = &self.scaled[i * dim..(i + 1) * dim];
-                *out = sf2 * c[t] * correlation(kernel, sq_dist(si, sj));
+            for (i, out) in (rows.start..).zip(col.iter_mut()) {
+                *out = sq_dist(&self.scaled[i * dim..(i + 1) * dim], sj);
+            }
+            correlations_in_place(kernel, col);
+            for (out, &t) in col.iter_mut().zip(tasks) {
+                *out *= sf2 * c[t];
             }
         }
         k

@@ -39,6 +39,7 @@ mod model;
 mod normalize;
 mod objective;
 mod optimize;
+mod packed;
 mod parallelism;
 mod predict;
 mod shared_features;

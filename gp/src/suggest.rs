@@ -12,10 +12,20 @@
 //! * `max_variance`: the largest such variance; each step picks the candidate where it is largest.
 //!
 //! A candidate is picked at most once.
+//!
+//! The posterior covariance `S` over the candidates is formed once per output (packed, `crate::packed`); the
+//! picks never rewrite it. After `k` picks it is `S − Σ_l s_l s_lᵀ / δ_l`, and what a step needs
+//! follows from that without touching `S` but through one product `S s` per output: the variances
+//! `S_jj − Σ_l s_l,j² / δ_l`, the next pick's column `S e_j − Σ_l s_l s_l,j / δ_l`, and the column
+//! norms by `‖S' e_i‖² = ‖S e_i‖² − 2 s_i (S s)_i / δ + s_i² ‖s‖² / δ²` (with `S` the covariance
+//! before the pick and `S'` after it).
+
+mod greedy;
 
 use faer::Mat;
 
 use crate::error::GpError;
+use crate::packed::PackedLower;
 use crate::parallelism::Parallelism;
 use crate::predict::{Posterior, TaskId};
 
@@ -42,8 +52,10 @@ pub enum SuggestTask<'a> {
 /// One output's posterior of the task over the candidates.
 #[derive(Debug, Clone)]
 pub struct CandidatePosterior {
-    /// Latent covariance, normalized units, `N × N`: its lower triangle (the rest is not read).
-    covariance: Mat<f64>,
+    /// Latent covariance, normalized units, `N × N`.
+    covariance: PackedLower,
+    /// `‖S e_j‖²` of every column.
+    column_norms: Vec<f64>,
     /// The task's noise variance, normalized units.
     noise: f64,
     /// Normalized variance to original units.
@@ -53,7 +65,7 @@ pub struct CandidatePosterior {
 impl CandidatePosterior {
     /// Number of candidates.
     pub fn len(&self) -> usize {
-        self.covariance.nrows()
+        self.covariance.len()
     }
 
     /// Whether there are no candidates.
@@ -64,7 +76,7 @@ impl CandidatePosterior {
     /// The latent covariance at the candidates, normalized units.
     pub fn covariance(&self) -> Mat<f64> {
         let n = self.len();
-        Mat::from_fn(n, n, |i, j| self.covariance[(i.max(j), i.min(j))])
+        Mat::from_fn(n, n, |i, j| self.covariance.get(i, j))
     }
 
     /// The task's noise variance, normalized units.
@@ -133,9 +145,10 @@ impl Posterior {
                 (gp, c, c_self, gp.h.noise_variance)
             }
         };
-        let covariance = gp.candidate_covariance(&c, c_self, &x, parallelism.for_rows(n));
+        let made = gp.candidate_covariance(&c, c_self, &x, parallelism.for_rows(n));
         Ok(CandidatePosterior {
-            covariance,
+            covariance: made.covariance,
+            column_norms: made.column_norms,
             noise,
             scale: self.model().normalization().variance_to_original(1.0),
         })
@@ -143,15 +156,16 @@ impl Posterior {
 }
 
 /// Picks `count` of the candidates greedily on `criterion`, over every output of `outputs` (all
-/// of the same candidates). Each step is one pass over every output's lower triangle, on the
-/// calling thread.
+/// of the same candidates). A step's products, one per output, run side by side in two halves
+/// when `parallelism` lends threads.
 ///
 /// Errors: no outputs, outputs of different candidates, `count` zero or above the candidates
 /// ([`GpError::InvalidSpec`]).
 pub fn suggest(
-    mut outputs: Vec<CandidatePosterior>,
+    outputs: Vec<CandidatePosterior>,
     count: usize,
     criterion: Criterion,
+    parallelism: Parallelism,
 ) -> Result<Suggestion, GpError> {
     let invalid = |field: &str, message: String| GpError::InvalidSpec {
         field: field.into(),
@@ -172,112 +186,38 @@ pub fn suggest(
             format!("between 1 and the {n} candidates"),
         ));
     }
-    let before = standing(&outputs, criterion);
+    let integrated = criterion == Criterion::IntegratedVariance;
+    let mut states: Vec<greedy::OutputState<'_>> =
+        outputs.iter().map(greedy::OutputState::new).collect();
+    let before = standing(&states, criterion);
     let mut taken = vec![false; n];
     let mut picks = Vec::with_capacity(count);
-    let integrated = criterion == Criterion::IntegratedVariance;
-    // ‖S e_j‖² of every column (integrated variance only), from the lower triangle.
-    let mut norms: Vec<Vec<f64>> = if integrated {
-        outputs
-            .iter()
-            .map(|o| column_norms(&o.covariance))
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let mut column = vec![0.0; n];
-    for _ in 0..count {
-        let score = |j: usize| -> f64 {
-            outputs
-                .iter()
-                .enumerate()
-                .map(|(k, o)| {
-                    let s = o.covariance[(j, j)].max(0.0);
-                    if integrated {
-                        norms[k][j] / (s + o.noise)
-                    } else {
-                        s
-                    }
-                })
-                .sum()
-        };
-        let scores: Vec<f64> = (0..n).map(score).collect();
+    let mut scores = vec![0.0; n];
+    for step in 0..count {
+        scores.iter_mut().for_each(|x| *x = 0.0);
+        for state in &states {
+            state.add_scores(integrated, &mut scores);
+        }
         let j = (0..n)
             .filter(|&j| !taken[j])
             .max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a)))
             .expect("count ≤ candidates leaves one untaken");
         taken[j] = true;
-        for (k, o) in outputs.iter_mut().enumerate() {
-            let denominator = o.covariance[(j, j)] + o.noise;
-            // Column j of the symmetric matrix: row j left of the diagonal, column j below.
-            for (i, v) in column.iter_mut().enumerate() {
-                *v = if i < j {
-                    o.covariance[(j, i)]
-                } else {
-                    o.covariance[(i, j)]
-                };
-            }
-            rank_one_update(&mut o.covariance, &column, denominator, norms.get_mut(k));
-        }
+        // The column norms matter only for a pick still to come.
+        let norms = integrated && step + 1 < count;
+        greedy::for_each_output(&mut states, parallelism, |s| s.pick(j, norms));
         picks.push(Pick {
             candidate: j,
-            after: standing(&outputs, criterion),
+            after: standing(&states, criterion),
         });
     }
     Ok(Suggestion { before, picks })
 }
 
-/// `S ← S − s sᵀ / δ` on the lower triangle, one pass over it (the matrix does not stay in cache
-/// for several outputs, so passes are what a step costs), with `norms` (when given) recomputed
-/// from the updated columns.
-fn rank_one_update(
-    s: &mut Mat<f64>,
-    column: &[f64],
-    denominator: f64,
-    norms: Option<&mut Vec<f64>>,
-) {
-    let n = column.len();
-    let mut norms = norms;
-    if let Some(norms) = norms.as_deref_mut() {
-        norms.iter_mut().for_each(|x| *x = 0.0);
-    }
-    for c in 0..n {
-        let f = column[c] / denominator;
-        let col = &mut s.col_as_slice_mut(c)[c..];
-        for (v, &si) in col.iter_mut().zip(&column[c..]) {
-            *v -= si * f;
-        }
-        if let Some(norms) = norms.as_deref_mut() {
-            add_column(norms, c, col);
-        }
-    }
-}
-
-/// Adds the lower part `col` (rows `c..`) of column `c` of a symmetric matrix to the squared
-/// column norms: to column `c`'s all of it, to column `i`'s its entry `i` (row `i` left of the
-/// diagonal).
-fn add_column(norms: &mut [f64], c: usize, col: &[f64]) {
-    norms[c] += faer::ColRef::from_slice(col).squared_norm_l2();
-    for (x, v) in norms[c + 1..].iter_mut().zip(&col[1..]) {
-        *x += v * v;
-    }
-}
-
-/// `‖S e_j‖²` of every column of the symmetric matrix whose lower triangle `s` holds.
-fn column_norms(s: &Mat<f64>) -> Vec<f64> {
-    let n = s.nrows();
-    let mut norms = vec![0.0; n];
-    for c in 0..n {
-        add_column(&mut norms, c, &s.col_as_slice(c)[c..]);
-    }
-    norms
-}
-
-fn standing(outputs: &[CandidatePosterior], criterion: Criterion) -> Standing {
-    let n = outputs[0].len();
-    let variance = |o: &CandidatePosterior, i: usize| o.covariance[(i, i)].max(0.0);
+fn standing(outputs: &[greedy::OutputState<'_>], criterion: Criterion) -> Standing {
+    let n = outputs[0].variances().len();
     let summed: Vec<f64> = (0..n)
-        .map(|i| outputs.iter().map(|o| variance(o, i)).sum())
+        .map(|i| outputs.iter().map(|o| o.variance(i)).sum())
         .collect();
     let criterion = match criterion {
         Criterion::IntegratedVariance => summed.iter().sum::<f64>() / n as f64,
@@ -287,11 +227,11 @@ fn standing(outputs: &[CandidatePosterior], criterion: Criterion) -> Standing {
         criterion,
         mean_variance: outputs
             .iter()
-            .map(|o| o.scale * (0..n).map(|i| variance(o, i)).sum::<f64>() / n as f64)
+            .map(|o| o.scale() * (0..n).map(|i| o.variance(i)).sum::<f64>() / n as f64)
             .collect(),
         max_variance: outputs
             .iter()
-            .map(|o| o.scale * (0..n).map(|i| variance(o, i)).fold(0.0, f64::max))
+            .map(|o| o.scale() * (0..n).map(|i| o.variance(i)).fold(0.0, f64::max))
             .collect(),
     }
 }

@@ -177,7 +177,13 @@ fn every_pick_stands_where_conditioning_on_the_picks_puts_the_model() {
         let x = candidates(25, 2);
         for criterion in [Criterion::IntegratedVariance, Criterion::MaxVariance] {
             let t = task_id(&post, 1);
-            let s = suggest(vec![known(&post, t, &x)], 6, criterion).unwrap();
+            let s = suggest(
+                vec![known(&post, t, &x)],
+                6,
+                criterion,
+                Parallelism::SEQUENTIAL,
+            )
+            .unwrap();
             let label = format!("{normalize}/{criterion:?}");
             let mut picks = Vec::new();
             let mut steps = vec![&s.before];
@@ -237,34 +243,46 @@ fn the_greedy_pick_is_the_best_of_every_candidate_tried_alone() {
     let x = candidates(30, 1);
     let t = task_id(&posts[0], 2);
     for criterion in [Criterion::IntegratedVariance, Criterion::MaxVariance] {
-        let outputs = posts.iter().map(|p| known(p, t, &x)).collect();
-        let s = suggest(outputs, 1, criterion).unwrap();
-        let score = |j: usize| -> f64 {
-            posts
-                .iter()
-                .map(|p| {
-                    let scale = p.model().normalization().variance_to_original(1.0);
-                    match criterion {
-                        // What measuring j leaves.
-                        Criterion::IntegratedVariance => {
-                            variances(&conditioned(p, t, &x, 1, &[j]), t, &x).0 / scale
+        let outputs: Vec<CandidatePosterior> = posts.iter().map(|p| known(p, t, &x)).collect();
+        let s = suggest(outputs.clone(), 4, criterion, Parallelism::SEQUENTIAL).unwrap();
+        // Every step's pick against every untaken candidate tried after the picks before it.
+        let mut before: Vec<usize> = Vec::new();
+        for pick in &s.picks {
+            let score = |j: usize| -> f64 {
+                posts
+                    .iter()
+                    .map(|p| {
+                        let scale = p.model().normalization().variance_to_original(1.0);
+                        let mut with = before.clone();
+                        match criterion {
+                            // What measuring j leaves.
+                            Criterion::IntegratedVariance => {
+                                with.push(j);
+                                variances(&conditioned(p, t, &x, 1, &with), t, &x).0 / scale
+                            }
+                            // Where the variance is now.
+                            Criterion::MaxVariance => {
+                                let now = conditioned(p, t, &x, 1, &with);
+                                -now.predict(t, &x[j..j + 1], PredictOptions::default())
+                                    .unwrap()
+                                    .latent_variance[0]
+                                    / scale
+                            }
                         }
-                        // Where the variance is now.
-                        Criterion::MaxVariance => {
-                            -p.predict(t, &x[j..j + 1], PredictOptions::default())
-                                .unwrap()
-                                .latent_variance[0]
-                                / scale
-                        }
-                    }
-                })
-                .sum()
-        };
-        let best = (0..30)
-            .min_by(|&i, &j| score(i).total_cmp(&score(j)))
-            .unwrap();
-        assert_eq!(s.picks[0].candidate, best, "{criterion:?}");
+                    })
+                    .sum()
+            };
+            let best = (0..30)
+                .filter(|j| !before.contains(j))
+                .min_by(|&i, &j| score(i).total_cmp(&score(j)))
+                .unwrap();
+            assert_eq!(pick.candidate, best, "{criterion:?}, pick {}", before.len());
+            before.push(pick.candidate);
+        }
         assert!(s.picks[0].after.criterion < s.before.criterion);
+        // The outputs' products side by side on two threads: the same picks and standings.
+        let threads = suggest(outputs, 4, criterion, Parallelism::rayon(2, 0)).unwrap();
+        assert_eq!(threads, s, "{criterion:?}");
     }
 }
 
@@ -288,7 +306,13 @@ fn a_task_without_rows_is_suggested_for_from_its_attributes() {
     let cov = p.covariance.unwrap();
     let full = faer::Mat::from_fn(20, 20, |i, j| cov[i * 20 + j] / c.scale());
     assert!(relative_difference(&c.covariance(), &full) < 1e-8);
-    let s = suggest(vec![c], 3, Criterion::IntegratedVariance).unwrap();
+    let s = suggest(
+        vec![c],
+        3,
+        Criterion::IntegratedVariance,
+        Parallelism::SEQUENTIAL,
+    )
+    .unwrap();
     assert_eq!(s.picks.len(), 3);
 }
 
@@ -310,15 +334,27 @@ fn bad_counts_and_mismatched_outputs_are_refused() {
     };
     let five = || known(&post, t, &candidates(5, 1));
     for count in [0, 6] {
-        let e = suggest(vec![five()], count, Criterion::MaxVariance).unwrap_err();
+        let e = suggest(
+            vec![five()],
+            count,
+            Criterion::MaxVariance,
+            Parallelism::SEQUENTIAL,
+        )
+        .unwrap_err();
         assert_eq!(field(e), "count");
     }
     assert_eq!(
-        field(suggest(vec![], 1, Criterion::MaxVariance).unwrap_err()),
+        field(suggest(vec![], 1, Criterion::MaxVariance, Parallelism::SEQUENTIAL).unwrap_err()),
         "outputs"
     );
     let four = known(&post, t, &candidates(4, 1));
-    let e = suggest(vec![five(), four], 1, Criterion::MaxVariance).unwrap_err();
+    let e = suggest(
+        vec![five(), four],
+        1,
+        Criterion::MaxVariance,
+        Parallelism::SEQUENTIAL,
+    )
+    .unwrap_err();
     assert_eq!(field(e), "outputs");
     assert!(
         post.candidate_posterior(

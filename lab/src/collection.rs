@@ -222,7 +222,12 @@ fn next_suggested(child: &Posterior, problem: &Problem, chosen: &[usize]) -> any
         &candidates,
         Parallelism::SEQUENTIAL,
     )?;
-    let picked = suggest(vec![posterior], 1, Criterion::IntegratedVariance)?;
+    let picked = suggest(
+        vec![posterior],
+        1,
+        Criterion::IntegratedVariance,
+        Parallelism::SEQUENTIAL,
+    )?;
     Ok(open[picked.picks[0].candidate])
 }
 

@@ -25,8 +25,8 @@ pub struct NewTaskRow {
 pub struct NewObservation {
     /// The task's name.
     pub task: String,
-    /// Values in the dataset's column order.
-    pub values: Vec<f64>,
+    /// Values in the dataset's column order; `None` where the row has none (stored as `null`).
+    pub values: Vec<Option<f64>>,
 }
 
 /// A stored row.
@@ -36,8 +36,8 @@ pub struct Observation {
     pub id: i64,
     /// Its task's name.
     pub task: String,
-    /// Values in the dataset's column order.
-    pub values: Vec<f64>,
+    /// Values in the dataset's column order; `None` where the row has none.
+    pub values: Vec<Option<f64>>,
 }
 
 #[derive(FromRow)]

@@ -24,7 +24,7 @@ async fn dataset_with_rows(store: &Store, rows: usize) -> String {
     let rows: Vec<NewObservation> = (0..rows)
         .map(|i| NewObservation {
             task: "0g".into(),
-            values: vec![i as f64, 2.0 * i as f64],
+            values: vec![Some(i as f64), Some(2.0 * i as f64)],
         })
         .collect();
     store
@@ -92,11 +92,11 @@ async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor(store: Store) {
     let bad = [
         NewObservation {
             task: "0g".into(),
-            values: vec![1.0, 2.0],
+            values: vec![Some(1.0), Some(2.0)],
         },
         NewObservation {
             task: "999g".into(),
-            values: vec![1.0, 2.0],
+            values: vec![Some(1.0), Some(2.0)],
         },
     ];
     let tasks = [NewTaskRow {
@@ -123,7 +123,23 @@ async fn uploads_are_all_or_nothing_and_pages_follow_the_cursor(store: Store) {
         after = last.id;
         seen.extend(page.into_iter().map(|o| o.values[0]));
     }
-    assert_eq!(seen, (0..450).map(|i| i as f64).collect::<Vec<_>>());
+    assert_eq!(seen, (0..450).map(|i| Some(i as f64)).collect::<Vec<_>>());
+}
+
+async fn a_row_without_some_values_reads_back_as_it_was_written(store: Store) {
+    let id = dataset_with_rows(&store, 1).await;
+    let partial = [NewObservation {
+        task: "0g".into(),
+        values: vec![Some(-0.0), None],
+    }];
+    store
+        .insert_observations(&id, &[], &partial, None)
+        .await
+        .unwrap();
+    let rows = store.all_observations(&id).await.unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[1].values, partial[0].values);
+    assert!(rows[1].values[0].unwrap().is_sign_negative());
 }
 
 async fn a_model_becomes_ready_when_its_last_output_is_fitted(store: Store) {
@@ -400,7 +416,7 @@ async fn two_uploads_that_create_the_same_new_task_both_land_on_one_task(store: 
     let rows = |v: f64| {
         vec![NewObservation {
             task: "430g".into(),
-            values: vec![v, v],
+            values: vec![Some(v), Some(v)],
         }]
     };
     // Each upload found the task missing before its transaction began.
@@ -436,7 +452,7 @@ async fn a_kept_key_is_written_with_its_write_and_a_second_use_rolls_that_write_
     };
     let row = |i: usize| NewObservation {
         task: "0g".into(),
-        values: vec![i as f64, 1.0],
+        values: vec![Some(i as f64), Some(1.0)],
     };
     assert!(store.kept_answer("k1").await.unwrap().is_none());
     let n = store
@@ -806,6 +822,7 @@ macro_rules! on_both_backends {
 on_both_backends!(
     datasets_are_found_by_id_or_name_and_names_are_unique,
     uploads_are_all_or_nothing_and_pages_follow_the_cursor,
+    a_row_without_some_values_reads_back_as_it_was_written,
     a_model_becomes_ready_when_its_last_output_is_fitted,
     expired_leases_are_requeued_until_the_attempts_run_out,
     cancel_stops_heartbeats_and_release_gives_the_attempt_back,

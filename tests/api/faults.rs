@@ -256,7 +256,9 @@ async fn the_database_lost_and_back_loses_no_acknowledged_row_and_strands_no_job
     let mut per_tag: HashMap<usize, usize> = HashMap::new();
     for row in store.all_observations(&dataset.id).await.unwrap() {
         if row.task == "live" {
-            *per_tag.entry(row.values[0] as usize / 100).or_default() += 1;
+            *per_tag
+                .entry(row.values[0].unwrap() as usize / 100)
+                .or_default() += 1;
         }
     }
     for tag in &acknowledged {

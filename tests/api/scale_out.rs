@@ -206,16 +206,18 @@ async fn two_replicas_and_two_workers_share_one_database() {
     let rows = store.all_observations(&dataset.id).await.unwrap();
     let mut per_tag: BTreeMap<usize, usize> = BTreeMap::new();
     for row in rows.iter().filter(|r| r.task.starts_with("extra")) {
-        *per_tag.entry(row.values[0] as usize / 1000).or_default() += 1;
+        *per_tag
+            .entry(row.values[0].unwrap() as usize / 1000)
+            .or_default() += 1;
         // The task matches the upload the row came from.
-        let tag = row.values[0] as usize / 1000;
+        let tag = row.values[0].unwrap() as usize / 1000;
         assert_eq!(row.task, format!("extra{}", (tag - 1) % 3));
     }
     assert_eq!(per_tag, (1..=10).map(|t| (t, 40)).collect());
     let p1s: std::collections::HashSet<u64> = rows
         .iter()
         .filter(|r| r.task.starts_with("extra"))
-        .map(|r| r.values[0] as u64)
+        .map(|r| r.values[0].unwrap() as u64)
         .collect();
     assert_eq!(p1s.len(), 400, "a row was stored twice");
 

@@ -174,3 +174,146 @@ async fn shared_features_need_a_multitask_model() {
     let problem = app.post("/v1/models", &wrong_type).await;
     assert!(problem.status().is_client_error());
 }
+
+/// The fields of a 422's problems.
+fn problem_fields(problem: &Value) -> Vec<String> {
+    problem["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["field"].as_str().unwrap().to_owned())
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_shared_adapt_takes_rows_that_carry_only_some_outputs() {
+    let app = spawn_app(1).await;
+    let (train_csv, held) = split_task(simulated_csv("small"), "430g");
+    dataset_from_csv(&app, "bha-small", &train_csv).await;
+    let config = json!({"dataset": "bha-small", "inputs": ["p1"], "outputs": ["c4", "c5"],
+        "task_similarity": {"type": "features", "dim": 2, "shared": true},
+        "restarts": 1, "max_iterations": 25, "seed": 3});
+    let id = queue_model(&app, &config).await;
+    let m = app.wait_model(&id, Duration::from_secs(180)).await;
+    assert_eq!(m["status"], "ready", "{m}");
+    let adapt_path = format!("/v1/models/{id}/adapt");
+
+    // Rows of one output, of the other, of both, and one with an explicit null.
+    let picked = [
+        (0, &["p1", "c4"][..]),
+        (15, &["p1", "c5"]),
+        (30, &["p1", "c4", "c5"]),
+    ];
+    let mut rows: Vec<Value> = picked
+        .iter()
+        .map(|(i, cols)| values_row(&held[*i], cols))
+        .collect();
+    let mut with_null = values_row(&held[45], &["p1", "c4"]);
+    with_null["values"]["c5"] = Value::Null;
+    rows.push(with_null);
+    let body = json!({"task": "430g", "observations": rows});
+    let child = app.post_json(&adapt_path, &body, 201).await;
+    let child_id = child["id"].as_str().unwrap();
+
+    // The new load's features are those of the math crate's joint adaptation, each output with
+    // the rows that carry it.
+    let column = |name: &str| COLUMNS.iter().position(|c| *c == name).unwrap();
+    let task_rows = |output: &str, rows: &[usize]| mtgp_gp::NewTask {
+        name: "430g".into(),
+        attributes: vec![],
+        inputs: rows.iter().map(|&i| held[i][column("p1")]).collect(),
+        outputs: rows.iter().map(|&i| held[i][column(output)]).collect(),
+    };
+    let store = open_store(&app.db_url).await;
+    let stored = store.model_outputs(&id).await.unwrap();
+    store.close().await;
+    let posterior = |output: &str| {
+        let o = stored.iter().find(|o| o.output == output).unwrap();
+        let fitted: mtgp_gp::FittedModel = serde_json::from_str(&o.fitted).unwrap();
+        fitted.posterior().unwrap()
+    };
+    let (p4, p5) = (posterior("c4"), posterior("c5"));
+    let expected = mtgp_gp::Posterior::adapt_shared(
+        vec![
+            (&p4, task_rows("c4", &[0, 30, 45])),
+            (&p5, task_rows("c5", &[15, 30])),
+        ],
+        mtgp_gp::AdaptOptions::default(),
+    )
+    .unwrap();
+    let expected_features = expected[0].model.task_features().unwrap();
+    let child_tasks = app
+        .get_json(&format!("/v1/models/{child_id}/tasks"), 200)
+        .await;
+    let got = features(&child_tasks, "c4");
+    assert_eq!(got, features(&child_tasks, "c5"));
+    let got_new: Vec<f64> = got
+        .last()
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let want_new = expected_features.last().unwrap();
+    for (g, w) in got_new.iter().zip(want_new) {
+        assert!(
+            (g - w).abs() <= 1e-9 * w.abs().max(1.0),
+            "{got_new:?} vs {want_new:?}"
+        );
+    }
+    // Both outputs predict the new load.
+    let predicted = app
+        .post_json(
+            &format!("/v1/models/{child_id}/predict"),
+            &json!({"task": "430g", "inputs": [[0.4]]}),
+            200,
+        )
+        .await;
+    assert_eq!(
+        predicted["outputs"].as_object().unwrap().len(),
+        2,
+        "{predicted}"
+    );
+
+    // The dataset holds the rows as sent: a column a row left out is not in its values.
+    let page = app
+        .get_json("/v1/datasets/bha-small/observations?task=430g", 200)
+        .await;
+    let stored_rows = page["observations"].as_array().unwrap();
+    assert_eq!(stored_rows.len(), 4, "{page}");
+    let keys = |k: usize| -> Vec<String> {
+        stored_rows[k]["values"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect()
+    };
+    assert_eq!(keys(0), ["c4", "p1"]);
+    assert_eq!(keys(1), ["c5", "p1"]);
+    assert_eq!(keys(2), ["c4", "c5", "p1"]);
+    assert_eq!(keys(3), ["c4", "p1"]);
+
+    // A model of an output that the new load's rows do not carry cannot include that load.
+    let c6 = json!({"dataset": "bha-small", "inputs": ["p1"], "outputs": ["c6"]});
+    let refused = expect(app.post("/v1/models", &c6).await, 422).await;
+    assert_eq!(problem_fields(&refused), ["tasks"], "{refused}");
+
+    // Bad rows: none of the outputs, an input left out, an output that no row carries.
+    for (rows, field) in [
+        (
+            vec![values_row(&held[1], &["p1", "c6"])],
+            "observations[0].values",
+        ),
+        (
+            vec![values_row(&held[1], &["c4", "c5"])],
+            "observations[0].values.p1",
+        ),
+        (vec![values_row(&held[1], &["p1", "c4"])], "observations"),
+    ] {
+        let body = json!({"task": "431g", "observations": rows});
+        let refused = expect(app.post(&adapt_path, &body).await, 422).await;
+        assert_eq!(problem_fields(&refused), [field], "{refused}");
+    }
+}

@@ -62,7 +62,13 @@ async fn suggestions_match_the_math_crate_adapt_inline_and_refuse_bad_fields() {
                 .unwrap()
         })
         .collect();
-    let expected = suggest(outputs, 4, Criterion::IntegratedVariance).unwrap();
+    let expected = suggest(
+        outputs,
+        4,
+        Criterion::IntegratedVariance,
+        Parallelism::SEQUENTIAL,
+    )
+    .unwrap();
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
     assert!(close(
         answer["before"]["criterion"].as_f64().unwrap(),
@@ -219,7 +225,7 @@ async fn suggestions_match_the_math_crate_adapt_inline_and_refuse_bad_fields() {
         (
             json!({"task": "430g", "count": 1, "candidates": cands,
             "observations": [{"values": {"p1": 0.3}}]}),
-            "observations[0].values.p2",
+            "observations[0].values",
         ),
     ];
     for (body, field) in cases {

@@ -53,29 +53,31 @@ fn outputs(count: usize, tasks: usize, rows: usize) -> Vec<(String, Posterior)> 
 }
 
 /// The new task's `k` rows, the same inputs for every output.
-fn new_rows(names: &[String], k: usize) -> (Vec<f64>, BTreeMap<String, Vec<f64>>) {
+fn new_rows(names: &[String], k: usize) -> BTreeMap<String, rows::OutputRows> {
     let points: Vec<f64> = (0..3 * k).map(|i| (0.7 * i as f64) % 3.0).collect();
-    let targets = names
+    names
         .iter()
         .enumerate()
         .map(|(o, name)| {
-            let y = (0..k).map(|j| (points[3 * j] + o as f64).cos()).collect();
-            (name.clone(), y)
+            let values = (0..k).map(|j| (points[3 * j] + o as f64).cos()).collect();
+            let rows = rows::OutputRows {
+                points: points.clone(),
+                values,
+            };
+            (name.clone(), rows)
         })
-        .collect();
-    (points, targets)
+        .collect()
 }
 
 #[test]
 fn outputs_adapted_on_two_threads_equal_one_by_one_in_output_order() {
     let outs = outputs(3, 3, 20);
     let names: Vec<String> = outs.iter().map(|(n, _)| n.clone()).collect();
-    let (points, targets) = new_rows(&names, 4);
+    let targets = new_rows(&names, 4);
     for task in ["new", "load1"] {
         let rows = NewRows {
             task,
             descriptor: &[],
-            points: &points,
             targets: &targets,
             optimize: true,
         };
@@ -108,11 +110,10 @@ fn outputs_adapted_on_two_threads_equal_one_by_one_in_output_order() {
 fn adapt_timing_six_outputs_n1296() {
     let outs = outputs(6, 6, 216);
     let names: Vec<String> = outs.iter().map(|(n, _)| n.clone()).collect();
-    let (points, targets) = new_rows(&names, 8);
+    let targets = new_rows(&names, 8);
     let rows = NewRows {
         task: "new",
         descriptor: &[],
-        points: &points,
         targets: &targets,
         optimize: true,
     };

@@ -31,7 +31,9 @@ pub struct AdaptRequest {
     #[serde(default)]
     #[schema(value_type = Object)]
     pub attributes: Map<String, Value>,
-    /// The rows (also stored in the dataset).
+    /// The rows (also stored in the dataset). Each needs the model's inputs and at least one of
+    /// its outputs; any other column may be left out or `null`, and each output adapts from the
+    /// rows that carry it (every output needs at least one).
     pub observations: Vec<ValuesIn>,
     /// `new_task` (default), `none` or `all`.
     #[serde(default)]

@@ -172,7 +172,7 @@ pub fn parse_csv(body: &[u8], columns: &[String]) -> CoreResult<Vec<NewObservati
             }
             rows.push(NewObservation {
                 task: record[task_col].to_owned(),
-                values,
+                values: values.into_iter().map(Some).collect(),
             });
         }
         if errors.len() >= MAX_ERRORS {
@@ -208,7 +208,7 @@ pub fn parse_json_rows(
         );
         rows.push(NewObservation {
             task: o.task.clone(),
-            values,
+            values: values.into_iter().map(Some).collect(),
         });
         if errors.len() >= MAX_ERRORS {
             break;

@@ -38,8 +38,8 @@ fn check_columns(field: &str, names: &[String], columns: &[String], errors: &mut
 pub struct Selection<'a> {
     /// The tasks.
     pub tasks: Vec<&'a Task>,
-    /// `(task index, values)` per row.
-    pub rows: Vec<(usize, &'a [f64])>,
+    /// `(task index, values)` per row; `None` where a row has no value.
+    pub rows: Vec<(usize, &'a [Option<f64>])>,
 }
 
 /// Builds one output's [`TrainingData`] from the selected rows.
@@ -52,10 +52,20 @@ pub fn training_data(
     let mut inputs = Vec::with_capacity(sel.rows.len() * input_cols.len());
     let mut tasks = Vec::with_capacity(sel.rows.len());
     let mut outputs = Vec::with_capacity(sel.rows.len());
+    // A row without the output's value, or without one of the inputs, is not this output's row.
     for (t, values) in &sel.rows {
-        inputs.extend(input_cols.iter().map(|&c| values[c]));
+        let (Some(y), Some(x)) = (
+            values[output_col],
+            input_cols
+                .iter()
+                .map(|&c| values[c])
+                .collect::<Option<Vec<f64>>>(),
+        ) else {
+            continue;
+        };
+        inputs.extend(x);
         tasks.push(*t);
-        outputs.push(values[output_col]);
+        outputs.push(y);
     }
     let names = sel.tasks.iter().map(|t| t.name.clone()).collect();
     TrainingData::new(inputs, input_cols.len(), tasks, outputs, names, attributes)
@@ -168,6 +178,24 @@ pub(crate) async fn snapshot(
     let mut outputs = BTreeMap::new();
     for output in &cfg.outputs {
         let data = training_data(&sel, &input_cols, col(output), attributes.clone())?;
+        // Rows added by adaptation may leave an output out, so a task can have none of its
+        // values; only `descriptors` predicts a task without rows.
+        let zero_shot = cfg.kind == ModelKind::Multitask
+            && matches!(
+                cfg.task_similarity,
+                TaskSimilarityConfig::Descriptors { .. }
+            );
+        if let Some(t) = data.rows_per_task().iter().position(|&c| c == 0)
+            && !zero_shot
+        {
+            return Err(CoreError::invalid(
+                "tasks",
+                format!(
+                    "task {:?} has no row with a value of output {output:?}; leave it out of \"tasks\"",
+                    data.task_names()[t]
+                ),
+            ));
+        }
         let mut spec = spec.clone();
         spec.options.initial = hyperparameters::initial_hyperparameters(cfg, output, &data)?;
         if !spec.options.optimize && spec.options.initial.is_none() {

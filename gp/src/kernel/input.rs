@@ -9,6 +9,7 @@
 
 use faer::{Mat, MatMut};
 
+use super::exp::exp_nonpositive_in_place;
 use crate::spec::DataKernel;
 
 const SQRT5: f64 = 2.236_067_977_499_79;
@@ -62,6 +63,31 @@ pub fn correlation(kernel: DataKernel, r2: f64) -> f64 {
         DataKernel::Matern52 => {
             let r = r2.sqrt();
             (1.0 + SQRT5 * r + 5.0 / 3.0 * r2) * (-SQRT5 * r).exp()
+        }
+    }
+}
+
+/// `v ← correlation(kernel, v)` for every squared distance of `v`, with the exponentials of the
+/// whole slice in one vectorized loop ([`super::exp`]); within a few ulp of [`correlation`].
+pub fn correlations_in_place(kernel: DataKernel, v: &mut [f64]) {
+    match kernel {
+        DataKernel::Se | DataKernel::SeArd => {
+            v.iter_mut().for_each(|x| *x *= -0.5);
+            exp_nonpositive_in_place(v);
+        }
+        DataKernel::Matern52 => {
+            // The polynomial needs r² after the exponential has overwritten it: in chunks on the stack.
+            const CHUNK: usize = 256;
+            let mut r2 = [0.0; CHUNK];
+            for chunk in v.chunks_mut(CHUNK) {
+                let r2 = &mut r2[..chunk.len()];
+                r2.copy_from_slice(chunk);
+                chunk.iter_mut().for_each(|x| *x = -SQRT5 * x.sqrt());
+                exp_nonpositive_in_place(chunk);
+                for (x, &d2) in chunk.iter_mut().zip(r2.iter()) {
+                    *x *= 1.0 + SQRT5 * d2.sqrt() + 5.0 / 3.0 * d2;
+                }
+            }
         }
     }
 }
@@ -156,8 +182,9 @@ fn fill_gram(mut block: MatMut<'_, f64>, first: usize, kernel: DataKernel, s: &[
             .as_slice_mut();
         col[j] = 1.0;
         for i in j + 1..n {
-            col[i] = correlation(kernel, sq_dist(&s[i * dim..(i + 1) * dim], sj));
+            col[i] = sq_dist(&s[i * dim..(i + 1) * dim], sj);
         }
+        correlations_in_place(kernel, &mut col[j + 1..]);
     }
 }
 
@@ -165,10 +192,14 @@ fn fill_gram(mut block: MatMut<'_, f64>, first: usize, kernel: DataKernel, s: &[
 pub fn cross(kernel: DataKernel, a: &[f64], b: &[f64], dim: usize) -> Mat<f64> {
     clear_upper_registers();
     let (p, q) = (a.len() / dim, b.len() / dim);
-    Mat::from_fn(p, q, |i, j| {
-        correlation(
-            kernel,
-            sq_dist(&a[i * dim..(i + 1) * dim], &b[j * dim..(j + 1) * dim]),
-        )
-    })
+    let mut k = Mat::<f64>::zeros(p, q);
+    for j in 0..q {
+        let bj = &b[j * dim..(j + 1) * dim];
+        let col = k.col_as_slice_mut(j);
+        for (i, v) in col.iter_mut().enumerate() {
+            *v = sq_dist(&a[i * dim..(i + 1) * dim], bj);
+        }
+        correlations_in_place(kernel, col);
+    }
+    k
 }

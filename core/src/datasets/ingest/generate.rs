@@ -58,8 +58,12 @@ pub(super) struct Upload {
 pub(super) fn upload() -> impl Strategy<Value = Upload> {
     columns().prop_flat_map(|columns| {
         let width = columns.len();
-        let row = (task_name(), prop::collection::vec(finite(), width))
-            .prop_map(|(task, values)| NewObservation { task, values });
+        let row = (task_name(), prop::collection::vec(finite(), width)).prop_map(
+            |(task, values): (String, Vec<f64>)| NewObservation {
+                task,
+                values: values.into_iter().map(Some).collect(),
+            },
+        );
         (
             Just(columns),
             prop::collection::vec(row, 1..12),
@@ -115,7 +119,10 @@ pub(super) fn write_csv(
             .map(|&k| match k {
                 0 => row.task.clone(),
                 k => cell(r, k - 1).unwrap_or_else(|| {
-                    write_number(row.values[k - 1], u.styles[(r * 7 + k) % u.styles.len()])
+                    write_number(
+                        row.values[k - 1].expect("generated rows are whole"),
+                        u.styles[(r * 7 + k) % u.styles.len()],
+                    )
                 }),
             })
             .collect();
@@ -170,7 +177,7 @@ pub(super) fn same_rows(a: &[NewObservation], b: &[NewObservation]) -> bool {
                 && x.values
                     .iter()
                     .zip(&y.values)
-                    .all(|(p, q)| p.to_bits() == q.to_bits())
+                    .all(|(p, q)| p.map(f64::to_bits) == q.map(f64::to_bits))
         })
 }
 
@@ -207,7 +214,11 @@ pub(super) fn check_outcome(
         Ok(rows) => {
             for r in rows {
                 prop_assert_eq!(r.values.len(), columns.len());
-                prop_assert!(r.values.iter().all(|x| x.is_finite()), "{:?}", r);
+                prop_assert!(
+                    r.values.iter().all(|x| x.is_some_and(f64::is_finite)),
+                    "{:?}",
+                    r
+                );
                 prop_assert!(!r.task.is_empty());
             }
         }
