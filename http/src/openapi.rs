@@ -48,8 +48,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
 /// A dataset, task or column name (`mtgp-core`'s `names`).
 const NAME: &str = "^[A-Za-z0-9._-]+$";
 /// A name shaped like an id (a UUID), which a dataset's name must not be.
-const UUID: &str =
-    "^[0-9A-Fa-f]{8}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{4}-?[0-9A-Fa-f]{12}$";
+/// The forms `uuid::Uuid::parse_str` takes that a name can have: hyphenated, or 32 digits.
+const UUID: &str = "^([0-9A-Fa-f]{8}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{12}|[0-9A-Fa-f]{32})$";
 
 /// Puts into the schemas every rule of the request checks that does not depend on what is stored
 /// (the checks themselves are `mtgp-core`'s; the document only states them): names' pattern and

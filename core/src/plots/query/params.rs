@@ -46,9 +46,41 @@ pub struct BandQuery {
     pub suggest: usize,
 }
 
+/// The names [`PlotQuery`] reads.
+const COMMON: [&str; 3] = ["output", "width", "height"];
+/// The names [`BandQuery`] reads beside those.
+const BAND: [&str; 8] = [
+    "task",
+    "input",
+    "fixed",
+    "grid",
+    "from",
+    "to",
+    "include_noise",
+    "suggest",
+];
+
+/// A 422 for the first name that is none of `known`'s, as every other endpoint refuses an unknown
+/// query parameter (named by itself; an empty name as `query`).
+fn only(pairs: &[(String, String)], known: &[&[&str]]) -> Result<(), QueryError> {
+    match pairs
+        .iter()
+        .find(|(k, _)| !known.iter().any(|names| names.contains(&k.as_str())))
+    {
+        Some((k, _)) if k.is_empty() => Err(bad("query", "a parameter without a name")),
+        Some((k, _)) => Err(bad(k, "not a parameter of this plot")),
+        None => Ok(()),
+    }
+}
+
 impl PlotQuery {
-    /// Reads `output`, `width` and `height`; other names are ignored.
+    /// Reads `output`, `width` and `height`; any other name is refused.
     pub fn from_pairs(pairs: &[(String, String)]) -> Result<Self, QueryError> {
+        only(pairs, &[&COMMON])?;
+        Self::read(pairs)
+    }
+
+    fn read(pairs: &[(String, String)]) -> Result<Self, QueryError> {
         let defaults = PlotSize::default();
         let width = single(pairs, "width")?
             .map(|v| parse_u32_in(v, "width", PlotSize::WIDTH_RANGE))
@@ -69,10 +101,11 @@ impl PlotQuery {
 }
 
 impl BandQuery {
-    /// Reads every parameter of `band.svg`; other names are ignored. Each parameter but `task`
+    /// Reads every parameter of `band.svg`; any other name is refused. Each parameter but `task`
     /// may be given at most once.
     pub fn from_pairs(pairs: &[(String, String)]) -> Result<Self, QueryError> {
-        let common = PlotQuery::from_pairs(pairs)?;
+        only(pairs, &[&COMMON, &BAND])?;
+        let common = PlotQuery::read(pairs)?;
         let tasks = pairs
             .iter()
             .filter(|(k, _)| k == "task")

@@ -20,8 +20,16 @@ fn field_of(q: &str) -> String {
 }
 
 #[test]
+fn a_parameter_no_plot_reads_is_refused_by_name() {
+    assert_eq!(field_of("output=c4&unknown=1"), "unknown");
+    assert_eq!(field_of("fixed=&=0"), "query");
+    let e = PlotQuery::from_pairs(&pairs("output=c4&grid=50")).unwrap_err();
+    assert_eq!(e.field, "grid");
+}
+
+#[test]
 fn every_band_parameter_is_read() {
-    let q = band("output=c4&task=430g&task=0g&input=p1&fixed=p2:1.5,p3:-0.25&grid=50&from=0&to=1.5&include_noise=true&width=800&height=500&unknown=1").unwrap();
+    let q = band("output=c4&task=430g&task=0g&input=p1&fixed=p2:1.5,p3:-0.25&grid=50&from=0&to=1.5&include_noise=true&width=800&height=500").unwrap();
     assert_eq!(q.common.output.as_deref(), Some("c4"));
     assert_eq!(
         q.common.size,
