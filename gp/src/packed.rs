@@ -72,7 +72,7 @@ impl PackedLower {
 }
 
 /// `aᵀb` with four partial sums, so that the loop vectorizes.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut sums = [0.0; 4];
     let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
     let tail: f64 = a4

@@ -11,14 +11,12 @@ use serde_json::{Map, Value};
 use mtgp_store::Store;
 
 use super::descriptor_vector;
+use crate::datasets::ingest::MAX_ERRORS;
 use crate::datasets::views::ValuesIn;
 use crate::loaded::LoadedModel;
 use crate::model_config::ModelConfig;
 use crate::names::{attribute_problems, name_problem};
 use crate::{CoreError, CoreResult, FieldError};
-
-/// At most this many problems are listed in one response.
-const MAX_ERRORS: usize = 20;
 
 /// One output's rows of the request.
 #[derive(Debug, Clone, PartialEq)]
@@ -210,8 +208,11 @@ impl RowLayout<'_> {
                 };
                 for r in rows {
                     if let Some(y) = r[c] {
-                        out.points
-                            .extend(input_cols.iter().map(|&i| r[i].unwrap_or(f64::NAN)));
+                        out.points.extend(
+                            input_cols
+                                .iter()
+                                .map(|&i| r[i].expect("read() requires the inputs")),
+                        );
                         out.values.push(y);
                     }
                 }

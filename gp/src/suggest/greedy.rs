@@ -2,6 +2,7 @@
 //! so far change in it (see the parent module's docs for the updates).
 
 use super::CandidatePosterior;
+use crate::packed::dot;
 use crate::parallelism::Parallelism;
 
 /// An output's variances, column norms and picked columns after the picks so far.
@@ -89,10 +90,6 @@ impl<'a> OutputState<'a> {
         }
         self.picked.push((column, delta));
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// `f` on every state; in two halves on rayon's threads when `parallelism` lends them.
