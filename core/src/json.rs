@@ -21,6 +21,14 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CoreError> {
             },
         );
     }
+    // A body that parses needs no path: tracking it costs about as much as the parse, on every
+    // request. Only a body that fails is read again, with the path, for its error.
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    if let Ok(value) = T::deserialize(&mut de)
+        && de.end().is_ok()
+    {
+        return Ok(value);
+    }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();

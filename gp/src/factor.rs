@@ -9,6 +9,7 @@
 
 mod candidates;
 mod extend;
+mod grid_cross;
 mod inverse;
 mod lower;
 
@@ -339,6 +340,9 @@ impl FactoredGp {
         full_covariance: bool,
         split: InverseSplit<'_>,
     ) -> RawPrediction {
+        if !full_covariance && let Some(on_grid) = self.predict_on_grid(c, c_self, noise, x) {
+            return on_grid;
+        }
         let dim = self.data.dim();
         let p = x.len() / dim;
         let v = self.cross(c, x);

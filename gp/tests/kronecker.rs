@@ -199,35 +199,42 @@ fn model(
     quiet_fit(data.clone(), &spec).unwrap().model
 }
 
-/// Predictions of every task at a few points, full covariance, from a posterior.
+/// Predictions of every task at a few points from a posterior: with the full covariance, then
+/// without it (a structured posterior predicts those in the grid's structure, the others through
+/// `F⁻¹` of every row).
 fn predictions(post: &Posterior, dim: usize) -> Vec<Prediction> {
     let x: Vec<f64> = (0..5 * dim)
         .map(|i| 0.4 * (i as f64 * 0.7).sin() + 1.0)
         .collect();
-    let options = PredictOptions {
+    let full = PredictOptions {
         full_covariance: true,
         ..PredictOptions::default()
     };
-    post.model()
-        .data()
-        .task_names()
-        .iter()
-        .map(|name| post.predict(post.task(name).unwrap(), &x, options).unwrap())
+    let names = post.model().data().task_names();
+    [full, PredictOptions::default()]
+        .into_iter()
+        .flat_map(|options| {
+            names
+                .iter()
+                .map(|name| post.predict(post.task(name).unwrap(), &x, options).unwrap())
+                .collect::<Vec<_>>()
+        })
         .collect()
 }
 
 fn assert_same_predictions(label: &str, a: &[Prediction], b: &[Prediction]) {
     for (p, q) in a.iter().zip(b) {
         let scale = |v: &[f64]| v.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+        assert_eq!(p.covariance.is_some(), q.covariance.is_some(), "{label}");
+        let covariances = p.covariance.as_ref().zip(q.covariance.as_ref());
         for (u, v) in [
-            (&p.mean, &q.mean),
+            (&p.mean[..], &q.mean[..]),
             (&p.latent_variance, &q.latent_variance),
             (&p.noisy_variance, &q.noisy_variance),
-            (
-                p.covariance.as_ref().unwrap(),
-                q.covariance.as_ref().unwrap(),
-            ),
-        ] {
+        ]
+        .into_iter()
+        .chain(covariances.map(|(a, b)| (&a[..], &b[..])))
+        {
             let s = scale(v);
             for (x, y) in u.iter().zip(v.iter()) {
                 assert!((x - y).abs() < 1e-8 * s, "{label}: {x} vs {y}");
@@ -274,6 +281,15 @@ fn structured_posteriors_predict_adapt_and_condition_as_the_dense_ones() {
                     &predictions(&structured, 2),
                     &predictions(&dense, 2),
                 );
+                // On one structured posterior, the grid's path without the covariance and the
+                // solve of every row with it agree.
+                let both = predictions(&structured, 2);
+                let (full, plain) = both.split_at(both.len() / 2);
+                let strip = |p: &Prediction| Prediction {
+                    covariance: None,
+                    ..p.clone()
+                };
+                assert_same_predictions(&label, &full.iter().map(strip).collect::<Vec<_>>(), plain);
 
                 // A new task from three rows, then more rows of it: both chains agree, and the
                 // child's description rebuilds (in the structure) to the same predictions.

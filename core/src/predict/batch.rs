@@ -213,15 +213,20 @@ fn solve_group(group: &[Job], helper: Option<&HelperThread>) -> Vec<Answer> {
             .map(|(_, post)| post.predict(task, &stacked, options))
             .collect()
     };
-    let results = std::thread::scope(|scope| {
-        let other = scope.spawn(|| predict(first));
-        let mine = predict(second);
-        let mut all = other
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        all.extend(mine);
-        all
-    });
+    // A one-output model has no first half: no thread is started for nothing.
+    let results = if first.is_empty() {
+        predict(second)
+    } else {
+        std::thread::scope(|scope| {
+            let other = scope.spawn(|| predict(first));
+            let mine = predict(second);
+            let mut all = other
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            all.extend(mine);
+            all
+        })
+    };
     let mut answers: Vec<Vec<(String, Prediction)>> = vec![Vec::new(); group.len()];
     for ((name, _), result) in model.outputs().iter().zip(results) {
         let all = match result {

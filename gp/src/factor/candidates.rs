@@ -10,7 +10,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
 
 use super::FactoredGp;
-use crate::kernel::input::{clear_upper_registers, correlations_in_place, cross, scale_inputs};
+use crate::kernel::input::{clear_upper_registers, correlations_in_place, scale_inputs};
 use crate::packed::PackedLower;
 use crate::spec::DataKernel;
 
@@ -37,7 +37,10 @@ impl FactoredGp {
     ) -> CandidateCovariance {
         let dim = self.data.dim();
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
-        let corrections: Vec<Mat<f64>> = match self.structured_cross(c, &star, par) {
+        let structured = self
+            .grid_cross(c, &star)
+            .and_then(|parts| self.solve_grid_cross(&parts, par));
+        let corrections: Vec<Mat<f64>> = match structured {
             Some((w, rest)) => std::iter::once(w).chain(rest).collect(),
             None => {
                 let mut b = self.cross_rows(c, &star, 0..self.len());
@@ -47,35 +50,6 @@ impl FactoredGp {
         };
         let prior = c_self * self.h.signal_variance;
         assemble(self.spec.kernel, &star, dim, prior, &corrections, par)
-    }
-
-    /// For a grid's chain: `diag(√d) W` and the borders' blocks of `B` (see the module docs), at
-    /// the points `star` scaled by the length scales.
-    fn structured_cross(
-        &self,
-        c: &[f64],
-        star: &[f64],
-        par: Par,
-    ) -> Option<(Mat<f64>, Vec<Mat<f64>>)> {
-        let (nx, m) = self.l.grid_shape()?;
-        let dim = self.data.dim();
-        // The grid's vectors are the first task's block of rows.
-        let kx = cross(self.spec.kernel, &self.scaled[..nx * dim], star, dim);
-        let tasks = self.data.tasks();
-        let cg: Vec<f64> = (0..m)
-            .map(|a| self.h.signal_variance * c[tasks[a * nx]])
-            .collect();
-        let rest = self.cross_rows(c, star, nx * m..self.len());
-        let solved = self.l.solve_cross(kx.as_ref(), &cg, rest.as_ref(), par)?;
-        let mut w = solved.w;
-        for i in 0..nx {
-            let d: f64 = (0..m).map(|b| solved.g[(i, b)].powi(2)).sum();
-            let s = d.sqrt();
-            for j in 0..w.ncols() {
-                w[(i, j)] *= s;
-            }
-        }
-        Some((w, solved.rest))
     }
 }
 

@@ -1,0 +1,120 @@
+//! The cross covariance of a grid's chain with points, kept in the grid's structure
+//! (docs/design.md §1.11): the grid's `n_x · M` rows of `K` are `vec(kx_j c_gᵀ)` in column `j`, so
+//! only `kx` (`n_x × N`) and the rows after the grid are formed, and `B = F⁻¹ K` has rank `n_x` on
+//! the grid's rows: `BᵀB = Wᵀ diag(d) W + Σ ZᵀZ`.
+//!
+//! Both the candidates' covariance of `suggest` and a prediction of a known task read it: a
+//! point then costs `n_x²` multiply-adds for `W` (and the borders' rows) instead of the
+//! `n_x² M` of applying `F⁻¹` to all `n` rows.
+
+use faer::{Mat, Par};
+
+use super::{FactoredGp, RawPrediction};
+use crate::kernel::input::{cross, scale_inputs};
+
+/// `K` at `N` points of a grid's chain, by its parts.
+pub(super) struct GridCross {
+    /// The input correlations of the grid's vectors and the points, `n_x × N`.
+    kx: Mat<f64>,
+    /// `σ_f² c[t_a]` of each grid task `a`: the grid rows of column `j` are `vec(kx_j c_gᵀ)`.
+    cg: Vec<f64>,
+    /// The rows after the grid, `(n − n_x M) × N`.
+    rest: Mat<f64>,
+}
+
+impl FactoredGp {
+    /// The parts of `K` at points `star` (scaled by the length scales) of a task with task-kernel
+    /// row `c`; `None` for a triangular factor.
+    pub(super) fn grid_cross(&self, c: &[f64], star: &[f64]) -> Option<GridCross> {
+        let (nx, m) = self.l.grid_shape()?;
+        let dim = self.data.dim();
+        // The grid's vectors are the first task's block of rows.
+        let kx = cross(self.spec.kernel, &self.scaled[..nx * dim], star, dim);
+        let tasks = self.data.tasks();
+        let cg = (0..m)
+            .map(|a| self.h.signal_variance * c[tasks[a * nx]])
+            .collect();
+        let rest = self.cross_rows(c, star, nx * m..self.len());
+        Some(GridCross { kx, cg, rest })
+    }
+
+    /// `diag(√d) W` and the borders' blocks of `B = F⁻¹ K`, whose squared column norms sum to
+    /// `diag(BᵀB)` and whose products sum to `BᵀB`.
+    pub(super) fn solve_grid_cross(
+        &self,
+        parts: &GridCross,
+        par: Par,
+    ) -> Option<(Mat<f64>, Vec<Mat<f64>>)> {
+        let solved = self
+            .l
+            .solve_cross(parts.kx.as_ref(), &parts.cg, parts.rest.as_ref(), par)?;
+        let mut w = solved.w;
+        for i in 0..w.nrows() {
+            let s = (0..solved.g.ncols())
+                .map(|b| solved.g[(i, b)].powi(2))
+                .sum::<f64>()
+                .sqrt();
+            for j in 0..w.ncols() {
+                w[(i, j)] *= s;
+            }
+        }
+        Some((w, solved.rest))
+    }
+
+    /// [`FactoredGp::predict`] without the full covariance, for a grid's chain: mean
+    /// `Σ_i kx_i β_i + k_restᵀ α_rest` with `β_i = Σ_a c_g[a] α[a n_x + i]`, latent variance the
+    /// prior less the squared column norms of the solved parts. `None` for a triangular factor.
+    pub(super) fn predict_on_grid(
+        &self,
+        c: &[f64],
+        c_self: f64,
+        noise: f64,
+        x: &[f64],
+    ) -> Option<RawPrediction> {
+        let dim = self.data.dim();
+        let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
+        let parts = self.grid_cross(c, &star)?;
+        let nx = parts.kx.nrows();
+        let grid_rows = nx * parts.cg.len();
+        let beta: Vec<f64> = (0..nx)
+            .map(|i| {
+                parts
+                    .cg
+                    .iter()
+                    .enumerate()
+                    .map(|(a, cg)| cg * self.alpha[a * nx + i])
+                    .sum()
+            })
+            .collect();
+        let p = parts.kx.ncols();
+        let mean = (0..p)
+            .map(|j| {
+                let on_grid: f64 = parts.kx.col(j).iter().zip(&beta).map(|(k, b)| k * b).sum();
+                let after: f64 = parts
+                    .rest
+                    .col(j)
+                    .iter()
+                    .zip(&self.alpha[grid_rows..])
+                    .map(|(k, a)| k * a)
+                    .sum();
+                on_grid + after
+            })
+            .collect();
+        let (w, rest) = self.solve_grid_cross(&parts, Par::Seq)?;
+        let prior = c_self * self.h.signal_variance;
+        let latent: Vec<f64> = (0..p)
+            .map(|j| {
+                let explained = w.col(j).squared_norm_l2()
+                    + rest.iter().map(|z| z.col(j).squared_norm_l2()).sum::<f64>();
+                (prior - explained).max(0.0)
+            })
+            .collect();
+        let noisy = latent.iter().map(|s| s + noise).collect();
+        Some(RawPrediction {
+            mean,
+            latent,
+            noisy,
+            covariance: None,
+        })
+    }
+}
