@@ -38,8 +38,8 @@ impl FactoredGp {
         let dim = self.data.dim();
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
         let structured = self
-            .grid_cross(c, &star)
-            .and_then(|parts| self.solve_grid_cross(&parts, par));
+            .grid_cross(c, &star, par)
+            .and_then(|parts| self.solve_grid_cross(parts, par));
         let corrections: Vec<Mat<f64>> = match structured {
             Some((w, rest)) => std::iter::once(w).chain(rest).collect(),
             None => {

@@ -4,8 +4,9 @@
 //! the grid's rows: `BᵀB = Wᵀ diag(d) W + Σ ZᵀZ`.
 //!
 //! Both the candidates' covariance of `suggest` and a prediction of a known task read it: a
-//! point then costs `n_x²` multiply-adds for `W` (and the borders' rows) instead of the
-//! `n_x² M` of applying `F⁻¹` to all `n` rows.
+//! point then costs `n_x²` multiply-adds for `W = U_xᵀ kx` (and the borders' rows) instead of the
+//! `n_x² M` of applying `F⁻¹` to all `n` rows; on a full factorial grid under a product kernel,
+//! `W` comes from the inputs' factors for `Σ_d L_d² + n_x` (`GridFactor::project`).
 
 use faer::{Mat, Par};
 
@@ -14,8 +15,9 @@ use crate::kernel::input::{cross, scale_inputs};
 
 /// `K` at `N` points of a grid's chain, by its parts.
 pub(super) struct GridCross {
-    /// The input correlations of the grid's vectors and the points, `n_x × N`.
-    kx: Mat<f64>,
+    /// `U_xᵀ K_x(X_g, C)`, `n_x × N`: the input correlations of the grid's vectors and the points
+    /// in the grid's eigenbasis.
+    w: Mat<f64>,
     /// `σ_f² c[t_a]` of each grid task `a`: the grid rows of column `j` are `vec(kx_j c_gᵀ)`.
     cg: Vec<f64>,
     /// The rows after the grid, `(n − n_x M) × N`.
@@ -23,31 +25,37 @@ pub(super) struct GridCross {
 }
 
 impl FactoredGp {
+    /// The grid's vectors (scaled by the length scales, row-major): the first task's block of rows.
+    fn grid_vectors(&self, nx: usize) -> &[f64] {
+        &self.scaled[..nx * self.data.dim()]
+    }
+
     /// The parts of `K` at points `star` (scaled by the length scales) of a task with task-kernel
-    /// row `c`; `None` for a triangular factor.
-    pub(super) fn grid_cross(&self, c: &[f64], star: &[f64]) -> Option<GridCross> {
+    /// row `c`, the projection on `par`; `None` for a triangular factor.
+    pub(super) fn grid_cross(&self, c: &[f64], star: &[f64], par: Par) -> Option<GridCross> {
         let (nx, m) = self.l.grid_shape()?;
-        let dim = self.data.dim();
-        // The grid's vectors are the first task's block of rows.
-        let kx = cross(self.spec.kernel, &self.scaled[..nx * dim], star, dim);
+        let grid = self.grid_vectors(nx);
+        let w = self
+            .l
+            .with_grid(|g| g.project(self.spec.kernel, grid, star, par))?;
         let tasks = self.data.tasks();
         let cg = (0..m)
             .map(|a| self.h.signal_variance * c[tasks[a * nx]])
             .collect();
         let rest = self.cross_rows(c, star, nx * m..self.len());
-        Some(GridCross { kx, cg, rest })
+        Some(GridCross { w, cg, rest })
     }
 
     /// `diag(√d) W` and the borders' blocks of `B = F⁻¹ K`, whose squared column norms sum to
     /// `diag(BᵀB)` and whose products sum to `BᵀB`.
     pub(super) fn solve_grid_cross(
         &self,
-        parts: &GridCross,
+        parts: GridCross,
         par: Par,
     ) -> Option<(Mat<f64>, Vec<Mat<f64>>)> {
         let solved = self
             .l
-            .solve_cross(parts.kx.as_ref(), &parts.cg, parts.rest.as_ref(), par)?;
+            .solve_cross(parts.w, &parts.cg, parts.rest.as_ref(), par)?;
         let mut w = solved.w;
         for i in 0..w.nrows() {
             let s = (0..solved.g.ncols())
@@ -73,9 +81,10 @@ impl FactoredGp {
     ) -> Option<RawPrediction> {
         let dim = self.data.dim();
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
-        let parts = self.grid_cross(c, &star)?;
-        let nx = parts.kx.nrows();
+        let parts = self.grid_cross(c, &star, Par::Seq)?;
+        let nx = parts.w.nrows();
         let grid_rows = nx * parts.cg.len();
+        let kx = cross(self.spec.kernel, self.grid_vectors(nx), &star, dim);
         let beta: Vec<f64> = (0..nx)
             .map(|i| {
                 parts
@@ -86,10 +95,10 @@ impl FactoredGp {
                     .sum()
             })
             .collect();
-        let p = parts.kx.ncols();
+        let p = kx.ncols();
         let mean = (0..p)
             .map(|j| {
-                let on_grid: f64 = parts.kx.col(j).iter().zip(&beta).map(|(k, b)| k * b).sum();
+                let on_grid: f64 = kx.col(j).iter().zip(&beta).map(|(k, b)| k * b).sum();
                 let after: f64 = parts
                     .rest
                     .col(j)
@@ -100,7 +109,7 @@ impl FactoredGp {
                 on_grid + after
             })
             .collect();
-        let (w, rest) = self.solve_grid_cross(&parts, Par::Seq)?;
+        let (w, rest) = self.solve_grid_cross(parts, Par::Seq)?;
         let prior = c_self * self.h.signal_variance;
         let latent: Vec<f64> = (0..p)
             .map(|j| {

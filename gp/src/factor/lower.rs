@@ -239,6 +239,17 @@ impl LowerFactor {
         }
     }
 
+    /// `f` of a grid's chain's root; `None` for a triangular factor.
+    pub fn with_grid<R>(&self, f: impl FnOnce(&GridFactor) -> R) -> Option<R> {
+        if let Some(grid) = &self.grid {
+            return Some(f(grid));
+        }
+        if self.triangular {
+            return None;
+        }
+        self.border()?.parent.with_grid(f)
+    }
+
     /// `(n_x, M)` of a grid's chain's root: its first `n_x · M` rows are the grid's.
     pub fn grid_shape(&self) -> Option<(usize, usize)> {
         if let Some(grid) = &self.grid {
@@ -251,28 +262,19 @@ impl LowerFactor {
     }
 
     /// `F⁻¹ K` of a grid's chain without forming the grid's `n_x · M` rows of it (docs/design.md
-    /// §1.11), for `K` whose grid rows are `vec(kx_j c_gᵀ)` in column `j`: `kx` (`n_x × N`) the
-    /// input correlations of the grid's vectors and the `N` columns, `cg` the grid tasks' scaled
-    /// task-kernel entries; `rest` (`(n − n_x M) × N`) holds the rows after the grid. `None` for a
-    /// triangular factor.
+    /// §1.11), for `K` whose grid rows are `vec(kx_j c_gᵀ)` in column `j`: `w = U_xᵀ kx`
+    /// (`n_x × N`, [`GridFactor::project`]) of the input correlations of the grid's vectors and
+    /// the `N` columns, `cg` the grid tasks' scaled task-kernel entries; `rest`
+    /// (`(n − n_x M) × N`) holds the rows after the grid. `None` for a triangular factor.
     pub fn solve_cross(
         &self,
-        kx: MatRef<'_, f64>,
+        w: Mat<f64>,
         cg: &[f64],
         rest: MatRef<'_, f64>,
         par: Par,
     ) -> Option<SolvedCross> {
         if let Some(grid) = &self.grid {
             // F⁻¹ vec(kx_j c_gᵀ) = vec((U_xᵀ kx_j)(Vᵀ c_g)ᵀ ⊘ √H).
-            let mut w = Mat::<f64>::zeros(grid.points(), kx.ncols());
-            matmul(
-                w.as_mut(),
-                Accum::Replace,
-                grid.ux.transpose(),
-                kx,
-                1.0,
-                par,
-            );
             let z: Vec<f64> = (0..grid.tasks())
                 .map(|b| (0..grid.tasks()).map(|a| grid.v[(a, b)] * cg[a]).sum())
                 .collect();
@@ -293,7 +295,7 @@ impl LowerFactor {
         let above = rest.nrows() - k;
         let mut solved = border
             .parent
-            .solve_cross(kx, cg, rest.subrows(0, above), par)?;
+            .solve_cross(w, cg, rest.subrows(0, above), par)?;
         // [F₁₁ 0; Vᵀ L₂₂]⁻¹: the new rows are L₂₂⁻¹ (K₂ − Vᵀ F₁₁⁻¹ K₁).
         let mut bottom = rest.subrows(above, k).to_owned();
         let (nx, m) = (solved.g.nrows(), solved.g.ncols());

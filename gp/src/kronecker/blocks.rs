@@ -79,6 +79,14 @@ impl Rows<'_> {
                         })
                     })
                     .collect();
+                let coordinates: Vec<Vec<f64>> = (0..dim)
+                    .map(|d| {
+                        levels.representative[d]
+                            .iter()
+                            .map(|&r| s_grid[r * dim + d])
+                            .collect()
+                    })
+                    .collect();
                 let index = &levels.index;
                 let kx = Mat::from_fn(nx, nx, |i, j| {
                     (0..dim)
@@ -88,6 +96,7 @@ impl Rows<'_> {
                 let input = InputCorrelation::Product {
                     factors: &factors,
                     index,
+                    levels: &coordinates,
                 };
                 let f = GridFactor::new(input, kt_grid.as_ref(), sf2, &noise_grid, par).ok()?;
                 (kx, f)

@@ -15,6 +15,8 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use crate::error::GpError;
+use crate::kernel::input::{correlation, cross};
+use crate::spec::DataKernel;
 
 /// `K_gg` in its eigenbasis (see the module docs).
 #[derive(Debug, Clone)]
@@ -29,6 +31,19 @@ pub(crate) struct GridFactor {
     pub lt: Vec<f64>,
     /// `Σ`: the grid tasks' noise variances.
     pub noise: Vec<f64>,
+    /// `U_x` by its inputs' factors, on a full factorial grid under a product kernel.
+    product: Option<ProductBasis>,
+}
+
+/// `U_x[i, k] = Π_d U_d[l_id, k_d]` of a full factorial grid (see [`InputCorrelation::Product`]),
+/// kept by its factors: `U_xᵀ k_x(X_g, c)` is then `⊗_d U_dᵀ k_d(c_d)`, `Σ_d L_d² + n_x`
+/// multiply-adds a point instead of `n_x²`.
+#[derive(Debug, Clone)]
+struct ProductBasis {
+    /// Each input's levels (scaled by the length scales).
+    levels: Vec<Vec<f64>>,
+    /// `U_d` per input, `L_d × L_d`.
+    bases: Vec<Mat<f64>>,
 }
 
 /// The eigendecomposition of a symmetric matrix (lower triangle read): `(U, λ)`, `λ` ascending and
@@ -71,13 +86,20 @@ pub(crate) enum InputCorrelation<'a> {
         factors: &'a [Mat<f64>],
         /// The level of every vector in every input, row-major `n_x × D`.
         index: &'a [usize],
+        /// Each input's levels, scaled by the length scales: `K_d[a, b]` is the kernel's
+        /// correlation at their squared distance.
+        levels: &'a [Vec<f64>],
     },
 }
 
 /// The eigendecomposition of a product `K_x` (see [`InputCorrelation::Product`]): eigenvector `k`
 /// of the combination `(k_1, …, k_D)` (the last input fastest) has entries
 /// `U_x[i, k] = Π_d U_d[l_id, k_d]` and eigenvalue `Π_d λ_d[k_d]`.
-fn product_eigen(factors: &[Mat<f64>], index: &[usize]) -> Result<(Mat<f64>, Vec<f64>), GpError> {
+#[allow(clippy::type_complexity)]
+fn product_eigen(
+    factors: &[Mat<f64>],
+    index: &[usize],
+) -> Result<(Mat<f64>, Vec<f64>, Vec<Mat<f64>>), GpError> {
     let dim = factors.len();
     let parts = factors
         .iter()
@@ -104,7 +126,7 @@ fn product_eigen(factors: &[Mat<f64>], index: &[usize]) -> Result<(Mat<f64>, Vec
             .map(|d| parts[d].0[(levels[d], combinations[k][d])])
             .product()
     });
-    Ok((u, lambda))
+    Ok((u, lambda, parts.into_iter().map(|(u, _)| u).collect()))
 }
 
 impl GridFactor {
@@ -125,9 +147,23 @@ impl GridFactor {
             signal_variance * inv_sd[a] * inv_sd[b] * kt[(i, j)]
         });
         let (ut, lt) = eigen(whitened.as_ref(), Par::Seq)?;
-        let (ux, lx) = match kx {
-            InputCorrelation::Dense(kx) => eigen(kx, par)?,
-            InputCorrelation::Product { factors, index } => product_eigen(factors, index)?,
+        let (ux, lx, product) = match kx {
+            InputCorrelation::Dense(kx) => {
+                let (ux, lx) = eigen(kx, par)?;
+                (ux, lx, None)
+            }
+            InputCorrelation::Product {
+                factors,
+                index,
+                levels,
+            } => {
+                let (ux, lx, bases) = product_eigen(factors, index)?;
+                let basis = ProductBasis {
+                    levels: levels.to_vec(),
+                    bases,
+                };
+                (ux, lx, Some(basis))
+            }
         };
         let v = Mat::from_fn(m, m, |a, b| inv_sd[a] * ut[(a, b)]);
         Ok(Self {
@@ -136,7 +172,65 @@ impl GridFactor {
             v,
             lt,
             noise: noise.to_vec(),
+            product,
         })
+    }
+
+    /// `U_xᵀ K_x(X_g, C)` (`n_x × N`) at the row-major points `star` (scaled by the length
+    /// scales) under `kernel`, the grid's vectors `grid` (row-major, scaled likewise): by the
+    /// inputs' factors on a full factorial grid (the kernel then is a product over inputs), else
+    /// by `n_x² N` multiply-adds on `par`.
+    pub fn project(&self, kernel: DataKernel, grid: &[f64], star: &[f64], par: Par) -> Mat<f64> {
+        let Some(basis) = &self.product else {
+            let dim = grid.len() / self.points();
+            let kx = cross(kernel, grid, star, dim);
+            let mut w = Mat::<f64>::zeros(self.points(), kx.ncols());
+            matmul(
+                w.as_mut(),
+                Accum::Replace,
+                self.ux.transpose(),
+                kx.as_ref(),
+                1.0,
+                par,
+            );
+            return w;
+        };
+        let dim = basis.levels.len();
+        let count = star.len() / dim;
+        let mut w = Mat::<f64>::zeros(self.points(), count);
+        let mut projected: Vec<Vec<f64>> =
+            basis.levels.iter().map(|l| vec![0.0; l.len()]).collect();
+        let mut values = Vec::new();
+        for j in 0..count {
+            for (d, ((levels, u), out)) in basis
+                .levels
+                .iter()
+                .zip(&basis.bases)
+                .zip(&mut projected)
+                .enumerate()
+            {
+                let c = star[j * dim + d];
+                values.clear();
+                values.extend(levels.iter().map(|l| correlation(kernel, (l - c).powi(2))));
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = u.col(k).iter().zip(&values).map(|(a, b)| a * b).sum();
+                }
+            }
+            // ⊗_d, the last input fastest (the order of the combinations, `product_eigen`).
+            let col = w.col_as_slice_mut(j);
+            col[0] = 1.0;
+            let mut filled = 1;
+            for p in &projected {
+                for a in (0..filled).rev() {
+                    let prev = col[a];
+                    for (k, v) in p.iter().enumerate() {
+                        col[a * p.len() + k] = prev * v;
+                    }
+                }
+                filled *= p.len();
+            }
+        }
+        w
     }
 
     /// `n_x`.
@@ -332,6 +426,7 @@ mod tests {
             InputCorrelation::Product {
                 factors: &factors,
                 index: &index,
+                levels: &[vec![0.0, 1.0, 2.0], vec![0.0, 1.0]],
             },
             kt.as_ref(),
             0.8,
@@ -359,6 +454,56 @@ mod tests {
         )
         .unwrap();
         assert!((product.half_log_det() - dense.half_log_det()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_factorial_grids_projection_by_its_factors_equals_the_dense_one() {
+        // 3 × 4 levels in 2-D under `se`, the vectors in a shuffled order; a dozen points.
+        let levels = [vec![-0.4, 0.3, 1.1], vec![0.0, 0.5, 0.9, 1.6]];
+        let mut index: Vec<usize> = (0..12).flat_map(|i| [i / 4, i % 4]).collect();
+        for i in (1..12).rev() {
+            let j = (i * 7 + 3) % (i + 1);
+            index.swap(2 * i, 2 * j);
+            index.swap(2 * i + 1, 2 * j + 1);
+        }
+        let grid: Vec<f64> = index
+            .chunks(2)
+            .flat_map(|l| [levels[0][l[0]], levels[1][l[1]]])
+            .collect();
+        let factors: Vec<Mat<f64>> = levels
+            .iter()
+            .map(|l| {
+                Mat::from_fn(l.len(), l.len(), |a, b| {
+                    correlation(DataKernel::Se, (l[a] - l[b]).powi(2))
+                })
+            })
+            .collect();
+        let kx = crate::kernel::input::gram_lower(DataKernel::Se, &grid, 2);
+        let kt = &psd(2, 2, 7) + Mat::<f64>::identity(2, 2);
+        let noise = [0.3, 0.1];
+        let make = |input| GridFactor::new(input, kt.as_ref(), 0.8, &noise, Par::Seq).unwrap();
+        let product = make(InputCorrelation::Product {
+            factors: &factors,
+            index: &index,
+            levels: &levels,
+        });
+        let dense = make(InputCorrelation::Dense(kx.as_ref()));
+        assert!(product.product.is_some() && dense.product.is_none());
+        let points: Vec<f64> = (0..24).map(|i| (i as f64 * 0.37).sin() * 1.2).collect();
+        let by_factors = product.project(DataKernel::Se, &grid, &points, Par::Seq);
+        // The same basis, densely: U_xᵀ k_x(X_g, C).
+        let without = GridFactor {
+            product: None,
+            ..product.clone()
+        };
+        let by_rows = without.project(DataKernel::Se, &grid, &points, Par::Seq);
+        assert_eq!((by_factors.nrows(), by_factors.ncols()), (12, 12));
+        for i in 0..12 {
+            for j in 0..12 {
+                let (a, b) = (by_factors[(i, j)], by_rows[(i, j)]);
+                assert!((a - b).abs() < 1e-13, "({i}, {j}): {a} vs {b}");
+            }
+        }
     }
 
     #[test]
