@@ -1,7 +1,7 @@
 //! The cross covariance of a grid's chain with points, kept in the grid's structure
 //! (docs/design.md §1.11): the grid's `n_x · M` rows of `K` are `vec(kx_j c_gᵀ)` in column `j`, so
-//! only `kx` (`n_x × N`) and the rows after the grid are formed, and `B = F⁻¹ K` has rank `n_x` on
-//! the grid's rows: `BᵀB = Wᵀ diag(d) W + Σ ZᵀZ`.
+//! only `W = U_xᵀ kx` (`n_x × N`) and the rows after the grid are formed, and `B = F⁻¹ K` has rank
+//! `n_x` on the grid's rows: `BᵀB = Wᵀ diag(d) W + Σ ZᵀZ`.
 //!
 //! Both the candidates' covariance of `suggest` and a prediction of a known task read it: a
 //! point then costs `n_x²` multiply-adds for `W = U_xᵀ kx` (and the borders' rows) instead of the
