@@ -209,6 +209,13 @@ impl Predictor {
     ) -> CoreResult<Predictions> {
         let task = self.resolve(&model, task, field).await?;
         if let TaskRef::Known(t) = task
+            && !full_covariance
+            && batch::tiny(&model, &points)
+            && !self.0.batcher.paused()
+        {
+            return compute::known(&model, t, &points, PredictOptions::default());
+        }
+        if let TaskRef::Known(t) = task
             && batch::fits(&model, &points, full_covariance)
         {
             return self.0.batcher.predict(model, t, points).await;
@@ -243,10 +250,8 @@ impl Predictor {
         let (Some(names), Some(dataset)) = (model.descriptors(), model.dataset_id()) else {
             return Err(unknown_task(field, task));
         };
-        let Some(stored) = self
-            .0
-            .store
-            .tasks(dataset)
+        // Boxed: the store's future would otherwise sit in every prediction's future.
+        let Some(stored) = Box::pin(self.0.store.tasks(dataset))
             .await?
             .into_iter()
             .find(|t| t.name == task)

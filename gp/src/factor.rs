@@ -296,6 +296,17 @@ impl FactoredGp {
         factor * f + n * f + m * m * f + self.data.memory_bytes()
     }
 
+    /// Multiply-adds of one point's mean and variance (without the full covariance): on a
+    /// grid's structure the grid's `n_x²` and each row off it against every row
+    /// (docs/design.md §1.10), else a triangular solve's `n²/2`. Exact up to the kernel values.
+    pub fn point_cost(&self) -> usize {
+        let n = self.len();
+        match self.l.grid_shape() {
+            Some((nx, m)) => nx * nx + (n - nx * m) * n,
+            None => n * n / 2,
+        }
+    }
+
     /// `K_on`: the cross covariance of the training rows and the row-major normalized points `x`
     /// of a task whose task-kernel row is `c`: `c[t_i] · σ_f² k_x(x_i, x*_j)`, `n × p`.
     fn cross(&self, c: &[f64], x: &[f64]) -> Mat<f64> {

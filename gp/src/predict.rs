@@ -268,6 +268,12 @@ impl Posterior {
         self.parts.iter().all(FactoredGp::prepared)
     }
 
+    /// Multiply-adds of predicting one point without the full covariance, over every GP of the
+    /// model: lets a caller tell a prediction too small to be worth a hand-off to another thread.
+    pub fn point_cost(&self) -> usize {
+        self.parts.iter().map(FactoredGp::point_cost).sum()
+    }
+
     /// Bytes held (for a bounded cache).
     pub fn memory_bytes(&self) -> usize {
         let parts: usize = self.parts.iter().map(FactoredGp::memory_bytes).sum();

@@ -244,6 +244,27 @@ fn assert_same_predictions(label: &str, a: &[Prediction], b: &[Prediction]) {
 }
 
 #[test]
+fn a_points_cost_is_the_grids_square_and_the_rows_off_it_against_every_row() {
+    // 4 tasks on 9 shared vectors; then 3 rows off the grid (2 drawn, 1 repeating a vector).
+    for (extra, off) in [(0, 0), (2, 3)] {
+        let data = grid_problem((4, 9, 2), extra, 0, 5);
+        let n = data.len();
+        assert_eq!(n, 36 + off);
+        let m = model(
+            &data,
+            mtgp_gp::ModelKind::Multitask,
+            mtgp_gp::TaskSimilarity::Features { dim: 2 },
+            NoiseModel::Shared,
+        );
+        let structured = posterior_with_structure(&m, Structure::WheneverFound).unwrap();
+        let dense = posterior_with_structure(&m, Structure::Never).unwrap();
+        assert_eq!(structured.structured(), vec![true]);
+        assert_eq!(structured.point_cost(), 81 + off * n);
+        assert_eq!(dense.point_cost(), n * n / 2);
+    }
+}
+
+#[test]
 fn structured_posteriors_predict_adapt_and_condition_as_the_dense_ones() {
     let cases = [
         ("drawn_partial_off", grid_problem((4, 9, 2), 2, 3, 4)),

@@ -202,7 +202,9 @@ where
     let Some(presented) = presented else {
         return refuse(Refusal::Missing, needed, path);
     };
-    match guard.verifier.scope_of(presented).await {
+    // Boxed: the token store's future would otherwise sit in every request's future, open ones
+    // included, which the layers above move on each call (docs/performance.md).
+    match Box::pin(guard.verifier.scope_of(presented)).await {
         Ok(Some(scope)) if scope.allows(needed) => next(req).await,
         Ok(Some(_)) => refuse(Refusal::Scope, needed, path),
         Ok(None) => refuse(Refusal::Invalid, needed, path),

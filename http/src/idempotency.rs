@@ -54,7 +54,6 @@ where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    let (idempotency, body_limit) = state;
     let op = req
         .extensions()
         .get::<MatchedPath>()
@@ -66,6 +65,19 @@ where
     ) else {
         return next(req).await;
     };
+    // Boxed: the store's future would otherwise sit in every request's future, which the layers
+    // above move on each call (docs/performance.md).
+    Box::pin(replay_or_run(state, (op, value), req, next)).await
+}
+
+/// A `POST` of operation `op` with key `value`: the first answer replayed, or `next` run with
+/// the key noted.
+async fn replay_or_run<Fut: Future<Output = Response>>(
+    (idempotency, body_limit): &(Idempotency, usize),
+    (op, value): (Operation, HeaderValue),
+    req: Request,
+    next: impl FnOnce(Request) -> Fut,
+) -> Response {
     let (mut parts, body) = req.into_parts();
     // The fingerprint covers the body: read it here (within the limit), hand it on as read.
     let Ok(bytes) = axum::body::to_bytes(body, *body_limit).await else {

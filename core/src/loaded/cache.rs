@@ -111,6 +111,17 @@ impl ModelCache {
         if let Some(m) = self.get(id) {
             return Ok(m);
         }
+        // Boxed: a load's future (the store's queries) would otherwise sit in every prediction's
+        // future, cached or not, which the HTTP layers move on each call (docs/performance.md).
+        Box::pin(self.load_once(id, load)).await
+    }
+
+    /// Loads model `id` with `load`, once however many callers ask at the same time.
+    async fn load_once<F, Fut, E>(&self, id: &str, load: F) -> Result<Arc<LoadedModel>, E>
+    where
+        F: FnOnce() -> Fut,
+        Fut: Future<Output = Result<LoadedModel, E>>,
+    {
         let cell = {
             let mut loading = self.loading.lock().unwrap_or_else(|p| p.into_inner());
             loading.entry(id.to_owned()).or_default().clone()

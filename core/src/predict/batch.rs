@@ -5,6 +5,8 @@
 //! factor once per batch instead of once per request. The math is per point (one column of
 //! `L⁻¹K*` each, docs/design.md §1.3), so a point's mean and variances do not depend on its batch.
 //!
+//! A prediction cheaper than the hand-off ([`tiny`]) skips the queue and runs on its calling task.
+//!
 //! Per model id, the first request finding no batch running becomes the leader: it runs on the
 //! blocking pool, detached from its request (a client hanging up never stalls the queue), and
 //! drains the queue batch by batch (at most [`MAX_BATCH_POINTS`] points each) until it is empty,
@@ -13,7 +15,7 @@
 use std::collections::HashMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Mutex, RwLock, TryLockError};
 
 use mtgp_gp::{GpError, HelperThread, Posterior, PredictOptions, Prediction, TaskId};
 use tokio::sync::oneshot;
@@ -32,6 +34,25 @@ type Answer = CoreResult<Predictions>;
 pub(super) fn fits(model: &LoadedModel, points: &[f64], full_covariance: bool) -> bool {
     let dim = model.inputs().len().max(1);
     !full_covariance && points.len() / dim <= MAX_BATCH_POINTS
+}
+
+/// Most multiply-adds a prediction may cost to run on the calling task, without a batch: a few
+/// µs, below which the hand-off to another thread and back costs more than the prediction
+/// itself (docs/performance.md, "Where a single-point prediction's time goes").
+const INLINE_MAX_COST: usize = 20_000;
+
+/// Whether predicting `points` of `model` (without the full covariance) is cheap enough to run on
+/// the calling task: nothing left to prepare, and within [`INLINE_MAX_COST`].
+pub(super) fn tiny(model: &LoadedModel, points: &[f64]) -> bool {
+    let count = points.len() / model.inputs().len().max(1);
+    let outputs = model.outputs();
+    outputs.iter().all(|(_, p)| p.prepared())
+        && outputs
+            .iter()
+            .map(|(_, p)| p.point_cost())
+            .sum::<usize>()
+            .saturating_mul(count)
+            <= INLINE_MAX_COST
 }
 
 /// One waiting request.
@@ -141,6 +162,12 @@ impl Batcher {
     pub fn queued(&self, id: &str) -> usize {
         let queues = self.queues.lock().unwrap_or_else(|p| p.into_inner());
         queues.get(id).map_or(0, Vec::len)
+    }
+
+    /// Whether [`Batcher::pause`] holds the leaders back (then a prediction that could run on
+    /// its calling task queues instead, so that a pause holds every prediction).
+    pub fn paused(&self) -> bool {
+        matches!(self.gate.try_read(), Err(TryLockError::WouldBlock))
     }
 
     /// Holds every leader back until the guard drops.

@@ -166,3 +166,22 @@ fn a_batch_stops_at_the_point_cap_but_takes_at_least_one_request() {
     assert_eq!(take_batch(&mut queue).len(), 2);
     assert_eq!(queue.len(), 1);
 }
+
+#[test]
+fn a_prepared_model_runs_a_few_points_without_a_batch_and_many_with_one() {
+    let model = model("m");
+    let (_, one) = request(&model, 0);
+    // The kept inverse is made on the first few-point prediction: not on the calling task.
+    assert!(!model.outputs().iter().all(|(_, p)| p.prepared()));
+    assert!(!tiny(&model, &one));
+    for (_, p) in model.outputs() {
+        p.prepare();
+    }
+    assert!(tiny(&model, &one));
+    // Each output: two tasks' GPs of 30 rows, a triangular solve of 30²/2 a point.
+    let per_point: usize = model.outputs().iter().map(|(_, p)| p.point_cost()).sum();
+    assert_eq!(per_point, 2 * 2 * 30 * 30 / 2);
+    let many = vec![0.5; 2 * (INLINE_MAX_COST / per_point + 1)];
+    assert!(!tiny(&model, &many));
+    assert!(fits(&model, &many, false));
+}
