@@ -22,6 +22,8 @@ pub(super) struct GridCross {
     cg: Vec<f64>,
     /// The rows after the grid, `(n − n_x M) × N`.
     rest: Mat<f64>,
+    /// `K_x(X_g, C)`, when the projection formed it (a grid that is not full factorial).
+    kx: Option<Mat<f64>>,
 }
 
 impl FactoredGp {
@@ -35,15 +37,21 @@ impl FactoredGp {
     pub(super) fn grid_cross(&self, c: &[f64], star: &[f64], par: Par) -> Option<GridCross> {
         let (nx, m) = self.l.grid_shape()?;
         let grid = self.grid_vectors(nx);
-        let w = self
-            .l
-            .with_grid(|g| g.project(self.spec.kernel, grid, star, par))?;
+        let kernel = self.spec.kernel;
+        let (w, kx) = self.l.with_grid(|g| {
+            if g.factorial() {
+                (g.project(kernel, grid, star, par), None)
+            } else {
+                let kx = cross(kernel, grid, star, self.data.dim());
+                (g.project_cross(kx.as_ref(), par), Some(kx))
+            }
+        })?;
         let tasks = self.data.tasks();
         let cg = (0..m)
             .map(|a| self.h.signal_variance * c[tasks[a * nx]])
             .collect();
         let rest = self.cross_rows(c, star, nx * m..self.len());
-        Some(GridCross { w, cg, rest })
+        Some(GridCross { w, cg, rest, kx })
     }
 
     /// `diag(√d) W` and the borders' blocks of `B = F⁻¹ K`, whose squared column norms sum to
@@ -81,10 +89,13 @@ impl FactoredGp {
     ) -> Option<RawPrediction> {
         let dim = self.data.dim();
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
-        let parts = self.grid_cross(c, &star, Par::Seq)?;
+        let mut parts = self.grid_cross(c, &star, Par::Seq)?;
         let nx = parts.w.nrows();
         let grid_rows = nx * parts.cg.len();
-        let kx = cross(self.spec.kernel, self.grid_vectors(nx), &star, dim);
+        let kx = parts
+            .kx
+            .take()
+            .unwrap_or_else(|| cross(self.spec.kernel, self.grid_vectors(nx), &star, dim));
         let beta: Vec<f64> = (0..nx)
             .map(|i| {
                 parts

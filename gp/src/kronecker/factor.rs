@@ -183,17 +183,7 @@ impl GridFactor {
     pub fn project(&self, kernel: DataKernel, grid: &[f64], star: &[f64], par: Par) -> Mat<f64> {
         let Some(basis) = &self.product else {
             let dim = grid.len() / self.points();
-            let kx = cross(kernel, grid, star, dim);
-            let mut w = Mat::<f64>::zeros(self.points(), kx.ncols());
-            matmul(
-                w.as_mut(),
-                Accum::Replace,
-                self.ux.transpose(),
-                kx.as_ref(),
-                1.0,
-                par,
-            );
-            return w;
+            return self.project_cross(cross(kernel, grid, star, dim).as_ref(), par);
         };
         let dim = basis.levels.len();
         let count = star.len() / dim;
@@ -231,6 +221,26 @@ impl GridFactor {
             }
         }
         w
+    }
+
+    /// `U_xᵀ kx` for input correlations `kx` (`n_x × N`) already formed: `n_x² N` multiply-adds
+    /// on `par`.
+    pub fn project_cross(&self, kx: MatRef<'_, f64>, par: Par) -> Mat<f64> {
+        let mut w = Mat::<f64>::zeros(self.points(), kx.ncols());
+        matmul(
+            w.as_mut(),
+            Accum::Replace,
+            self.ux.transpose(),
+            kx,
+            1.0,
+            par,
+        );
+        w
+    }
+
+    /// Whether [`GridFactor::project`] goes by the inputs' factors (a full factorial grid).
+    pub fn factorial(&self) -> bool {
+        self.product.is_some()
     }
 
     /// `n_x`.
