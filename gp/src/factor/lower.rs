@@ -279,7 +279,7 @@ impl LowerFactor {
                 .map(|b| (0..grid.tasks()).map(|a| grid.v[(a, b)] * cg[a]).sum())
                 .collect();
             let g = Mat::from_fn(grid.points(), grid.tasks(), |k, b| {
-                z[b] / grid.h(k, b).sqrt()
+                z[b] * grid.inv_sqrt_h[(k, b)]
             });
             return Some(SolvedCross {
                 w,

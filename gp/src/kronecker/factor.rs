@@ -31,6 +31,9 @@ pub(crate) struct GridFactor {
     pub lt: Vec<f64>,
     /// `Σ`: the grid tasks' noise variances.
     pub noise: Vec<f64>,
+    /// `1/√H[i, b]`, `n_x × M`: kept because each prediction scales by it, and the square roots
+    /// and divisions would cost more than the rest of a one-point prediction.
+    pub inv_sqrt_h: Mat<f64>,
     /// `U_x` by its inputs' factors, on a full factorial grid under a product kernel.
     product: Option<ProductBasis>,
 }
@@ -166,12 +169,16 @@ impl GridFactor {
             }
         };
         let v = Mat::from_fn(m, m, |a, b| inv_sd[a] * ut[(a, b)]);
+        let inv_sqrt_h = Mat::from_fn(lx.len(), lt.len(), |i, b| {
+            1.0 / (lx[i] * lt[b] + 1.0).sqrt()
+        });
         Ok(Self {
             ux,
             lx,
             v,
             lt,
             noise: noise.to_vec(),
+            inv_sqrt_h,
             product,
         })
     }
@@ -258,10 +265,10 @@ impl GridFactor {
         self.points() * self.tasks()
     }
 
-    /// Numbers held: the eigenbases and eigenvalues.
+    /// Numbers held: the eigenbases, the eigenvalues and `1/√H`.
     pub fn stored_len(&self) -> usize {
         let (nx, m) = (self.points(), self.tasks());
-        nx * nx + m * m + nx + 2 * m
+        nx * nx + m * m + nx + 2 * m + nx * m
     }
 
     /// `H[i, b] = λx_i λt_b + 1`.
