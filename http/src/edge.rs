@@ -1,6 +1,6 @@
-//! The service's own layers as one middleware: the connection guard, metrics, auth, the request
-//! timeout, the body limit, prediction shedding and idempotent replays, in that order (outermost
-//! first), each a function of its module.
+//! The service's own layers as one middleware: the request id and tracing span, the connection
+//! guard, metrics, auth, the request timeout, the body limit, prediction shedding and idempotent
+//! replays, in that order (outermost first), each a function of its module.
 //!
 //! Why one: an axum `from_fn` layer clones the whole stack below it and boxes it on every request;
 //! eight such layers cost about a third of a single-point prediction's throughput
@@ -18,7 +18,7 @@ use mtgp_core::Idempotency;
 use super::auth::{self, Guard};
 use super::limits::{self, PredictionGate};
 use super::metrics::{self, RequestMetrics};
-use super::{connection, idempotency, timeout};
+use super::{connection, idempotency, request_span, timeout};
 
 /// What the steps need; cheap to clone (the layer holds one copy per request).
 #[derive(Clone)]
@@ -56,13 +56,15 @@ impl Edge {
 /// The middleware.
 pub async fn edge(State(edge): State<Edge>, req: Request, next: Next) -> Response {
     let s = &*edge.0;
-    connection::close_when_body_unread(req, |req| {
-        metrics::record(&s.metrics, req, |req| {
-            auth::authenticate(&s.guard, req, |req| {
-                timeout::request_timeout_then(s.timeout, req, |req| {
-                    limits::body_limit(s.body_limit, req, |req| {
-                        limits::shed_predictions_then(&s.gate, req, |req| {
-                            idempotency::replay_retries(&s.replays, req, |req| next.run(req))
+    request_span::traced(req, |req| {
+        connection::close_when_body_unread(req, |req| {
+            metrics::record(&s.metrics, req, |req| {
+                auth::authenticate(&s.guard, req, |req| {
+                    timeout::request_timeout_then(s.timeout, req, |req| {
+                        limits::body_limit(s.body_limit, req, |req| {
+                            limits::shed_predictions_then(&s.gate, req, |req| {
+                                idempotency::replay_retries(&s.replays, req, |req| next.run(req))
+                            })
                         })
                     })
                 })

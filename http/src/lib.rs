@@ -1,4 +1,4 @@
-//! The HTTP API of mtgp: axum routers, the tower layers around them (request id, tracing,
+//! The HTTP API of mtgp: axum routers, the steps around them (request id and tracing span,
 //! metrics, authentication, timeout, body limit, prediction shedding, connection guard), the
 //! errors and extractors, the OpenAPI document, the Open Inference Protocol view and the
 //! dashboard. Handlers are thin: extract, call one use case of `mtgp-core`, respond.
@@ -17,21 +17,20 @@ mod metrics;
 mod models;
 mod oip;
 pub mod openapi;
+mod request_span;
 mod state;
 mod timeout;
 
 use std::time::Duration;
 
 use axum::Router;
-use axum::extract::{DefaultBodyLimit, Request};
-use axum::http::{HeaderName, header};
+use axum::extract::DefaultBodyLimit;
+use axum::http::header;
 use axum::middleware;
 use axum::routing::get;
 use metrics_exporter_prometheus::PrometheusHandle;
 use mtgp_core::Core;
 use tower::ServiceBuilder;
-use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::trace::TraceLayer;
 
 pub use auth::{
     AuthMode, AuthSettings, DEFAULT_CACHE_TTL, DEFAULT_OPEN_PATHS, check_exposure, parse_open_paths,
@@ -66,8 +65,6 @@ impl Default for HttpSettings {
     }
 }
 
-const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
-
 /// The whole application over `core`; `metrics` renders `GET /metrics`.
 pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> Router {
     let (router, mut doc) = openapi::routes().split_for_parts();
@@ -84,16 +81,6 @@ pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> R
         .with_state(AppState::new(core.clone(), metrics))
         .layer(
             ServiceBuilder::new()
-                .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
-                .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
-                    let id = req
-                        .headers()
-                        .get(REQUEST_ID)
-                        .and_then(|v| v.to_str().ok())
-                        .unwrap_or_default();
-                    tracing::info_span!("request", request_id = %id, method = %req.method(), uri = %req.uri())
-                }))
-                .layer(PropagateRequestIdLayer::new(REQUEST_ID))
                 .layer(middleware::from_fn_with_state(
                     edge::Edge::new(
                         guard,

@@ -296,7 +296,12 @@ fn parse_event(body: &str) -> Option<(String, String, Value)> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn events_carry_training_progress_then_the_final_status() {
-    let app = spawn_app(1).await;
+    // Progress is written with each heartbeat; a fit on the grid's structure can finish within a
+    // few of the usual test heartbeats, so beat often enough to see it train.
+    let (_dir, url) = temp_db();
+    let mut config = test_config(&url, 1);
+    config.core.worker.heartbeat = Duration::from_millis(2);
+    let app = spawn_with(config).await;
     dataset_from_csv(&app, "bha-small", simulated_csv("small")).await;
     let mut config = quick_config("bha-small", &["c4"]);
     config["restarts"] = json!(3);

@@ -260,7 +260,14 @@ async fn sigkill_at_random_moments_loses_no_acknowledged_write_and_strands_no_jo
     set_up(&client, &base).await;
 
     let mut killed_mid_job = 0;
-    for round in 0..KILLS {
+    // At least KILLS kills, and more (up to four times as many) until one lands while a job runs:
+    // on a fast machine a fit can take less time than most of the kill windows.
+    let mut kills = 0;
+    for round in 0..4 * KILLS {
+        if round >= KILLS && killed_mid_job > 0 {
+            break;
+        }
+        kills += 1;
         let clients = [
             tokio::spawn(uploader(client.clone(), base.clone(), ledger.clone())),
             tokio::spawn(creator(
@@ -339,7 +346,7 @@ async fn sigkill_at_random_moments_loses_no_acknowledged_write_and_strands_no_jo
         );
     }
     eprintln!(
-        "durability: {KILLS} kills ({killed_mid_job} with a job running), uploads {} acked / {} unacked, \
+        "durability: {kills} kills ({killed_mid_job} with a job running), uploads {} acked / {} unacked, \
          {} models {statuses:?}, jobs {counts:?}",
         l.uploads_acked.len(),
         l.uploads_unacked.len(),
