@@ -9,6 +9,7 @@ mod compute;
 pub mod views;
 
 use std::collections::BTreeMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
 
 pub use mtgp_gp::Prediction;
@@ -213,7 +214,15 @@ impl Predictor {
             && batch::tiny(&model, &points)
             && !self.0.batcher.paused()
         {
-            return compute::known(&model, t, &points, PredictOptions::default());
+            // A panic answers this request with an error, as on the blocking pool.
+            return catch_unwind(AssertUnwindSafe(|| {
+                compute::known(&model, t, &points, PredictOptions::default())
+            }))
+            .unwrap_or_else(|_| {
+                Err(CoreError::Internal(anyhow::anyhow!(
+                    "a prediction panicked"
+                )))
+            });
         }
         if let TaskRef::Known(t) = task
             && batch::fits(&model, &points, full_covariance)

@@ -36,6 +36,10 @@ use lower::LowerFactor;
 /// [`FactoredGp::solve_lower`]).
 const INVERSE_MAX_POINTS: usize = 32;
 
+/// Multiply-adds one kernel value is counted as beyond its squared distance (the exponential's
+/// polynomial and its reduction), for [`FactoredGp::point_cost`].
+const KERNEL_VALUE_COST: usize = 20;
+
 /// A factored GP (one part of a model: the whole model, or one task under `independent`).
 #[derive(Debug, Clone)]
 pub(crate) struct FactoredGp {
@@ -296,14 +300,19 @@ impl FactoredGp {
         factor * f + n * f + m * m * f + self.data.memory_bytes()
     }
 
-    /// Multiply-adds of one point's mean and variance (without the full covariance): on a
-    /// grid's structure the grid's `n_x²` and each row off it against every row
-    /// (docs/design.md §1.10), else a triangular solve's `n²/2`. Exact up to the kernel values.
+    /// Multiply-adds of one point's mean and variance (without the full covariance), counted
+    /// high: on a grid's structure the grid's `n_x²`, each row off it against every row and
+    /// the per-call `M² + 3 n_x M` of the task's terms (docs/design.md §1.10), else a triangular
+    /// solve's `n²/2`; and each kernel value formed as `KERNEL_VALUE_COST`.
     pub fn point_cost(&self) -> usize {
         let n = self.len();
+        let value = self.data.dim() + KERNEL_VALUE_COST;
         match self.l.grid_shape() {
-            Some((nx, m)) => nx * nx + (n - nx * m) * n,
-            None => n * n / 2,
+            Some((nx, m)) => {
+                let off = n - nx * m;
+                nx * nx + off * n + (nx + off) * value + m * m + 3 * nx * m
+            }
+            None => n * n / 2 + n * value,
         }
     }
 

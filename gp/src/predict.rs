@@ -268,8 +268,9 @@ impl Posterior {
         self.parts.iter().all(FactoredGp::prepared)
     }
 
-    /// Multiply-adds of predicting one point without the full covariance, over every GP of the
-    /// model: lets a caller tell a prediction too small to be worth a hand-off to another thread.
+    /// Multiply-adds of predicting one point without the full covariance, at most (an
+    /// `independent` model counts every task's GP, of which a prediction reads one): lets a
+    /// caller tell a prediction too small to be worth a hand-off to another thread.
     pub fn point_cost(&self) -> usize {
         self.parts.iter().map(FactoredGp::point_cost).sum()
     }

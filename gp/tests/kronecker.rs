@@ -259,8 +259,14 @@ fn a_points_cost_is_the_grids_square_and_the_rows_off_it_against_every_row() {
         let structured = posterior_with_structure(&m, Structure::WheneverFound).unwrap();
         let dense = posterior_with_structure(&m, Structure::Never).unwrap();
         assert_eq!(structured.structured(), vec![true]);
-        assert_eq!(structured.point_cost(), 81 + off * n);
-        assert_eq!(dense.point_cost(), n * n / 2);
+        // The kernel values (2 inputs + 20 each): the grid's 9 and the rows off it, or all n;
+        // the task's terms on the grid, 4² + 3 · 9 · 4.
+        assert_eq!(
+            structured.point_cost(),
+            81 + off * n + (9 + off) * 22 + 16 + 108
+        );
+        assert_eq!(dense.point_cost(), n * n / 2 + n * 22);
+        assert!(structured.point_cost() < dense.point_cost());
     }
 }
 

@@ -2,7 +2,8 @@
 //!
 //! * `x-request-id`: the client's, when it sent one, else a random UUID; the response carries it.
 //! * The span `request{request_id, method, uri}` around everything below, so every log line of a
-//!   request names it.
+//!   request names it (up to its answer's head: the service sends no streaming bodies, whose
+//!   polling would come after).
 //! * The events of an HTTP trace, under the targets and with the fields log filters select them
 //!   by (`tower_http=debug`, README): `started processing request` and `finished processing
 //!   request` (DEBUG, with the latency in ms and the status), and `response failed` (ERROR) for a
@@ -186,6 +187,20 @@ mod tests {
             "{}",
             lines[2]
         );
+    }
+
+    #[tokio::test]
+    async fn an_id_the_answer_already_carries_is_left_as_it_is() {
+        let response = traced(Request::new(Body::empty()), |_| async {
+            let mut response = Response::new(Body::empty());
+            response
+                .headers_mut()
+                .insert(REQUEST_ID, HeaderValue::from_static("set-below"));
+            response
+        })
+        .await;
+        let ids: Vec<_> = response.headers().get_all(REQUEST_ID).iter().collect();
+        assert_eq!(ids, ["set-below"]);
     }
 
     #[test]

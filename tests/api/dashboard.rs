@@ -300,7 +300,7 @@ async fn events_carry_training_progress_then_the_final_status() {
     // few of the usual test heartbeats, so beat often enough to see it train.
     let (_dir, url) = temp_db();
     let mut config = test_config(&url, 1);
-    config.core.worker.heartbeat = Duration::from_millis(2);
+    config.core.worker.heartbeat = Duration::from_millis(10);
     let app = spawn_with(config).await;
     dataset_from_csv(&app, "bha-small", simulated_csv("small")).await;
     let mut config = quick_config("bha-small", &["c4"]);
@@ -312,9 +312,10 @@ async fn events_carry_training_progress_then_the_final_status() {
 
     let mut last: Option<String> = None;
     let mut seen: Vec<(String, Value)> = Vec::new();
+    let deadline = std::time::Instant::now() + Duration::from_secs(120);
     loop {
         assert!(
-            seen.len() < 500,
+            std::time::Instant::now() < deadline,
             "no final status after {} events",
             seen.len()
         );

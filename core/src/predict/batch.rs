@@ -42,11 +42,13 @@ pub(super) fn fits(model: &LoadedModel, points: &[f64], full_covariance: bool) -
 const INLINE_MAX_COST: usize = 20_000;
 
 /// Whether predicting `points` of `model` (without the full covariance) is cheap enough to run on
-/// the calling task: nothing left to prepare, and within [`INLINE_MAX_COST`].
+/// the calling task: nothing left to prepare, no more points than a batch, and within
+/// [`INLINE_MAX_COST`].
 pub(super) fn tiny(model: &LoadedModel, points: &[f64]) -> bool {
     let count = points.len() / model.inputs().len().max(1);
     let outputs = model.outputs();
-    outputs.iter().all(|(_, p)| p.prepared())
+    count <= MAX_BATCH_POINTS
+        && outputs.iter().all(|(_, p)| p.prepared())
         && outputs
             .iter()
             .map(|(_, p)| p.point_cost())

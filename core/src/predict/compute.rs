@@ -1,5 +1,5 @@
-//! The predictions of every output of a loaded model, on the calling thread (call it off the
-//! runtime).
+//! The predictions of every output of a loaded model, on the calling thread: off the runtime,
+//! except a prediction too cheap for a hand-off (`batch::tiny`).
 
 use mtgp_gp::{PredictOptions, TaskId};
 

@@ -39,7 +39,7 @@ impl FactoredGp {
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
         let structured = self
             .grid_cross(c, &star, par)
-            .and_then(|parts| self.solve_grid_cross(parts, par));
+            .and_then(|parts| self.solve_grid_cross(parts.without_kx(), par));
         let corrections: Vec<Mat<f64>> = match structured {
             Some((w, rest)) => std::iter::once(w).chain(rest).collect(),
             None => {

@@ -26,6 +26,14 @@ pub(super) struct GridCross {
     kx: Option<Mat<f64>>,
 }
 
+impl GridCross {
+    /// The parts without `K_x(X_g, C)`: for a caller that does not read it, so that its memory
+    /// (`n_x × N`) is not held through the solve.
+    pub(super) fn without_kx(self) -> Self {
+        Self { kx: None, ..self }
+    }
+}
+
 impl FactoredGp {
     /// The grid's vectors (scaled by the length scales, row-major): the first task's block of rows.
     fn grid_vectors(&self, nx: usize) -> &[f64] {

@@ -178,10 +178,24 @@ fn a_prepared_model_runs_a_few_points_without_a_batch_and_many_with_one() {
         p.prepare();
     }
     assert!(tiny(&model, &one));
-    // Each output: two tasks' GPs of 30 rows, a triangular solve of 30²/2 a point.
+    // Each output: two tasks' GPs of 30 rows, a triangular solve of 30²/2 a point and 30
+    // kernel values of 2 inputs.
     let per_point: usize = model.outputs().iter().map(|(_, p)| p.point_cost()).sum();
-    assert_eq!(per_point, 2 * 2 * 30 * 30 / 2);
+    assert_eq!(per_point, 2 * 2 * (30 * 30 / 2 + 30 * 22));
     let many = vec![0.5; 2 * (INLINE_MAX_COST / per_point + 1)];
     assert!(!tiny(&model, &many));
     assert!(fits(&model, &many, false));
+    // Never more points than a batch, however cheap each is.
+    let one_output = Arc::new(
+        LoadedModel::new(
+            "one".into(),
+            None,
+            vec!["x1".into(), "x2".into()],
+            None,
+            vec![model.outputs()[0].clone()],
+        )
+        .unwrap(),
+    );
+    let cap = vec![0.5; 2 * (MAX_BATCH_POINTS + 1)];
+    assert!(!tiny(&one_output, &cap));
 }
