@@ -87,6 +87,31 @@ async fn job_of(url: &str, id: &str) -> (String, i64) {
     (jobs[0].state.to_string(), jobs[0].attempts)
 }
 
+/// Whether the database's write lock is free now: a `BEGIN IMMEDIATE` that does not wait
+/// (SQLite's; PostgreSQL has no lock of the whole database).
+async fn write_lock_free(url: &str) -> bool {
+    use sqlx::Connection;
+    use std::str::FromStr;
+    if !url.starts_with("sqlite:") {
+        return true;
+    }
+    let options = sqlx::sqlite::SqliteConnectOptions::from_str(url)
+        .expect("a SQLite URL")
+        .busy_timeout(Duration::ZERO);
+    let Ok(mut conn) = sqlx::SqliteConnection::connect_with(&options).await else {
+        return false;
+    };
+    let free = sqlx::query("BEGIN IMMEDIATE")
+        .execute(&mut conn)
+        .await
+        .is_ok();
+    if free {
+        sqlx::query("ROLLBACK").execute(&mut conn).await.ok();
+    }
+    conn.close().await.ok();
+    free
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn kill_9_mid_fit_then_restart_ends_with_the_model_ready() {
     let (_dir, url) = temp_db();
@@ -165,7 +190,19 @@ async fn a_separate_worker_trains_keeps_its_job_and_loses_it_only_when_dead() {
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    worker.signal("STOP");
+    // Frozen between its writes: stopped inside a write transaction (a heartbeat's), it would
+    // hold the database's write lock for the rest of the test.
+    let mut tries = 0;
+    loop {
+        worker.signal("STOP");
+        if write_lock_free(&url).await {
+            break;
+        }
+        worker.signal("CONT");
+        tries += 1;
+        assert!(tries < 500, "the write lock was never free");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
     assert_eq!(job_of(&url, &b).await, ("running".to_owned(), 1));
 
     // A second serve with a worker of its own starts up and sweeps: the live worker keeps its job.
