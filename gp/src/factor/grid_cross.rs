@@ -45,15 +45,9 @@ impl FactoredGp {
     pub(super) fn grid_cross(&self, c: &[f64], star: &[f64], par: Par) -> Option<GridCross> {
         let (nx, m) = self.l.grid_shape()?;
         let grid = self.grid_vectors(nx);
-        let kernel = self.spec.kernel;
-        let (w, kx) = self.l.with_grid(|g| {
-            if g.factorial() {
-                (g.project(kernel, grid, star, par), None)
-            } else {
-                let kx = cross(kernel, grid, star, self.data.dim());
-                (g.project_cross(kx.as_ref(), par), Some(kx))
-            }
-        })?;
+        let (w, kx) = self
+            .l
+            .with_grid(|g| g.project(self.spec.kernel, grid, star, par))?;
         let tasks = self.data.tasks();
         let cg = (0..m)
             .map(|a| self.h.signal_variance * c[tasks[a * nx]])

@@ -186,11 +186,28 @@ impl GridFactor {
     /// `U_xᵀ K_x(X_g, C)` (`n_x × N`) at the row-major points `star` (scaled by the length
     /// scales) under `kernel`, the grid's vectors `grid` (row-major, scaled likewise): by the
     /// inputs' factors on a full factorial grid (the kernel then is a product over inputs), else
-    /// by `n_x² N` multiply-adds on `par`.
-    pub fn project(&self, kernel: DataKernel, grid: &[f64], star: &[f64], par: Par) -> Mat<f64> {
+    /// by `n_x² N` multiply-adds on `par` from `K_x(X_g, C)`, which it then also returns (a
+    /// prediction's mean reads it).
+    pub fn project(
+        &self,
+        kernel: DataKernel,
+        grid: &[f64],
+        star: &[f64],
+        par: Par,
+    ) -> (Mat<f64>, Option<Mat<f64>>) {
         let Some(basis) = &self.product else {
             let dim = grid.len() / self.points();
-            return self.project_cross(cross(kernel, grid, star, dim).as_ref(), par);
+            let kx = cross(kernel, grid, star, dim);
+            let mut w = Mat::<f64>::zeros(self.points(), kx.ncols());
+            matmul(
+                w.as_mut(),
+                Accum::Replace,
+                self.ux.transpose(),
+                kx.as_ref(),
+                1.0,
+                par,
+            );
+            return (w, Some(kx));
         };
         let dim = basis.levels.len();
         let count = star.len() / dim;
@@ -227,27 +244,7 @@ impl GridFactor {
                 filled *= p.len();
             }
         }
-        w
-    }
-
-    /// `U_xᵀ kx` for input correlations `kx` (`n_x × N`) already formed: `n_x² N` multiply-adds
-    /// on `par`.
-    pub fn project_cross(&self, kx: MatRef<'_, f64>, par: Par) -> Mat<f64> {
-        let mut w = Mat::<f64>::zeros(self.points(), kx.ncols());
-        matmul(
-            w.as_mut(),
-            Accum::Replace,
-            self.ux.transpose(),
-            kx,
-            1.0,
-            par,
-        );
-        w
-    }
-
-    /// Whether [`GridFactor::project`] goes by the inputs' factors (a full factorial grid).
-    pub fn factorial(&self) -> bool {
-        self.product.is_some()
+        (w, None)
     }
 
     /// `n_x`.
@@ -507,13 +504,13 @@ mod tests {
         let dense = make(InputCorrelation::Dense(kx.as_ref()));
         assert!(product.product.is_some() && dense.product.is_none());
         let points: Vec<f64> = (0..24).map(|i| (i as f64 * 0.37).sin() * 1.2).collect();
-        let by_factors = product.project(DataKernel::Se, &grid, &points, Par::Seq);
+        let (by_factors, _) = product.project(DataKernel::Se, &grid, &points, Par::Seq);
         // The same basis, densely: U_xᵀ k_x(X_g, C).
         let without = GridFactor {
             product: None,
             ..product.clone()
         };
-        let by_rows = without.project(DataKernel::Se, &grid, &points, Par::Seq);
+        let (by_rows, _) = without.project(DataKernel::Se, &grid, &points, Par::Seq);
         assert_eq!((by_factors.nrows(), by_factors.ncols()), (12, 12));
         for i in 0..12 {
             for j in 0..12 {
