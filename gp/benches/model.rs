@@ -14,6 +14,7 @@ use std::time::Instant;
 use criterion::{Criterion, criterion_group, criterion_main};
 use mtgp_gp::testkit::synthetic::{
     Lcg, bench_data as synthetic, bench_hyperparameters, bench_spec as spec, factorial_problem,
+    grid_problem,
 };
 use mtgp_gp::testkit::{helper_split, task_id, two_cores};
 use mtgp_gp::{
@@ -261,6 +262,17 @@ fn bench_grid(c: &mut Criterion) {
             b.iter(|| grid.adapt(new.clone(), AdaptOptions::default()).unwrap())
         });
     }
+    group.finish();
+
+    // The load test's model (a) in shape: 6 tasks on one grid of 51 inputs in 1-D, whose
+    // eigenbasis is dense (the vectors are drawn, not a factorial grid).
+    let small = posterior(grid_problem((6, 51, 1), 0, 0, 7), 6);
+    assert_eq!(small.structured(), vec![true], "the grid's structure pays");
+    let small_task = task_id(&small, 2);
+    let mut group = c.benchmark_group("grid_n306");
+    group.bench_function("predict_1_point", |b| {
+        b.iter(|| small.predict(small_task, black_box(&[1.1]), opts).unwrap())
+    });
     group.finish();
 }
 

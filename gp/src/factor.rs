@@ -12,6 +12,7 @@ mod extend;
 mod grid_cross;
 mod inverse;
 mod lower;
+mod task_terms;
 
 use std::sync::{Arc, OnceLock};
 
@@ -31,6 +32,7 @@ use crate::training_data::TrainingData;
 pub(crate) use extend::Border;
 use inverse::{BLOCK_ROWS, InverseFactor, PendingExtension};
 use lower::LowerFactor;
+pub(crate) use task_terms::TaskTerms;
 
 /// Up to this many points a prediction multiplies by the kept `L⁻¹` (see
 /// [`FactoredGp::solve_lower`]).
@@ -66,6 +68,8 @@ pub(crate) struct FactoredGp {
     pub jitter: f64,
     /// `L⁻¹`, made on the first prediction of a few points.
     inverse: OnceLock<InverseFactor>,
+    /// Every known task's [`TaskTerms`], made on the first prediction.
+    known_terms: OnceLock<Vec<TaskTerms>>,
     /// For an extended factor whose parent had its inverse: that inverse and the new rows, from
     /// which [`FactoredGp::inverse`] extends instead of inverting.
     pending: Option<Arc<PendingExtension>>,
@@ -203,6 +207,7 @@ impl FactoredGp {
             scaled,
             jitter,
             inverse: OnceLock::new(),
+            known_terms: OnceLock::new(),
             pending,
         }
     }
@@ -216,9 +221,10 @@ impl FactoredGp {
         })
     }
 
-    /// Makes now what the first prediction of a few points would make: the kept `L⁻¹` of a
-    /// triangular factor (a grid's structure solves without one).
+    /// Makes now what the first prediction of a few points would make: the known tasks' terms
+    /// and the kept `L⁻¹` of a triangular factor (a grid's structure solves without one).
     pub(crate) fn prepare(&self) {
+        self.known_terms(0);
         if self.l.triangular() {
             self.inverse();
         }
@@ -297,13 +303,25 @@ impl FactoredGp {
         } else {
             self.l.structured_len()
         };
-        factor * f + n * f + m * m * f + self.data.memory_bytes()
+        let terms = m * self.known_terms_len();
+        (factor + n + m * m + terms) * f + self.data.memory_bytes()
+    }
+
+    /// Numbers one known task's [`TaskTerms`] hold, whether made yet or not.
+    fn known_terms_len(&self) -> usize {
+        let m = self.task_matrix.nrows();
+        m + 1
+            + self
+                .l
+                .grid_shape()
+                .map_or(0, |(nx, mg)| mg + nx * mg + 2 * nx)
     }
 
     /// Multiply-adds of one point's mean and variance (without the full covariance), counted
     /// high: on a grid's structure the grid's `n_x²`, each row off it against every row and
-    /// the per-call `M² + 3 n_x M` of the task's terms (docs/design.md §1.10), else a triangular
-    /// solve's `n²/2`; and each kernel value formed as `KERNEL_VALUE_COST`.
+    /// the `M² + 3 n_x M` of the task's terms (docs/design.md §1.10; kept for a known task, made
+    /// per call for one without rows), else a triangular solve's `n²/2`; and each kernel value
+    /// formed as `KERNEL_VALUE_COST`.
     pub fn point_cost(&self) -> usize {
         let n = self.len();
         let value = self.data.dim() + KERNEL_VALUE_COST;
@@ -346,26 +364,26 @@ impl FactoredGp {
         k
     }
 
-    /// Predicts at normalized points `x` for a task with task-kernel row `c`, self-similarity
-    /// `c_self` and noise `noise` (docs/design.md §1.3): mean `k*ᵀα`, latent variance
+    /// Predicts at normalized points `x` for a task with terms `terms` (its task-kernel row `c`,
+    /// self-similarity `c_self`, …) and noise `noise` (docs/design.md §1.3): mean `k*ᵀα`, latent variance
     /// `c_self σ_f² − ‖L⁻¹k*‖²` clamped at 0, noisy variance adding `noise`, and the full latent
     /// covariance when asked for. One triangular solve (or kept-inverse product) against the
     /// cached factor.
     pub fn predict(
         &self,
-        c: &[f64],
-        c_self: f64,
+        terms: &TaskTerms,
         noise: f64,
         x: &[f64],
         full_covariance: bool,
         split: InverseSplit<'_>,
     ) -> RawPrediction {
-        if !full_covariance && let Some(on_grid) = self.predict_on_grid(c, c_self, noise, x) {
+        if !full_covariance && let Some(on_grid) = self.predict_on_grid(terms, noise, x) {
             return on_grid;
         }
+        let c_self = terms.c_self;
         let dim = self.data.dim();
         let p = x.len() / dim;
-        let v = self.cross(c, x);
+        let v = self.cross(&terms.c, x);
         let mean: Vec<f64> = (0..p)
             .map(|j| {
                 let col = v.col(j);

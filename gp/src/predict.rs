@@ -176,10 +176,8 @@ impl Posterior {
         let (part, local) = self.locate(task);
         let x = self.normalized_inputs(inputs)?;
         let gp = &self.parts[part];
-        let (c, c_self) = gp.task_row(local);
         let raw = gp.predict(
-            &c,
-            c_self,
+            gp.known_terms(local),
             gp.noise(local),
             &x,
             options.full_covariance,
@@ -201,8 +199,7 @@ impl Posterior {
         let (gp, c, c_self) = self.unseen_task(attributes)?;
         let x = self.normalized_inputs(inputs)?;
         let raw = gp.predict(
-            &c,
-            c_self,
+            &gp.task_terms(c, c_self),
             gp.h.noise_variance,
             &x,
             options.full_covariance,

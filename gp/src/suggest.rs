@@ -22,6 +22,8 @@
 
 mod greedy;
 
+use std::borrow::Cow;
+
 use faer::Mat;
 
 use crate::error::GpError;
@@ -133,19 +135,19 @@ impl Posterior {
     ) -> Result<CandidatePosterior, GpError> {
         let x = self.normalized_inputs(candidates)?;
         let n = x.len() / self.model().data().dim().max(1);
-        let (gp, c, c_self, noise) = match task {
+        let (gp, terms, noise) = match task {
             SuggestTask::Known(t) => {
                 let (part, local) = self.locate(t);
                 let gp = &self.parts()[part];
-                let (c, c_self) = gp.task_row(local);
-                (gp, c, c_self, gp.noise(local))
+                (gp, Cow::Borrowed(gp.known_terms(local)), gp.noise(local))
             }
             SuggestTask::Unseen(attributes) => {
                 let (gp, c, c_self) = self.unseen_task(attributes)?;
-                (gp, c, c_self, gp.h.noise_variance)
+                let terms = Cow::Owned(gp.task_terms(c, c_self));
+                (gp, terms, gp.h.noise_variance)
             }
         };
-        let made = gp.candidate_covariance(&c, c_self, &x, parallelism.for_rows(n));
+        let made = gp.candidate_covariance(&terms, &x, parallelism.for_rows(n));
         Ok(CandidatePosterior {
             covariance: made.covariance,
             column_norms: made.column_norms,

@@ -222,6 +222,26 @@ fn predictions(post: &Posterior, dim: usize) -> Vec<Prediction> {
         .collect()
 }
 
+/// Every task's prediction at each of [`predictions`]' points alone (the one-point path).
+fn one_point_predictions(post: &Posterior, dim: usize) -> Vec<Prediction> {
+    let x: Vec<f64> = (0..5 * dim)
+        .map(|i| 0.4 * (i as f64 * 0.7).sin() + 1.0)
+        .collect();
+    let names = post.model().data().task_names();
+    names
+        .iter()
+        .flat_map(|name| {
+            let task = post.task(name).unwrap();
+            x.chunks(dim)
+                .map(|point| {
+                    post.predict(task, point, PredictOptions::default())
+                        .unwrap()
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
 fn assert_same_predictions(label: &str, a: &[Prediction], b: &[Prediction]) {
     for (p, q) in a.iter().zip(b) {
         let scale = |v: &[f64]| v.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
@@ -308,6 +328,11 @@ fn structured_posteriors_predict_adapt_and_condition_as_the_dense_ones() {
                     &predictions(&structured, 2),
                     &predictions(&dense, 2),
                 );
+                assert_same_predictions(
+                    &label,
+                    &one_point_predictions(&structured, 2),
+                    &one_point_predictions(&dense, 2),
+                );
                 // On one structured posterior, the grid's path without the covariance and the
                 // solve of every row with it agree.
                 let both = predictions(&structured, 2);
@@ -340,6 +365,11 @@ fn structured_posteriors_predict_adapt_and_condition_as_the_dense_ones() {
                 let (sc, dc) = (&s_child.posterior, &d_child.posterior);
                 assert_eq!(sc.structured(), vec![true]);
                 assert_same_predictions(&label, &predictions(sc, 2), &predictions(dc, 2));
+                assert_same_predictions(
+                    &label,
+                    &one_point_predictions(sc, 2),
+                    &one_point_predictions(dc, 2),
+                );
                 let new = sc.task("new").unwrap();
                 let more = sc
                     .condition(new, &[0.8, 0.8, 1.5, 1.7], &[0.7, 1.3])

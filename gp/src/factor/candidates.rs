@@ -9,7 +9,7 @@
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
 
-use super::FactoredGp;
+use super::{FactoredGp, TaskTerms};
 use crate::kernel::input::{clear_upper_registers, correlations_in_place, scale_inputs};
 use crate::packed::PackedLower;
 use crate::spec::DataKernel;
@@ -26,29 +26,29 @@ pub(crate) struct CandidateCovariance {
 }
 
 impl FactoredGp {
-    /// The latent covariance (normalized units) at normalized points `x` of a task with
-    /// task-kernel row `c` and self-similarity `c_self`; the `N³`-free products on `par`.
+    /// The latent covariance (normalized units) at normalized points `x` of a task with terms
+    /// `terms`; the `N³`-free products on `par`.
     pub(crate) fn candidate_covariance(
         &self,
-        c: &[f64],
-        c_self: f64,
+        terms: &TaskTerms,
         x: &[f64],
         par: Par,
     ) -> CandidateCovariance {
         let dim = self.data.dim();
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
-        let structured = self
-            .grid_cross(c, &star, par)
-            .and_then(|parts| self.solve_grid_cross(parts.without_kx(), par));
+        let structured = terms.grid.as_ref().and_then(|grid| {
+            self.grid_cross(&terms.c, &star, par)
+                .and_then(|parts| self.solve_grid_cross(parts.without_kx(), grid, par))
+        });
         let corrections: Vec<Mat<f64>> = match structured {
             Some((w, rest)) => std::iter::once(w).chain(rest).collect(),
             None => {
-                let mut b = self.cross_rows(c, &star, 0..self.len());
+                let mut b = self.cross_rows(&terms.c, &star, 0..self.len());
                 self.l.solve_lower_in_place(b.as_mut());
                 vec![b]
             }
         };
-        let prior = c_self * self.h.signal_variance;
+        let prior = terms.c_self * self.h.signal_variance;
         assemble(self.spec.kernel, &star, dim, prior, &corrections, par)
     }
 }

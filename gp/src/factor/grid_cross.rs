@@ -6,10 +6,12 @@
 //! Both the candidates' covariance of `suggest` and a prediction of a known task read it: a
 //! point then costs `n_x²` multiply-adds for `W = U_xᵀ kx` (and the borders' rows) instead of the
 //! `n_x² M` of applying `F⁻¹` to all `n` rows; on a full factorial grid under a product kernel,
-//! `W` comes from the inputs' factors for `Σ_d L_d² + n_x` (`GridFactor::project`).
+//! `W` comes from the inputs' factors for `Σ_d L_d² + n_x` (`GridFactor::project`). What depends
+//! only on the task (its gains and the mean's weights) comes from its `TaskTerms`.
 
 use faer::{Mat, Par};
 
+use super::task_terms::{GridTaskTerms, TaskTerms};
 use super::{FactoredGp, RawPrediction};
 use crate::kernel::input::{cross, scale_inputs};
 
@@ -18,8 +20,6 @@ pub(super) struct GridCross {
     /// `U_xᵀ K_x(X_g, C)`, `n_x × N`: the input correlations of the grid's vectors and the points
     /// in the grid's eigenbasis.
     w: Mat<f64>,
-    /// `σ_f² c[t_a]` of each grid task `a`: the grid rows of column `j` are `vec(kx_j c_gᵀ)`.
-    cg: Vec<f64>,
     /// The rows after the grid, `(n − n_x M) × N`.
     rest: Mat<f64>,
     /// `K_x(X_g, C)`, when the projection formed it (a grid that is not full factorial).
@@ -48,70 +48,58 @@ impl FactoredGp {
         let (w, kx) = self
             .l
             .with_grid(|g| g.project(self.spec.kernel, grid, star, par))?;
-        let tasks = self.data.tasks();
-        let cg = (0..m)
-            .map(|a| self.h.signal_variance * c[tasks[a * nx]])
-            .collect();
         let rest = self.cross_rows(c, star, nx * m..self.len());
-        Some(GridCross { w, cg, rest, kx })
+        Some(GridCross { w, rest, kx })
     }
 
-    /// `diag(√d) W` and the borders' blocks of `B = F⁻¹ K`, whose squared column norms sum to
-    /// `diag(BᵀB)` and whose products sum to `BᵀB`.
+    /// `diag(‖gain_i‖) W` and the borders' blocks of `B = F⁻¹ K` of a task with terms `terms`,
+    /// whose squared column norms sum to `diag(BᵀB)` and whose products sum to `BᵀB`.
     pub(super) fn solve_grid_cross(
         &self,
         parts: GridCross,
+        terms: &GridTaskTerms,
         par: Par,
     ) -> Option<(Mat<f64>, Vec<Mat<f64>>)> {
         let solved = self
             .l
-            .solve_cross(parts.w, &parts.cg, parts.rest.as_ref(), par)?;
+            .solve_cross(parts.w, terms.gain.as_ref(), parts.rest.as_ref(), par)?;
         let mut w = solved.w;
-        for i in 0..w.nrows() {
-            let s = (0..solved.g.ncols())
-                .map(|b| solved.g[(i, b)].powi(2))
-                .sum::<f64>()
-                .sqrt();
-            for j in 0..w.ncols() {
-                w[(i, j)] *= s;
+        for j in 0..w.ncols() {
+            for (v, s) in w.col_as_slice_mut(j).iter_mut().zip(&terms.gain_norm) {
+                *v *= s;
             }
         }
         Some((w, solved.rest))
     }
 
     /// [`FactoredGp::predict`] without the full covariance, for a grid's chain: mean
-    /// `Σ_i kx_i β_i + k_restᵀ α_rest` with `β_i = Σ_a c_g[a] α[a n_x + i]`, latent variance the
-    /// prior less the squared column norms of the solved parts. `None` for a triangular factor.
+    /// `Σ_i kx_i β_i + k_restᵀ α_rest`, latent variance the prior less the squared column norms
+    /// of the solved parts. `None` for a triangular factor.
     pub(super) fn predict_on_grid(
         &self,
-        c: &[f64],
-        c_self: f64,
+        terms: &TaskTerms,
         noise: f64,
         x: &[f64],
     ) -> Option<RawPrediction> {
+        let grid_terms = terms.grid.as_ref()?;
         let dim = self.data.dim();
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
-        let mut parts = self.grid_cross(c, &star, Par::Seq)?;
+        let mut parts = self.grid_cross(&terms.c, &star, Par::Seq)?;
         let nx = parts.w.nrows();
-        let grid_rows = nx * parts.cg.len();
+        let grid_rows = nx * grid_terms.cg.len();
         let kx = parts
             .kx
             .take()
             .unwrap_or_else(|| cross(self.spec.kernel, self.grid_vectors(nx), &star, dim));
-        let beta: Vec<f64> = (0..nx)
-            .map(|i| {
-                parts
-                    .cg
-                    .iter()
-                    .enumerate()
-                    .map(|(a, cg)| cg * self.alpha[a * nx + i])
-                    .sum()
-            })
-            .collect();
         let p = kx.ncols();
         let mean = (0..p)
             .map(|j| {
-                let on_grid: f64 = kx.col(j).iter().zip(&beta).map(|(k, b)| k * b).sum();
+                let on_grid: f64 = kx
+                    .col_as_slice(j)
+                    .iter()
+                    .zip(&grid_terms.beta)
+                    .map(|(k, b)| k * b)
+                    .sum();
                 let after: f64 = parts
                     .rest
                     .col(j)
@@ -122,8 +110,8 @@ impl FactoredGp {
                 on_grid + after
             })
             .collect();
-        let (w, rest) = self.solve_grid_cross(parts, Par::Seq)?;
-        let prior = c_self * self.h.signal_variance;
+        let (w, rest) = self.solve_grid_cross(parts, grid_terms, Par::Seq)?;
+        let prior = terms.c_self * self.h.signal_variance;
         let latent: Vec<f64> = (0..p)
             .map(|j| {
                 let explained = w.col(j).squared_norm_l2()

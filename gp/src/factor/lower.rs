@@ -37,15 +37,14 @@ struct Border {
     l22: Mat<f64>,
 }
 
-/// `F⁻¹ K` of a grid's chain ([`LowerFactor::solve_cross`]): the grid's rows `(b, i)` are
-/// `g[i, b] · w[i, ·]`, the rows after them the blocks of `rest` in order, so that
-/// `(F⁻¹ K)ᵀ(F⁻¹ K) = wᵀ diag(Σ_b g[·, b]²) w + Σ_r rᵀ r`.
+/// `F⁻¹ K` of a grid's chain ([`LowerFactor::solve_cross`]) for a task with gains `gain`
+/// ([`LowerFactor::grid_gain`]): the grid's rows `(b, i)` are `gain[i, b] · w[i, ·]`, the rows
+/// after them the blocks of `rest` in order, so that
+/// `(F⁻¹ K)ᵀ(F⁻¹ K) = wᵀ diag(Σ_b gain[·, b]²) w + Σ_r rᵀ r`.
 #[derive(Debug)]
 pub(crate) struct SolvedCross {
     /// `U_xᵀ kx`, `n_x × N`.
     pub w: Mat<f64>,
-    /// `(Vᵀ c_g)_b / √H[i, b]`, `n_x × M`.
-    pub g: Mat<f64>,
     /// `N` columns of each border's rows, root first.
     pub rest: Vec<Mat<f64>>,
 }
@@ -261,29 +260,36 @@ impl LowerFactor {
         self.border()?.parent.grid_shape()
     }
 
+    /// The gains `(Vᵀ c_g)_b / √H[i, b]` (`n_x × M`) of a task whose grid tasks' scaled
+    /// task-kernel entries are `cg`: `F⁻¹ vec(kx c_gᵀ) = vec((U_xᵀ kx) ⊙ gain)`. `None` for a
+    /// triangular factor.
+    pub fn grid_gain(&self, cg: &[f64]) -> Option<Mat<f64>> {
+        self.with_grid(|grid| {
+            let z: Vec<f64> = (0..grid.tasks())
+                .map(|b| (0..grid.tasks()).map(|a| grid.v[(a, b)] * cg[a]).sum())
+                .collect();
+            Mat::from_fn(grid.points(), grid.tasks(), |k, b| {
+                z[b] * grid.inv_sqrt_h[(k, b)]
+            })
+        })
+    }
+
     /// `F⁻¹ K` of a grid's chain without forming the grid's `n_x · M` rows of it (docs/design.md
     /// §1.11), for `K` whose grid rows are `vec(kx_j c_gᵀ)` in column `j`: `w = U_xᵀ kx`
     /// (`n_x × N`, [`GridFactor::project`]) of the input correlations of the grid's vectors and
-    /// the `N` columns, `cg` the grid tasks' scaled task-kernel entries; `rest`
+    /// the `N` columns, `gain` the task's gains ([`LowerFactor::grid_gain`]); `rest`
     /// (`(n − n_x M) × N`) holds the rows after the grid. `None` for a triangular factor.
     pub fn solve_cross(
         &self,
         w: Mat<f64>,
-        cg: &[f64],
+        gain: MatRef<'_, f64>,
         rest: MatRef<'_, f64>,
         par: Par,
     ) -> Option<SolvedCross> {
-        if let Some(grid) = &self.grid {
-            // F⁻¹ vec(kx_j c_gᵀ) = vec((U_xᵀ kx_j)(Vᵀ c_g)ᵀ ⊘ √H).
-            let z: Vec<f64> = (0..grid.tasks())
-                .map(|b| (0..grid.tasks()).map(|a| grid.v[(a, b)] * cg[a]).sum())
-                .collect();
-            let g = Mat::from_fn(grid.points(), grid.tasks(), |k, b| {
-                z[b] * grid.inv_sqrt_h[(k, b)]
-            });
+        if self.grid.is_some() {
+            // F⁻¹ vec(kx_j c_gᵀ) = vec((U_xᵀ kx_j)(Vᵀ c_g)ᵀ ⊘ √H): the gains hold the second factor.
             return Some(SolvedCross {
                 w,
-                g,
                 rest: Vec::new(),
             });
         }
@@ -295,15 +301,16 @@ impl LowerFactor {
         let above = rest.nrows() - k;
         let mut solved = border
             .parent
-            .solve_cross(w, cg, rest.subrows(0, above), par)?;
+            .solve_cross(w, gain, rest.subrows(0, above), par)?;
         // [F₁₁ 0; Vᵀ L₂₂]⁻¹: the new rows are L₂₂⁻¹ (K₂ − Vᵀ F₁₁⁻¹ K₁).
         let mut bottom = rest.subrows(above, k).to_owned();
-        let (nx, m) = (solved.g.nrows(), solved.g.ncols());
+        let (nx, m) = (gain.nrows(), gain.ncols());
         let v = &border.v;
-        // Vᵀ of the grid's rows `(b, i) ↦ g[i, b] w[i, ·]` is Yᵀ w with Y[i, l] = Σ_b V[(b, i), l] g[i, b].
+        // Vᵀ of the grid's rows `(b, i) ↦ gain[i, b] w[i, ·]` is Yᵀ w with
+        // Y[i, l] = Σ_b V[(b, i), l] gain[i, b].
         let y = Mat::from_fn(nx, k, |i, l| {
             (0..m)
-                .map(|b| v[(b * nx + i, l)] * solved.g[(i, b)])
+                .map(|b| v[(b * nx + i, l)] * gain[(i, b)])
                 .sum::<f64>()
         });
         matmul(
