@@ -230,7 +230,9 @@ impl FactoredGp {
         }
     }
 
-    /// Whether [`FactoredGp::prepare`] has nothing left to make.
+    /// Whether [`FactoredGp::prepare`] has nothing left to make that costs more than a few
+    /// predictions: the kept `L⁻¹`. The known tasks' terms (`M` times one task's per-call terms)
+    /// are made by the first prediction wherever it runs.
     pub(crate) fn prepared(&self) -> bool {
         !self.l.triangular() || self.inverse.get().is_some()
     }
