@@ -192,7 +192,8 @@ impl LoadedModels {
         self.cache.remove(id);
     }
 
-    /// Whether model `id` is in memory with everything its first request would make.
+    /// Whether model `id` is in memory and prepared: nothing left that its first request would
+    /// make at more than that request's own cost (`Posterior::prepared`).
     pub fn prepared(&self, id: &str) -> bool {
         self.cache
             .get(id)

@@ -68,8 +68,8 @@ pub(crate) struct FactoredGp {
     pub jitter: f64,
     /// `L⁻¹`, made on the first prediction of a few points.
     inverse: OnceLock<InverseFactor>,
-    /// Every known task's [`TaskTerms`], made on the first prediction.
-    known_terms: OnceLock<Vec<TaskTerms>>,
+    /// Each known task's [`TaskTerms`], made by its first prediction (or [`FactoredGp::prepare`]).
+    known_terms: Vec<OnceLock<TaskTerms>>,
     /// For an extended factor whose parent had its inverse: that inverse and the new rows, from
     /// which [`FactoredGp::inverse`] extends instead of inverting.
     pending: Option<Arc<PendingExtension>>,
@@ -195,6 +195,7 @@ impl FactoredGp {
         let alpha = l.solve_k(data.outputs());
         let counts = data.rows_per_task();
         let scaled = scale_inputs(spec.kernel, &h.lengthscales, data.inputs(), data.dim());
+        let known_terms = (0..task_matrix.nrows()).map(|_| OnceLock::new()).collect();
         Self {
             spec,
             data,
@@ -207,7 +208,7 @@ impl FactoredGp {
             scaled,
             jitter,
             inverse: OnceLock::new(),
-            known_terms: OnceLock::new(),
+            known_terms,
             pending,
         }
     }
@@ -224,15 +225,17 @@ impl FactoredGp {
     /// Makes now what the first prediction of a few points would make: the known tasks' terms
     /// and the kept `L⁻¹` of a triangular factor (a grid's structure solves without one).
     pub(crate) fn prepare(&self) {
-        self.known_terms(0);
+        for t in 0..self.known_terms.len() {
+            self.known_terms(t);
+        }
         if self.l.triangular() {
             self.inverse();
         }
     }
 
-    /// Whether [`FactoredGp::prepare`] has nothing left to make that costs more than a few
-    /// predictions: the kept `L⁻¹`. The known tasks' terms (`M` times one task's per-call terms)
-    /// are made by the first prediction wherever it runs.
+    /// Whether [`FactoredGp::prepare`] has nothing left to make that costs more than the
+    /// prediction asking for it: the kept `L⁻¹`. A known task's terms are made by its own first
+    /// prediction, which [`FactoredGp::point_cost`] counts.
     pub(crate) fn prepared(&self) -> bool {
         !self.l.triangular() || self.inverse.get().is_some()
     }
@@ -293,9 +296,10 @@ impl FactoredGp {
         -0.5 * fit - log_det - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln()
     }
 
-    /// Bytes held: the factor `L`, and `L⁻¹` (row blocks) whether made yet or not. An adapted
-    /// child borders its parent's `L` (until it needs a dense one) and shares its `L⁻¹` blocks;
-    /// each counts both in full, an upper bound.
+    /// Bytes held: the factor `L`, and `L⁻¹` (row blocks) and the known tasks' terms whether made
+    /// yet or not (so the count does not change as they are made), `α`, `K_t` and the rows. An
+    /// adapted child borders its parent's `L` (until it needs a dense one) and shares its `L⁻¹`
+    /// blocks; each counts both in full, an upper bound.
     pub fn memory_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
         let n = self.len();
@@ -321,9 +325,9 @@ impl FactoredGp {
 
     /// Multiply-adds of one point's mean and variance (without the full covariance), counted
     /// high: on a grid's structure the grid's `n_x²`, each row off it against every row and
-    /// the `M² + 3 n_x M` of the task's terms (docs/design.md §1.10; kept for a known task, made
-    /// per call for one without rows), else a triangular solve's `n²/2`; and each kernel value
-    /// formed as `KERNEL_VALUE_COST`.
+    /// the `M² + 3 n_x M` of the task's terms (docs/design.md §1.10: made by a known task's
+    /// first prediction and kept, by every prediction of a task without rows), else a triangular
+    /// solve's `n²/2`; and each kernel value formed as `KERNEL_VALUE_COST`.
     pub fn point_cost(&self) -> usize {
         let n = self.len();
         let value = self.data.dim() + KERNEL_VALUE_COST;

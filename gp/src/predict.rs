@@ -253,14 +253,16 @@ impl Posterior {
         }
     }
 
-    /// Makes now, on the caller's thread, what the first prediction and the first adaptation
-    /// would otherwise make on their request (the kept `L⁻¹` of each triangular factor): a
-    /// service prepares a model before the first request asks. Predictions are the same either way.
+    /// Makes now, on the caller's thread, what the first predictions and the first adaptation
+    /// would otherwise make on their request (the kept `L⁻¹` of each triangular factor, and each
+    /// known task's terms): a service prepares a model before the first request asks.
+    /// Predictions are the same either way.
     pub fn prepare(&self) {
         self.parts.iter().for_each(FactoredGp::prepare);
     }
 
-    /// Whether [`Posterior::prepare`] has nothing left to make.
+    /// Whether [`Posterior::prepare`] has nothing left to make that costs more than the
+    /// prediction asking for it (a task's terms are within a prediction's [`Posterior::point_cost`]).
     pub fn prepared(&self) -> bool {
         self.parts.iter().all(FactoredGp::prepared)
     }

@@ -222,6 +222,17 @@ fn predictions(post: &Posterior, dim: usize) -> Vec<Prediction> {
         .collect()
 }
 
+/// A drawn grid and a factorial one, each with rows off it (2-D inputs).
+fn grids_with_rows_off() -> [(&'static str, TrainingData); 2] {
+    [
+        ("drawn_partial_off", grid_problem((4, 9, 2), 2, 3, 4)),
+        (
+            "factorial_partial_off",
+            factorial_problem((4, 3, 2), 2, 3, 6),
+        ),
+    ]
+}
+
 /// Every task's prediction at each of [`predictions`]' points alone (the one-point path).
 fn one_point_predictions(post: &Posterior, dim: usize) -> Vec<Prediction> {
     let x: Vec<f64> = (0..5 * dim)
@@ -292,13 +303,7 @@ fn a_points_cost_is_the_grids_square_and_the_rows_off_it_against_every_row() {
 
 #[test]
 fn structured_posteriors_predict_adapt_and_condition_as_the_dense_ones() {
-    let cases = [
-        ("drawn_partial_off", grid_problem((4, 9, 2), 2, 3, 4)),
-        (
-            "factorial_partial_off",
-            factorial_problem((4, 3, 2), 2, 3, 6),
-        ),
-    ];
+    let cases = grids_with_rows_off();
     let similarities = [
         (
             mtgp_gp::ModelKind::Multitask,
@@ -392,5 +397,47 @@ fn structured_posteriors_predict_adapt_and_condition_as_the_dense_ones() {
                 );
             }
         }
+    }
+}
+
+/// A task without rows, predicted from its attributes, reads the grid's structure with terms made
+/// for it on the call; the same as the dense path, one point at a time or several, and the terms
+/// kept for the known tasks do not change the model's memory count.
+#[test]
+fn unseen_tasks_predict_on_the_structure_as_on_the_dense_path() {
+    let cases = grids_with_rows_off();
+    let x: Vec<f64> = (0..10)
+        .map(|i| 0.4 * (i as f64 * 0.7).sin() + 1.0)
+        .collect();
+    for (case, data) in &cases {
+        let m = model(
+            data,
+            mtgp_gp::ModelKind::Multitask,
+            mtgp_gp::TaskSimilarity::Descriptors { extra_features: 1 },
+            NoiseModel::Shared,
+        );
+        let structured = posterior_with_structure(&m, Structure::WheneverFound).unwrap();
+        let dense = posterior_with_structure(&m, Structure::Never).unwrap();
+        assert_eq!(structured.structured(), vec![true], "{case}");
+        let unseen = |post: &Posterior| {
+            let mut all = vec![
+                post.predict_attributes(&[150.0], &x, PredictOptions::default())
+                    .unwrap(),
+            ];
+            all.extend(x.chunks(2).map(|point| {
+                post.predict_attributes(&[150.0], point, PredictOptions::default())
+                    .unwrap()
+            }));
+            all
+        };
+        let bytes = structured.memory_bytes();
+        assert_same_predictions(case, &unseen(&structured), &unseen(&dense));
+        assert_same_predictions(
+            case,
+            &one_point_predictions(&structured, 2),
+            &one_point_predictions(&dense, 2),
+        );
+        structured.prepare();
+        assert_eq!(structured.memory_bytes(), bytes, "{case}");
     }
 }

@@ -1,9 +1,9 @@
 //! What every prediction of one task reads that does not depend on its points: the task-kernel
 //! row, and on a grid's structure the task's terms of docs/design.md §1.11 (its grid tasks'
 //! scaled kernel entries, the gains `(Vᵀ c_g)_b / √H[i, b]`, their row norms and the mean's
-//! weights `β`). A known task's are made once per factor and kept ([`FactoredGp::known_terms`]):
-//! for a one-point prediction on a grid they would cost more than the point itself
-//! (docs/performance.md).
+//! weights `β`). A known task's are made by its first prediction and kept with the factor
+//! ([`FactoredGp::known_terms`]): for a one-point prediction on a grid they would cost more than
+//! the point itself (docs/performance.md).
 
 use faer::Mat;
 
@@ -26,9 +26,10 @@ pub(crate) struct TaskTerms {
 pub(crate) struct GridTaskTerms {
     /// `σ_f² c[t_a]` of each grid task `a`.
     pub cg: Vec<f64>,
-    /// `(Vᵀ c_g)_b / √H[i, b]`, `n_x × M`.
+    /// `(Vᵀ c_g)_b / √H[i, b]`, `n_x × M` (`g` of docs/design.md §1.11).
     pub gain: Mat<f64>,
-    /// `‖gain[i, ·]‖`: the grid's rows of `F⁻¹ k` have the squared norm `Σ_i (gain_norm_i w_i)²`.
+    /// `‖gain[i, ·]‖` (`√d_i` of docs/design.md §1.11): the grid's rows of `F⁻¹ k` have the
+    /// squared norm `Σ_i (gain_norm_i w_i)²`.
     pub gain_norm: Vec<f64>,
     /// `β_i = Σ_a cg[a] α[a n_x + i]`: the grid's part of the mean is `kxᵀ β`.
     pub beta: Vec<f64>,
@@ -64,15 +65,11 @@ impl FactoredGp {
         TaskTerms { c, c_self, grid }
     }
 
-    /// The terms of known task `l`, made for every known task on first use.
+    /// The terms of known task `l`, made on first use.
     pub(crate) fn known_terms(&self, l: usize) -> &TaskTerms {
-        &self.known_terms.get_or_init(|| {
-            (0..self.task_matrix.nrows())
-                .map(|t| {
-                    let (c, c_self) = self.task_row(t);
-                    self.task_terms(c, c_self)
-                })
-                .collect()
-        })[l]
+        self.known_terms[l].get_or_init(|| {
+            let (c, c_self) = self.task_row(l);
+            self.task_terms(c, c_self)
+        })
     }
 }
