@@ -364,7 +364,7 @@ impl Predictor {
 
     /// Holds every batch back until the guard drops (requests queue up meanwhile): lets a test
     /// or a diagnosis hold predictions in flight.
-    pub fn pause(&self) -> std::sync::RwLockWriteGuard<'_, ()> {
+    pub fn pause(&self) -> batch::Pause<'_> {
         self.0.batcher.pause()
     }
 

@@ -233,18 +233,15 @@ impl Posterior {
     fn to_original(&self, raw: RawPrediction) -> Prediction {
         let n = self.model.normalization();
         let p = raw.mean.len();
+        let (mut mean, mut latent, mut noisy) = (raw.mean, raw.latent, raw.noisy);
+        mean.iter_mut().for_each(|m| *m = n.mean_to_original(*m));
+        for v in latent.iter_mut().chain(noisy.iter_mut()) {
+            *v = n.variance_to_original(*v);
+        }
         Prediction {
-            mean: raw.mean.iter().map(|&m| n.mean_to_original(m)).collect(),
-            latent_variance: raw
-                .latent
-                .iter()
-                .map(|&v| n.variance_to_original(v))
-                .collect(),
-            noisy_variance: raw
-                .noisy
-                .iter()
-                .map(|&v| n.variance_to_original(v))
-                .collect(),
+            mean,
+            latent_variance: latent,
+            noisy_variance: noisy,
             covariance: raw.covariance.map(|c| {
                 (0..p * p)
                     .map(|k| n.variance_to_original(c[(k / p, k % p)]))

@@ -441,3 +441,75 @@ fn unseen_tasks_predict_on_the_structure_as_on_the_dense_path() {
         assert_eq!(structured.memory_bytes(), bytes, "{case}");
     }
 }
+
+/// On a factor that is the grid's alone (every task on every vector, no row off it), up to four
+/// points take the per-point path (`predict_few_on_grid`): the same as those points within a
+/// batch of five (the matrix path), and as the dense path, on a drawn grid and a factorial one
+/// (whose projection comes from the inputs' factors under `se_ard`), under both kernels.
+#[test]
+fn few_points_on_a_grid_alone_predict_as_a_batch_and_as_the_dense_path() {
+    let cases = [
+        ("drawn_full", grid_problem((3, 9, 2), 0, 0, 5)),
+        ("factorial_full", factorial_problem((3, 3, 2), 0, 0, 7)),
+    ];
+    let x: Vec<f64> = (0..10)
+        .map(|i| 0.4 * (i as f64 * 0.7).sin() + 1.0)
+        .collect();
+    for (case, data) in &cases {
+        for kernel in [mtgp_gp::DataKernel::SeArd, mtgp_gp::DataKernel::Matern52] {
+            let label = format!("{case}/{kernel:?}");
+            let mut spec = battery_spec(
+                mtgp_gp::ModelKind::Multitask,
+                kernel,
+                mtgp_gp::TaskSimilarity::Features { dim: 2 },
+                NoiseModel::PerTask,
+                Objective::MarginalLikelihood,
+            );
+            spec.options.restarts = 1;
+            spec.options.max_iterations = 8;
+            let m = quiet_fit(data.clone(), &spec).unwrap().model;
+            let structured = posterior_with_structure(&m, Structure::WheneverFound).unwrap();
+            let dense = posterior_with_structure(&m, Structure::Never).unwrap();
+            assert_eq!(structured.structured(), vec![true], "{label}");
+            let options = PredictOptions::default();
+            for name in m.data().task_names() {
+                let (s_task, d_task) =
+                    (structured.task(&name).unwrap(), dense.task(&name).unwrap());
+                let batch = structured.predict(s_task, &x, options).unwrap();
+                let dense_batch = dense.predict(d_task, &x, options).unwrap();
+                assert_same_predictions(&label, &[batch.clone()], &[dense_batch]);
+                // One point at a time, then the first four together: each against the batch.
+                let mut pieces: Vec<(usize, Prediction)> = x
+                    .chunks(2)
+                    .enumerate()
+                    .map(|(j, p)| (j, structured.predict(s_task, p, options).unwrap()))
+                    .collect();
+                let four = structured.predict(s_task, &x[..8], options).unwrap();
+                pieces.extend((0..4).map(|j| {
+                    let pick = |v: &[f64]| vec![v[j]];
+                    (
+                        j,
+                        Prediction {
+                            mean: pick(&four.mean),
+                            latent_variance: pick(&four.latent_variance),
+                            noisy_variance: pick(&four.noisy_variance),
+                            covariance: None,
+                        },
+                    )
+                }));
+                for (j, piece) in pieces {
+                    for (u, v) in [
+                        (piece.mean[0], batch.mean[j]),
+                        (piece.latent_variance[0], batch.latent_variance[j]),
+                        (piece.noisy_variance[0], batch.noisy_variance[j]),
+                    ] {
+                        assert!(
+                            (u - v).abs() <= 1e-12 * v.abs().max(1e-300),
+                            "{label}/{name} point {j}: {u} vs {v}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

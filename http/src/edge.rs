@@ -8,7 +8,7 @@
 //! call each other directly: one clone, one box per request.
 
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use axum::extract::{Request, State};
 use axum::middleware::Next;
@@ -56,11 +56,13 @@ impl Edge {
 /// The middleware.
 pub async fn edge(State(edge): State<Edge>, req: Request, next: Next) -> Response {
     let s = &*edge.0;
-    request_span::traced(req, |req| {
+    // One clock read for the steps that time the request (the trace, metrics, the timeout).
+    let started = Instant::now();
+    request_span::traced(req, started, |req| {
         connection::close_when_body_unread(req, |req| {
-            metrics::record(&s.metrics, req, |req| {
+            metrics::record(&s.metrics, req, started, |req| {
                 auth::authenticate(&s.guard, req, |req| {
-                    timeout::request_timeout_then(s.timeout, req, |req| {
+                    timeout::request_timeout_then(s.timeout, started, req, |req| {
                         limits::body_limit(s.body_limit, req, |req| {
                             limits::shed_predictions_then(&s.gate, req, |req| {
                                 idempotency::replay_retries(&s.replays, req, |req| next.run(req))

@@ -1,6 +1,8 @@
 //! Extractors that own their rejections: malformed input gets our problem+json (or, under `/v2`,
 //! `{"error"}`) naming the field, never axum's plain-text default.
 
+use std::borrow::Cow;
+
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, FromRequestParts, Request};
@@ -23,14 +25,20 @@ fn bytes_rejection(r: BytesRejection) -> ApiError {
     }
 }
 
-/// The media type of a request, lower-cased, without parameters.
-fn media_type(headers: &axum::http::HeaderMap) -> String {
-    headers
+/// The media type of a request, lower-cased, without parameters (borrowed from the header when
+/// it is lower-case already, as clients send it).
+fn media_type(headers: &axum::http::HeaderMap) -> Cow<'_, str> {
+    let media = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .map(|v| v.trim().to_ascii_lowercase())
-        .unwrap_or_default()
+        .map_or("", |v| {
+            v.split_once(';').map_or(v, |(media, _)| media).trim()
+        });
+    if media.bytes().any(|b| b.is_ascii_uppercase()) {
+        Cow::Owned(media.to_ascii_lowercase())
+    } else {
+        Cow::Borrowed(media)
+    }
 }
 
 /// A body of any media type, for the use cases that read several (uploads take CSV too).
@@ -45,7 +53,7 @@ impl<S: Send + Sync> FromRequest<S> for Body {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
-        let media_type = media_type(req.headers());
+        let media_type = media_type(req.headers()).into_owned();
         let bytes = Bytes::from_request(req, state)
             .await
             .map_err(bytes_rejection)?;
@@ -62,7 +70,9 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Json<T> {
     async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
         let media = media_type(req.headers());
         if !is_json(&media) {
-            return Err(ApiError::Core(CoreError::UnsupportedMediaType(media)));
+            return Err(ApiError::Core(CoreError::UnsupportedMediaType(
+                media.into_owned(),
+            )));
         }
         let bytes = Bytes::from_request(req, state)
             .await

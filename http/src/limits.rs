@@ -10,15 +10,15 @@
 //! burst cannot pile up an unbounded queue in front of the prediction batcher (`mtgp-core`'s
 //! `predict`). A permit is
 //! held from admission to the response; the batcher coalesces the admitted requests as before, so
-//! the limit costs one atomic operation per request.
+//! the limit costs two atomic operations per request (admission and release).
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use axum::extract::{MatchedPath, Request};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::Response;
 use mtgp_core::FieldError;
-use tokio::sync::Semaphore;
 
 use super::error::answer;
 
@@ -33,7 +33,8 @@ const PREDICTION_ROUTES: [&str; 4] = [
 /// How many predictions run at once, and what a shed client is told.
 #[derive(Debug, Clone)]
 pub struct PredictionGate {
-    permits: Arc<Semaphore>,
+    /// Predictions admitted and not yet answered.
+    running: Arc<AtomicUsize>,
     limit: usize,
     retry_after_secs: u64,
 }
@@ -43,10 +44,31 @@ impl PredictionGate {
     pub fn new(limit: usize, retry_after_secs: u64) -> Self {
         let limit = limit.max(1);
         Self {
-            permits: Arc::new(Semaphore::new(limit)),
+            running: Arc::default(),
             limit,
             retry_after_secs,
         }
+    }
+
+    /// A permit when fewer than `limit` predictions run. A counter rather than a semaphore: a
+    /// prediction never waits for a permit, so admitting one is a compare-and-swap and releasing
+    /// it a decrement, with no waiter list behind a lock.
+    fn admit(&self) -> Option<Permit<'_>> {
+        self.running
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < self.limit).then_some(n + 1)
+            })
+            .ok()
+            .map(|_| Permit(&self.running))
+    }
+}
+
+/// One admitted prediction, released when dropped.
+struct Permit<'a>(&'a AtomicUsize);
+
+impl Drop for Permit<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
     }
 }
 
@@ -83,18 +105,19 @@ where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    let path = req.uri().path().to_owned();
     let declared = req
         .headers()
         .get(header::CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.parse::<u64>().ok());
     if declared.is_some_and(|n| n > limit as u64) {
-        return too_large(&path, limit);
+        return too_large(req.uri().path(), limit);
     }
+    // The URI shares the request's bytes: kept for a late 413 without copying the path.
+    let uri = req.uri().clone();
     let response = next(req).await;
     if response.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        return too_large(&path, limit);
+        return too_large(uri.path(), limit);
     }
     response
 }
@@ -129,7 +152,7 @@ where
     if !covered {
         return next(req).await;
     }
-    let Ok(_permit) = gate.permits.clone().try_acquire_owned() else {
+    let Some(_permit) = gate.admit() else {
         metrics::counter!("mtgp_predictions_shed_total").increment(1);
         let mut response = limit_response(
             req.uri().path(),

@@ -1,10 +1,10 @@
 //! `mtgp_http_requests_total{route,method,status}` and
 //! `mtgp_http_request_duration_seconds{route,method}`, labelled by the route template (never by
-//! ids). The handles of each label set are made once and kept: a request then only looks them up
-//! (no label strings built, no registry search).
+//! ids). The handles of each label set are made once per thread and kept: a request then only
+//! looks them up in its thread's table (no label strings built, no registry search, no lock).
 
-use std::collections::HashMap;
-use std::sync::{Arc, RwLock};
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use axum::extract::{MatchedPath, Request};
@@ -12,65 +12,83 @@ use axum::http::Method;
 use axum::response::{IntoResponse, Response};
 use metrics::{Counter, Histogram};
 
-/// The handles of one route's label sets.
-#[derive(Default)]
-struct Route {
-    /// Per method.
-    durations: Vec<(Method, Histogram)>,
-    /// Per method and status.
-    counts: Vec<(Method, u16, Counter)>,
+/// The handles of one route and method of one stack, and of the statuses it answered so far.
+struct Kept {
+    /// The stack's [`RequestMetrics`].
+    owner: u64,
+    route: Box<str>,
+    method: Method,
+    duration: Histogram,
+    counts: Vec<(u16, Counter)>,
 }
 
-/// The kept handles, by route template; cheap to clone.
-#[derive(Clone, Default)]
-pub struct RequestMetrics(Arc<RwLock<HashMap<String, Route>>>);
+thread_local! {
+    /// The kept handles of this thread: a request looks its handles up in its own thread's
+    /// table, so no lock or reference count is passed between the cores on every request. The
+    /// handles of one label set on several threads record into the same metric.
+    static KEPT: RefCell<Vec<Kept>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Which kept handles a stack records with; cheap to clone.
+#[derive(Clone)]
+pub struct RequestMetrics(u64);
+
+impl Default for RequestMetrics {
+    fn default() -> Self {
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        Self(NEXT.fetch_add(1, Ordering::Relaxed))
+    }
+}
 
 impl RequestMetrics {
     /// Records one request of `method` on `route` that answered `status` after `seconds`.
     fn record(&self, route: &str, method: &Method, status: u16, seconds: f64) {
-        let known = self.0.read().ok().and_then(|routes| {
-            let r = routes.get(route)?;
-            let d = r.durations.iter().find(|(m, _)| m == method)?.1.clone();
-            let c = r
-                .counts
+        KEPT.with_borrow_mut(|kept| {
+            let found = kept
                 .iter()
-                .find(|(m, s, _)| m == method && *s == status)?
-                .2
-                .clone();
-            Some((d, c))
+                .position(|k| k.owner == self.0 && k.method == *method && *k.route == *route);
+            let k = match found {
+                Some(i) => &mut kept[i],
+                None => {
+                    kept.push(self.register(route, method));
+                    kept.last_mut().expect("just pushed")
+                }
+            };
+            k.duration.record(seconds);
+            match k.counts.iter().find(|(s, _)| *s == status) {
+                Some((_, count)) => count.increment(1),
+                None => {
+                    let count = metrics::counter!("mtgp_http_requests_total",
+                        "route" => route.to_owned(), "method" => method.to_string(),
+                        "status" => status.to_string());
+                    count.increment(1);
+                    k.counts.push((status, count));
+                }
+            }
         });
-        let (duration, count) = match known {
-            Some(handles) => handles,
-            None => self.register(route, method, status),
-        };
-        duration.record(seconds);
-        count.increment(1);
     }
 
-    /// Makes (once) and keeps the handles of a label set first seen.
-    fn register(&self, route: &str, method: &Method, status: u16) -> (Histogram, Counter) {
-        let (route_label, method_label) = (route.to_owned(), method.to_string());
-        let duration = metrics::histogram!("mtgp_http_request_duration_seconds",
-            "route" => route_label.clone(), "method" => method_label.clone());
-        let count = metrics::counter!("mtgp_http_requests_total",
-            "route" => route_label, "method" => method_label, "status" => status.to_string());
-        if let Ok(mut routes) = self.0.write() {
-            let r = routes.entry(route.to_owned()).or_default();
-            if !r.durations.iter().any(|(m, _)| m == method) {
-                r.durations.push((method.clone(), duration.clone()));
-            }
-            if !r.counts.iter().any(|(m, s, _)| m == method && *s == status) {
-                r.counts.push((method.clone(), status, count.clone()));
-            }
+    fn register(&self, route: &str, method: &Method) -> Kept {
+        Kept {
+            owner: self.0,
+            route: route.into(),
+            method: method.clone(),
+            duration: metrics::histogram!("mtgp_http_request_duration_seconds",
+                "route" => route.to_owned(), "method" => method.to_string()),
+            counts: Vec::new(),
         }
-        (duration, count)
     }
 }
 
-/// The middleware.
+/// The middleware, for a request that arrived at `started`.
 ///
 /// One step of the service's stack (`edge`), around `next`.
-pub async fn record<F, Fut>(state: &RequestMetrics, req: Request, next: F) -> Response
+pub async fn record<F, Fut>(
+    state: &RequestMetrics,
+    req: Request,
+    started: Instant,
+    next: F,
+) -> Response
 where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
@@ -78,7 +96,6 @@ where
     let m = state;
     let route = req.extensions().get::<MatchedPath>().cloned();
     let method = req.method().clone();
-    let started = Instant::now();
     let response = next(req).await;
     let route = route.as_ref().map_or("unmatched", MatchedPath::as_str);
     m.record(

@@ -104,11 +104,13 @@ async fn model_tasks(
         (status = 409, description = "the model is not ready, or the task is not one it knows", body = Problem), (status = 413, body = Problem, description = "body over --body-limit-mb"),
         (status = 422, body = Problem, description = "invalid, or more points than --max-predict-points"), (status = 503, body = Problem, description = "over --max-concurrent-predictions; retry after Retry-After seconds", headers(("Retry-After" = u64, description = "seconds to wait")))))]
 async fn predict(
-    State(s): State<Predictor>,
+    State(s): State<AppState>,
     Path(id): Path<String>,
     Json(req): Json<PredictRequest>,
 ) -> ApiResult<axum::Json<PredictResponse>> {
-    Ok(axum::Json(s.predict(&id, req).await?))
+    // The service's state itself rather than a `Predictor` drawn from it (one more shared count
+    // per request): this is the route a robot calls many times a second.
+    Ok(axum::Json(s.predictor().predict(&id, req).await?))
 }
 
 /// Adapt to a new load from a few rows: 201 with a ready child (`new_task`, `none`), 202 with a

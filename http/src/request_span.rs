@@ -46,10 +46,11 @@ fn request_id(req: &mut Request) -> HeaderValue {
     id
 }
 
-/// The middleware.
+/// The middleware, for a request that arrived at `started`.
 ///
-/// One step of the service's stack (`edge`), around `next`.
-pub async fn traced<F, Fut>(mut req: Request, next: F) -> Response
+/// One step of the service's stack (`edge`), around `next`. The latency is read off the clock
+/// only for an event a subscriber takes (the fields of a disabled event are not evaluated).
+pub async fn traced<F, Fut>(mut req: Request, started: Instant, next: F) -> Response
 where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
@@ -61,17 +62,17 @@ where
         method = %req.method(),
         uri = %req.uri()
     );
-    let started = Instant::now();
     tracing::event!(target: "tower_http::trace::on_request", parent: &span, Level::DEBUG,
         "started processing request");
     let mut response = next(req).instrument(span.clone()).await;
-    let latency = Millis(started.elapsed());
     let status = response.status();
     tracing::event!(target: "tower_http::trace::on_response", parent: &span, Level::DEBUG,
-        %latency, status = status.as_u16(), "finished processing request");
+        latency = %Millis(started.elapsed()), status = status.as_u16(),
+        "finished processing request");
     if status.is_server_error() {
         tracing::event!(target: "tower_http::trace::on_failure", parent: &span, Level::ERROR,
-            classification = %format_args!("Status code: {status}"), %latency, "response failed");
+            classification = %format_args!("Status code: {status}"),
+            latency = %Millis(started.elapsed()), "response failed");
     }
     if !response.headers().contains_key(REQUEST_ID) {
         response.headers_mut().insert(REQUEST_ID, id);
@@ -102,14 +103,17 @@ mod tests {
         let mut req = Request::new(Body::empty());
         req.headers_mut()
             .insert(REQUEST_ID, HeaderValue::from_static("abc-123"));
-        let response = traced(req, |r| answer(r, StatusCode::OK)).await;
+        let response = traced(req, Instant::now(), |r| answer(r, StatusCode::OK)).await;
         assert_eq!(response.headers()[REQUEST_ID], "abc-123");
 
-        let a = traced(Request::new(Body::empty()), |r| {
+        let a = traced(Request::new(Body::empty()), Instant::now(), |r| {
             answer(r, StatusCode::INTERNAL_SERVER_ERROR)
         })
         .await;
-        let b = traced(Request::new(Body::empty()), |r| answer(r, StatusCode::OK)).await;
+        let b = traced(Request::new(Body::empty()), Instant::now(), |r| {
+            answer(r, StatusCode::OK)
+        })
+        .await;
         let (a_id, b_id) = (
             a.headers()[REQUEST_ID].to_str().unwrap(),
             b.headers()[REQUEST_ID].to_str().unwrap(),
@@ -153,7 +157,10 @@ mod tests {
                 *req.uri_mut() = "/v1/models/m/predict".parse().unwrap();
                 req.headers_mut()
                     .insert(REQUEST_ID, HeaderValue::from_static("req-7"));
-                traced(req, |r| answer(r, StatusCode::SERVICE_UNAVAILABLE)).await;
+                traced(req, Instant::now(), |r| {
+                    answer(r, StatusCode::SERVICE_UNAVAILABLE)
+                })
+                .await;
             })
         });
         let text = String::from_utf8(out.0.lock().unwrap().clone()).unwrap();
@@ -191,7 +198,7 @@ mod tests {
 
     #[tokio::test]
     async fn an_id_the_answer_already_carries_is_left_as_it_is() {
-        let response = traced(Request::new(Body::empty()), |_| async {
+        let response = traced(Request::new(Body::empty()), Instant::now(), |_| async {
             let mut response = Response::new(Body::empty());
             response
                 .headers_mut()

@@ -23,6 +23,12 @@ impl AppState {
     pub fn new(core: Core, metrics: PrometheusHandle) -> Self {
         Self(Arc::new(Shared { core, metrics }))
     }
+
+    /// The prediction use cases, borrowed (a handler that takes them as its state copies one
+    /// more shared pointer per request).
+    pub fn predictor(&self) -> &Predictor {
+        self.0.core.predictor()
+    }
 }
 
 macro_rules! from_core {

@@ -1,11 +1,14 @@
 //! The request timeout: a request still unanswered after `--request-timeout-secs` gets a 408
 //! problem+json (tower-http's timeout layer answers with an empty body).
 
-use std::time::Duration;
+use std::pin::Pin;
+use std::task::Poll;
+use std::time::{Duration, Instant};
 
 use axum::extract::Request;
 use axum::http::StatusCode;
 use axum::response::Response;
+use tokio::time::Sleep;
 
 use super::error::problem;
 
@@ -16,21 +19,35 @@ pub(crate) async fn request_timeout(
     req: Request,
     next: axum::middleware::Next,
 ) -> Response {
-    request_timeout_then(limit, req, |req| next.run(req)).await
+    request_timeout_then(limit, Instant::now(), req, |req| next.run(req)).await
 }
 
-/// Runs the rest of the stack for at most `limit`.
+/// Runs the rest of the stack until `limit` after the request arrived at `started`.
 ///
 /// One step of the service's stack (`edge`), around `next`.
-pub async fn request_timeout_then<F, Fut>(limit: Duration, req: Request, next: F) -> Response
+pub async fn request_timeout_then<F, Fut>(
+    limit: Duration,
+    started: Instant,
+    req: Request,
+    next: F,
+) -> Response
 where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    match tokio::time::timeout(limit, next(req)).await {
-        Ok(response) => response,
-        Err(_) => timed_out(limit),
-    }
+    // The timer is made only once the request has to wait: most answers are ready on their first
+    // poll, and a timer costs a clock read and the runtime's handle per request.
+    let deadline = tokio::time::Instant::from_std(started + limit);
+    let mut answer = std::pin::pin!(next(req));
+    let mut timer: Option<Pin<Box<Sleep>>> = None;
+    std::future::poll_fn(|cx| {
+        if let Poll::Ready(response) = answer.as_mut().poll(cx) {
+            return Poll::Ready(response);
+        }
+        let timer = timer.get_or_insert_with(|| Box::pin(tokio::time::sleep_until(deadline)));
+        timer.as_mut().poll(cx).map(|()| timed_out(limit))
+    })
+    .await
 }
 
 fn timed_out(limit: Duration) -> Response {

@@ -36,7 +36,15 @@ impl ModelCache {
 
     /// The cached model `id`, marking it recently used.
     pub fn get(&self, id: &str) -> Option<Arc<LoadedModel>> {
-        self.entries.lock().ok()?.lru.get(id).cloned()
+        let mut e = self.entries.lock().ok()?;
+        // The most recently used one (a service predicting one model) is read without relinking
+        // the list, which would write its neighbours' links on every request.
+        if let Some((recent, model)) = e.lru.iter().next_back()
+            && recent == id
+        {
+            return Some(model.clone());
+        }
+        e.lru.get(id).cloned()
     }
 
     /// Whether model `id` is cached (not marking it used).
@@ -187,6 +195,7 @@ mod tests {
         cache.insert(a);
         cache.insert(b);
         assert!(cache.get("a").is_some()); // a is now the most recent
+        assert!(cache.get("a").is_some()); // and stays so, read without relinking
         cache.insert(c);
         assert_eq!(cache.len(), 2);
         assert!(cache.get("b").is_none());

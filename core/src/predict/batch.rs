@@ -15,7 +15,7 @@
 use std::collections::HashMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, RwLock, TryLockError};
+use std::sync::{Arc, Mutex, RwLock, RwLockWriteGuard};
 
 use mtgp_gp::{GpError, HelperThread, Posterior, PredictOptions, Prediction, TaskId};
 use tokio::sync::oneshot;
@@ -74,6 +74,9 @@ pub struct Batcher {
     queues: Mutex<HashMap<String, Vec<Job>>>,
     /// Held for writing, keeps leaders from draining (lets a test queue requests first).
     gate: RwLock<()>,
+    /// Pauses held ([`Batcher::pause`]): read by every prediction, so a load rather than a
+    /// lock's read-modify-write, which the cores would pass between them on each request.
+    pauses: AtomicUsize,
     batches: AtomicUsize,
     largest: AtomicUsize,
 }
@@ -169,12 +172,28 @@ impl Batcher {
     /// Whether [`Batcher::pause`] holds the leaders back (then a prediction that could run on
     /// its calling task queues instead, so that a pause holds every prediction).
     pub fn paused(&self) -> bool {
-        matches!(self.gate.try_read(), Err(TryLockError::WouldBlock))
+        self.pauses.load(Ordering::Acquire) > 0
     }
 
     /// Holds every leader back until the guard drops.
-    pub fn pause(&self) -> std::sync::RwLockWriteGuard<'_, ()> {
-        self.gate.write().unwrap_or_else(|p| p.into_inner())
+    pub fn pause(&self) -> Pause<'_> {
+        self.pauses.fetch_add(1, Ordering::AcqRel);
+        Pause {
+            _gate: self.gate.write().unwrap_or_else(|p| p.into_inner()),
+            pauses: &self.pauses,
+        }
+    }
+}
+
+/// A held [`Batcher::pause`].
+pub struct Pause<'a> {
+    _gate: RwLockWriteGuard<'a, ()>,
+    pauses: &'a AtomicUsize,
+}
+
+impl Drop for Pause<'_> {
+    fn drop(&mut self) {
+        self.pauses.fetch_sub(1, Ordering::AcqRel);
     }
 }
 

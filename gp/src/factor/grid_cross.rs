@@ -9,11 +9,16 @@
 //! `W` comes from the inputs' factors for `Σ_d L_d² + n_x` (`GridFactor::project`). What depends
 //! only on the task (its gains and the mean's weights) comes from its `TaskTerms`.
 
-use faer::{Mat, Par};
+use faer::{ColRef, Mat, Par};
 
 use super::task_terms::{GridTaskTerms, TaskTerms};
 use super::{FactoredGp, RawPrediction};
 use crate::kernel::input::{cross, scale_inputs};
+use crate::kronecker::factor::GridFactor;
+
+/// Up to this many points, a prediction on a grid's own factor forms each point's projection on
+/// its own ([`FactoredGp::predict_few_on_grid`]); more share one matrix product.
+const FEW_POINTS: usize = 4;
 
 /// `K` at `N` points of a grid's chain, by its parts.
 pub(super) struct GridCross {
@@ -84,6 +89,13 @@ impl FactoredGp {
         let grid_terms = terms.grid.as_ref()?;
         let dim = self.data.dim();
         let star = scale_inputs(self.spec.kernel, &self.h.lengthscales, x, dim);
+        let (nx, m) = self.l.grid_shape()?;
+        if self.len() == nx * m && star.len() <= FEW_POINTS * dim {
+            let c_self = terms.c_self;
+            return self.l.with_grid(|grid| {
+                self.predict_few_on_grid(grid, grid_terms, c_self, noise, &star)
+            });
+        }
         let mut parts = self.grid_cross(&terms.c, &star, Par::Seq)?;
         let nx = parts.w.nrows();
         let grid_rows = nx * grid_terms.cg.len();
@@ -126,5 +138,41 @@ impl FactoredGp {
             noisy,
             covariance: None,
         })
+    }
+
+    /// [`FactoredGp::predict_on_grid`] of a few points `star` (scaled) on a factor that is the
+    /// grid's alone (no rows after it): each point's `kx` and `U_xᵀ kx` in two buffers of `n_x`,
+    /// the same sums as the general path's, with no matrix made.
+    fn predict_few_on_grid(
+        &self,
+        grid: &GridFactor,
+        terms: &GridTaskTerms,
+        c_self: f64,
+        noise: f64,
+        star: &[f64],
+    ) -> RawPrediction {
+        let dim = self.data.dim();
+        let nx = grid.points();
+        let p = star.len() / dim;
+        let mut buffers = vec![0.0; 2 * nx];
+        let (kx, w) = buffers.split_at_mut(nx);
+        let prior = c_self * self.h.signal_variance;
+        let (mut mean, mut latent) = (Vec::with_capacity(p), Vec::with_capacity(p));
+        for point in star.chunks_exact(dim) {
+            grid.project_point(self.spec.kernel, self.grid_vectors(nx), point, kx, w);
+            mean.push(kx.iter().zip(&terms.beta).map(|(k, b)| k * b).sum::<f64>());
+            w.iter_mut()
+                .zip(&terms.gain_norm)
+                .for_each(|(v, s)| *v *= s);
+            let explained = ColRef::from_slice(w).squared_norm_l2();
+            latent.push((prior - explained).max(0.0));
+        }
+        let noisy = latent.iter().map(|s| s + noise).collect();
+        RawPrediction {
+            mean,
+            latent,
+            noisy,
+            covariance: None,
+        }
     }
 }

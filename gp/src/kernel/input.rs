@@ -194,12 +194,33 @@ pub fn cross(kernel: DataKernel, a: &[f64], b: &[f64], dim: usize) -> Mat<f64> {
     let (p, q) = (a.len() / dim, b.len() / dim);
     let mut k = Mat::<f64>::zeros(p, q);
     for j in 0..q {
-        let bj = &b[j * dim..(j + 1) * dim];
-        let col = k.col_as_slice_mut(j);
-        for (i, v) in col.iter_mut().enumerate() {
-            *v = sq_dist(&a[i * dim..(i + 1) * dim], bj);
-        }
-        correlations_in_place(kernel, col);
+        correlations_with(
+            kernel,
+            a,
+            &b[j * dim..(j + 1) * dim],
+            dim,
+            k.col_as_slice_mut(j),
+        );
     }
     k
+}
+
+/// [`cross`] of the points `a` with one point `b` (`dim` wide) into `out` (`p` long).
+pub fn cross_into(kernel: DataKernel, a: &[f64], b: &[f64], dim: usize, out: &mut [f64]) {
+    clear_upper_registers();
+    correlations_with(kernel, a, b, dim, out);
+}
+
+fn correlations_with(kernel: DataKernel, a: &[f64], b: &[f64], dim: usize, out: &mut [f64]) {
+    if let [c] = b {
+        // One input: a loop the compiler vectorizes (the same values as `sq_dist`).
+        for (v, x) in out.iter_mut().zip(a) {
+            *v = (x - c) * (x - c);
+        }
+    } else {
+        for (v, p) in out.iter_mut().zip(a.chunks_exact(dim)) {
+            *v = sq_dist(p, b);
+        }
+    }
+    correlations_in_place(kernel, out);
 }

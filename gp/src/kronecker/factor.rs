@@ -15,7 +15,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use crate::error::GpError;
-use crate::kernel::input::{correlation, cross};
+use crate::kernel::input::{correlation, cross, cross_into};
 use crate::spec::DataKernel;
 
 /// `K_gg` in its eigenbasis (see the module docs).
@@ -47,6 +47,58 @@ struct ProductBasis {
     levels: Vec<Vec<f64>>,
     /// `U_d` per input, `L_d × L_d`.
     bases: Vec<Mat<f64>>,
+}
+
+/// The buffers of [`ProductBasis::project`]: each input's projection, and one input's
+/// correlations.
+struct ProductScratch {
+    projected: Vec<Vec<f64>>,
+    values: Vec<f64>,
+}
+
+impl ProductBasis {
+    fn scratch(&self) -> ProductScratch {
+        ProductScratch {
+            projected: self.levels.iter().map(|l| vec![0.0; l.len()]).collect(),
+            values: Vec::new(),
+        }
+    }
+
+    /// `U_xᵀ K_x(X_g, c)` of one point `c` into `col` (`n_x`): `⊗_d U_dᵀ k_d(c_d)`.
+    fn project(
+        &self,
+        kernel: DataKernel,
+        c: &[f64],
+        scratch: &mut ProductScratch,
+        col: &mut [f64],
+    ) {
+        let ProductScratch { projected, values } = scratch;
+        for (((levels, u), out), &cd) in self
+            .levels
+            .iter()
+            .zip(&self.bases)
+            .zip(projected.iter_mut())
+            .zip(c)
+        {
+            values.clear();
+            values.extend(levels.iter().map(|l| correlation(kernel, (l - cd).powi(2))));
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = u.col(k).iter().zip(values.iter()).map(|(a, b)| a * b).sum();
+            }
+        }
+        // ⊗_d, the last input fastest (the order of the combinations, `product_eigen`).
+        col[0] = 1.0;
+        let mut filled = 1;
+        for p in projected.iter() {
+            for a in (0..filled).rev() {
+                let prev = col[a];
+                for (k, v) in p.iter().enumerate() {
+                    col[a * p.len() + k] = prev * v;
+                }
+            }
+            filled *= p.len();
+        }
+    }
 }
 
 /// The eigendecomposition of a symmetric matrix (lower triangle read): `(U, λ)`, `λ` ascending and
@@ -212,39 +264,44 @@ impl GridFactor {
         let dim = basis.levels.len();
         let count = star.len() / dim;
         let mut w = Mat::<f64>::zeros(self.points(), count);
-        let mut projected: Vec<Vec<f64>> =
-            basis.levels.iter().map(|l| vec![0.0; l.len()]).collect();
-        let mut values = Vec::new();
+        let mut scratch = basis.scratch();
         for j in 0..count {
-            for (d, ((levels, u), out)) in basis
-                .levels
-                .iter()
-                .zip(&basis.bases)
-                .zip(&mut projected)
-                .enumerate()
-            {
-                let c = star[j * dim + d];
-                values.clear();
-                values.extend(levels.iter().map(|l| correlation(kernel, (l - c).powi(2))));
-                for (k, o) in out.iter_mut().enumerate() {
-                    *o = u.col(k).iter().zip(&values).map(|(a, b)| a * b).sum();
-                }
-            }
-            // ⊗_d, the last input fastest (the order of the combinations, `product_eigen`).
-            let col = w.col_as_slice_mut(j);
-            col[0] = 1.0;
-            let mut filled = 1;
-            for p in &projected {
-                for a in (0..filled).rev() {
-                    let prev = col[a];
-                    for (k, v) in p.iter().enumerate() {
-                        col[a * p.len() + k] = prev * v;
-                    }
-                }
-                filled *= p.len();
-            }
+            basis.project(
+                kernel,
+                &star[j * dim..(j + 1) * dim],
+                &mut scratch,
+                w.col_as_slice_mut(j),
+            );
         }
         (w, None)
+    }
+
+    /// [`GridFactor::project`] of one point `star` into `w` (`n_x`), with `kx = K_x(X_g, star)`
+    /// into `kx` (`n_x`): the same values, with no matrix made (a one-point prediction's cost
+    /// is of the order of a matrix's allocation).
+    pub fn project_point(
+        &self,
+        kernel: DataKernel,
+        grid: &[f64],
+        star: &[f64],
+        kx: &mut [f64],
+        w: &mut [f64],
+    ) {
+        cross_into(kernel, grid, star, star.len(), kx);
+        match &self.product {
+            None => {
+                let n = self.points();
+                matmul(
+                    MatMut::from_column_major_slice_mut(w, n, 1),
+                    Accum::Replace,
+                    self.ux.transpose(),
+                    MatRef::from_column_major_slice(kx, n, 1),
+                    1.0,
+                    Par::Seq,
+                );
+            }
+            Some(basis) => basis.project(kernel, star, &mut basis.scratch(), w),
+        }
     }
 
     /// `n_x`.
