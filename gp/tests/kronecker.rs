@@ -473,11 +473,10 @@ fn few_points_on_a_grid_alone_predict_as_a_batch_and_as_the_dense_path() {
             assert_eq!(structured.structured(), vec![true], "{label}");
             let options = PredictOptions::default();
             for name in m.data().task_names() {
-                let (s_task, d_task) =
-                    (structured.task(&name).unwrap(), dense.task(&name).unwrap());
+                let (s_task, d_task) = (structured.task(name).unwrap(), dense.task(name).unwrap());
                 let batch = structured.predict(s_task, &x, options).unwrap();
                 let dense_batch = dense.predict(d_task, &x, options).unwrap();
-                assert_same_predictions(&label, &[batch.clone()], &[dense_batch]);
+                assert_same_predictions(&label, std::slice::from_ref(&batch), &[dense_batch]);
                 // One point at a time, then the first four together: each against the batch.
                 let mut pieces: Vec<(usize, Prediction)> = x
                     .chunks(2)
