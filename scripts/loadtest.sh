@@ -123,13 +123,22 @@ adapt_body() {
     END { printf "{\"task\":\"%s\",\"observations\":[%s]}", task, rows }'
 }
 
-# label, model id, single-point body[, base url] -> "rps p50 p99 errors"
+CLK_TCK=$(getconf CLK_TCK)
+cpu_ticks() { awk '{print $14 + $15}' "/proc/$1/stat"; } # pid -> user + system time, in ticks
+
+# label, model id, single-point body[, base url[, server pid]] -> "rps p50 p99 errors cpu_us", the
+# last the server's CPU time per request in µs (user and system, from /proc: what the server itself
+# spends, less sensitive than requests/s to what else the two cores run)
 run_wrk() {
-  local base=${4:-$BASE}
+  local base=${4:-$BASE} pid=${5:-$SERVER_PID} t0 t1 requests cpu
   curl -sf "$base/v1/models/$2/predict" -H "$JSON" -d "$3" >/dev/null # warm, outside the measurement
+  t0=$(cpu_ticks "$pid")
   WRK_BODY=$3 wrk -t"$THREADS" -c"$CONNECTIONS" -d"$DURATION" --latency \
     -s "$ROOT/scripts/wrk/predict.lua" "$base/v1/models/$2/predict" >"$TMP/wrk-$1.txt"
-  sed -n 's/^RESULT rps=\([0-9.]*\) p50_ms=\([0-9.]*\) p99_ms=\([0-9.]*\) errors=\([0-9]*\)$/\1 \2 \3 \4/p' "$TMP/wrk-$1.txt"
+  t1=$(cpu_ticks "$pid")
+  requests=$(awk '/requests in/ {print $1}' "$TMP/wrk-$1.txt")
+  cpu=$(awk -v a="$t0" -v b="$t1" -v n="$requests" -v t="$CLK_TCK" 'BEGIN {printf "%.2f", (b - a) / t * 1e6 / n}')
+  sed -n "s/^RESULT rps=\([0-9.]*\) p50_ms=\([0-9.]*\) p99_ms=\([0-9.]*\) errors=\([0-9]*\)$/\1 \2 \3 \4 $cpu/p" "$TMP/wrk-$1.txt"
 }
 
 # model id, body file -> median seconds of RUNS predicts
@@ -157,9 +166,9 @@ echo "wrk -t$THREADS -c$CONNECTIONS -d$DURATION on (a) and (b) ..." >&2
 ONE='{"task":"430g","inputs":[[0.5]]}'
 : >"$TMP/pairs.txt"
 for i in $(seq "$PAIRS"); do
-  read -r z_rps _ z_p99 _ < <(run_wrk "bare-$i" bare "$ONE" "$BARE_BASE")
-  read -r a_rps a_p50 a_p99 a_err < <(run_wrk "a-$i" "$A" "$ONE")
-  echo "$z_rps $z_p99 $a_rps $a_p50 $a_p99 $a_err" >>"$TMP/pairs.txt"
+  read -r z_rps _ z_p99 _ z_cpu < <(run_wrk "bare-$i" bare "$ONE" "$BARE_BASE" "$BARE_PID")
+  read -r a_rps a_p50 a_p99 a_err a_cpu < <(run_wrk "a-$i" "$A" "$ONE")
+  echo "$z_rps $z_p99 $a_rps $a_p50 $a_p99 $a_err $z_cpu $a_cpu" >>"$TMP/pairs.txt"
 done
 column_median() { awk -v c="$1" '{print $c}' "$TMP/pairs.txt" | median; }
 Z_RPS=$(column_median 1)
@@ -170,8 +179,11 @@ A_P99=$(column_median 5)
 A_ERR=$(awk '{s += $6} END {print s}' "$TMP/pairs.txt")
 RPS_RATIO=$(awk '{print $3 / $1}' "$TMP/pairs.txt" | median)
 P99_RATIO=$(awk '{print $5 / $2}' "$TMP/pairs.txt" | median)
-sed "s/^/pair (bare rps, bare p99, a rps, a p50, a p99, a errors): /" "$TMP/pairs.txt" >&2
-read -r B_RPS B_P50 B_P99 B_ERR < <(run_wrk b "$B" '{"task":"430g","inputs":[[0.5,1.0,1.0]]}')
+Z_CPU=$(column_median 7)
+A_CPU=$(column_median 8)
+CPU_RATIO=$(awk '{print $8 / $7}' "$TMP/pairs.txt" | median)
+sed "s/^/pair (bare rps, bare p99, a rps, a p50, a p99, a errors, bare cpu µs, a cpu µs): /" "$TMP/pairs.txt" >&2
+read -r B_RPS B_P50 B_P99 B_ERR B_CPU < <(run_wrk b "$B" '{"task":"430g","inputs":[[0.5,1.0,1.0]]}')
 
 echo "batch predicts and adaptations, $RUNS runs each ..." >&2
 points_body "$A" 1 1000 >"$TMP/batch-a.json"
@@ -190,7 +202,9 @@ echo "| single-point predict p50, ms | $A_P50 | $B_P50 | |"
 echo "| single-point predict p99, ms | $A_P99 | $B_P99 | ≤ 10 / ≤ 20 |"
 echo "| failed responses during wrk | $A_ERR | $B_ERR | 0 |"
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN {printf "%.2f", a / b}'; }
-echo "| bare axum server (same request and answer shape): requests/s, p99 ms | $Z_RPS, $Z_P99 | | |"
+echo "| server CPU per single-point request (user + system), µs ((a): median of $PAIRS) | $A_CPU | $B_CPU | |"
+echo "| bare axum server (same request and answer shape): requests/s, p99 ms, CPU per request µs | $Z_RPS, $Z_P99, $Z_CPU | | |"
+echo "| (a) against the bare server: CPU per request ratio, median of $PAIRS pairs | $(ratio "$CPU_RATIO" 1) | | |"
 echo "| (a) against the bare server, median of $PAIRS alternating pairs: requests/s ratio, p99 ratio | $(ratio "$RPS_RATIO" 1), $(ratio "$P99_RATIO" 1) | | ≥ 0.80, ≤ 1.5 |"
 echo "| batch predict of 1,000 points, median of $RUNS, ms | $(ms "$A_BATCH") | $(ms "$B_BATCH") | |"
 echo "| adapt with 8 rows (new task), median of $RUNS, ms | $(ms "$A_ADAPT") | $(ms "$B_ADAPT") | ≤ 50 |"

@@ -1,10 +1,12 @@
 //! Exact inference when tasks share inputs (docs/design.md §1.10): the grid in a GP's rows
-//! ([`grid`]), the grid block of its covariance in its eigenbasis ([`factor`]), and the rows off
-//! the grid joined to it ([`blocks`]).
+//! ([`grid`]), the grid block of its covariance in its eigenbasis ([`factor`]), the rows off the
+//! grid joined to it ([`blocks`]), and one point's projection onto the eigenbasis
+//! ([`projection`]).
 
 pub(crate) mod blocks;
 pub(crate) mod factor;
 pub(crate) mod grid;
+pub(crate) mod projection;
 
 /// When an evaluation or a factorization uses a grid in the rows.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

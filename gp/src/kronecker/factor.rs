@@ -14,6 +14,7 @@ use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
+use super::projection::transposed_product;
 use crate::error::GpError;
 use crate::kernel::input::{correlation, cross, cross_into};
 use crate::spec::DataKernel;
@@ -289,17 +290,7 @@ impl GridFactor {
     ) {
         cross_into(kernel, grid, star, star.len(), kx);
         match &self.product {
-            None => {
-                let n = self.points();
-                matmul(
-                    MatMut::from_column_major_slice_mut(w, n, 1),
-                    Accum::Replace,
-                    self.ux.transpose(),
-                    MatRef::from_column_major_slice(kx, n, 1),
-                    1.0,
-                    Par::Seq,
-                );
-            }
+            None => transposed_product(&self.ux, kx, w),
             Some(basis) => basis.project(kernel, star, &mut basis.scratch(), w),
         }
     }
