@@ -166,7 +166,8 @@ echo "wrk -t$THREADS -c$CONNECTIONS -d$DURATION on (a) and (b) ..." >&2
 ONE='{"task":"430g","inputs":[[0.5]]}'
 : >"$TMP/pairs.txt"
 for i in $(seq "$PAIRS"); do
-  read -r z_rps _ z_p99 _ z_cpu < <(run_wrk "bare-$i" bare "$ONE" "$BARE_BASE" "$BARE_PID")
+  # The bare server ignores the id; (a)'s makes the request the same, byte for byte.
+  read -r z_rps _ z_p99 _ z_cpu < <(run_wrk "bare-$i" "$A" "$ONE" "$BARE_BASE" "$BARE_PID")
   read -r a_rps a_p50 a_p99 a_err a_cpu < <(run_wrk "a-$i" "$A" "$ONE")
   echo "$z_rps $z_p99 $a_rps $a_p50 $a_p99 $a_err $z_cpu $a_cpu" >>"$TMP/pairs.txt"
 done

@@ -172,36 +172,63 @@ async fn warn_without_tokens(tokens: Tokens, mode: AuthMode) {
     }
 }
 
-/// The middleware: lets a request through, or answers 401/403.
-///
-/// One step of the service's stack (`edge`), around `next`.
-pub async fn authenticate<F, Fut>(state: &Arc<Guard>, req: Request, next: F) -> Response
-where
-    F: FnOnce(Request) -> Fut,
-    Fut: Future<Output = Response>,
-{
-    let guard = state;
+/// What a request needs of the guard, decided without waiting.
+pub enum Check {
+    /// Nothing: let it through.
+    Pass,
+    /// A refusal (no bearer token where one is needed).
+    Refused(Response),
+    /// Its bearer token verified for this scope (which may ask the database).
+    Verify(Scope),
+}
+
+/// The step's part that needs no token lookup.
+pub fn check(guard: &Guard, req: &Request) -> Check {
     let settings = &guard.settings;
-    let path = req.uri().path();
-    if settings.mode == AuthMode::Off || is_open(&settings.open_paths, path) {
-        return next(req).await;
+    if settings.mode == AuthMode::Off {
+        return Check::Pass;
     }
     let route = req
         .extensions()
         .get::<MatchedPath>()
         .map(MatchedPath::as_str);
     let needed = needed_scope(req.method(), route);
-    if settings.mode == AuthMode::Writes && needed == Scope::Read {
-        return next(req).await;
+    let path = req.uri().path();
+    // `writes` lets every read through, open or not: the open paths matter for the rest.
+    if (settings.mode == AuthMode::Writes && needed == Scope::Read)
+        || is_open(&settings.open_paths, path)
+    {
+        return Check::Pass;
     }
-    let presented = req
-        .headers()
+    if presented(req).is_none() {
+        return Check::Refused(refuse(Refusal::Missing, needed, path));
+    }
+    Check::Verify(needed)
+}
+
+/// The bearer token of a request.
+fn presented(req: &Request) -> Option<&str> {
+    req.headers()
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
-        .and_then(bearer);
-    let Some(presented) = presented else {
-        return refuse(Refusal::Missing, needed, path);
+        .and_then(bearer)
+}
+
+/// The middleware: lets a request through, or answers 401/403.
+///
+/// One step of the service's stack (`edge`), around `next`.
+pub async fn authenticate<F, Fut>(guard: &Arc<Guard>, req: Request, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    let needed = match check(guard, &req) {
+        Check::Pass => return next(req).await,
+        Check::Refused(response) => return response,
+        Check::Verify(needed) => needed,
     };
+    let path = req.uri().path();
+    let presented = presented(&req).expect("checked: a bearer token");
     // Boxed: the token store's future would otherwise sit in every request's future, open ones
     // included, which the layers above move on each call (docs/performance.md).
     match Box::pin(guard.verifier.scope_of(presented)).await {
@@ -259,7 +286,7 @@ fn refuse(why: Refusal, needed: Scope, path: &str) -> Response {
             format!("Bearer realm=\"mtgp\", error=\"insufficient_scope\", scope=\"{scope}\""),
         ),
     };
-    let mut response = answer(path, status, kind, title, detail, vec![]);
+    let mut response = answer(is_oip(path), status, kind, title, detail, vec![]);
     if let Ok(value) = HeaderValue::from_str(&challenge) {
         response
             .headers_mut()

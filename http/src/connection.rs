@@ -7,76 +7,35 @@
 //! reset instead of an answer. Such early answers are the refusals: 401/403 before a write's
 //! body, 413, 415, 503 for a shed prediction, a 408.
 
-use std::pin::Pin;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::task::{Context, Poll};
-
-use axum::body::{Body, Bytes, HttpBody};
 use axum::extract::Request;
 use axum::http::{HeaderValue, header};
 use axum::response::Response;
-use http_body::{Frame, SizeHint};
 
-/// A request body that records whether it was read to its end.
-struct Tracked {
-    inner: Body,
-    finished: Arc<AtomicBool>,
-}
+use super::request_body::{self, BodyRead};
 
-impl HttpBody for Tracked {
-    type Data = Bytes;
-    type Error = axum::Error;
-
-    fn poll_frame(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-    ) -> Poll<Option<Result<Frame<Bytes>, axum::Error>>> {
-        let polled = Pin::new(&mut self.inner).poll_frame(cx);
-        let ended = match &polled {
-            Poll::Ready(None) => true,
-            Poll::Ready(Some(Ok(_))) => self.inner.is_end_stream(),
-            _ => false,
-        };
-        if ended {
-            self.finished.store(true, Ordering::Relaxed);
-        }
-        polled
-    }
-
-    fn is_end_stream(&self) -> bool {
-        self.inner.is_end_stream()
-    }
-
-    fn size_hint(&self) -> SizeHint {
-        self.inner.size_hint()
-    }
-}
-
-/// Adds `Connection: close` to a response whose request body was not read to its end.
-///
-/// One step of the service's stack (`edge`), around `next`.
-pub async fn close_when_body_unread<F, Fut>(req: Request, next: F) -> Response
-where
-    F: FnOnce(Request) -> Fut,
-    Fut: Future<Output = Response>,
-{
-    if req.body().is_end_stream() {
-        return next(req).await;
-    }
-    let finished = Arc::new(AtomicBool::new(false));
-    let tracked = finished.clone();
-    let req = req.map(|inner| {
-        Body::new(Tracked {
-            inner,
-            finished: tracked,
-        })
-    });
-    let mut response = next(req).await;
-    if !finished.load(Ordering::Relaxed) {
+/// The step's part on the answer: `Connection: close` when the body was not read to its end.
+pub fn close_when_unread(read: &BodyRead, response: &mut Response) {
+    if read.unread() {
         response
             .headers_mut()
             .insert(header::CONNECTION, HeaderValue::from_static("close"));
     }
+}
+
+/// Adds `Connection: close` to a response whose request body was not read to its end: the
+/// step around `next`. It also puts the body behind the limit of `body_limit` bytes
+/// (`request_body`: one wrapper does both).
+pub async fn close_when_body_unread<F, Fut>(
+    body_limit: usize,
+    mut req: Request,
+    next: F,
+) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    let read = request_body::guard(&mut req, body_limit);
+    let mut response = next(req).await;
+    close_when_unread(&read, &mut response);
     response
 }

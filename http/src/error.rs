@@ -64,17 +64,17 @@ pub fn problem(
     response
 }
 
-/// The answer a shared layer gives on `path`: `{"error": detail}` under `/v2`, a problem
-/// elsewhere.
+/// The answer a shared layer gives on a path under `/v2` (`oip`, [`is_oip`]): `{"error":
+/// detail}`; elsewhere, a problem.
 pub fn answer(
-    path: &str,
+    oip: bool,
     status: StatusCode,
     kind: &str,
     title: &str,
     detail: String,
     errors: Vec<FieldError>,
 ) -> Response {
-    if is_oip(path) {
+    if oip {
         return (status, Json(OipErrorBody { error: detail })).into_response();
     }
     problem(status, kind, title, detail, errors)

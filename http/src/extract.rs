@@ -4,25 +4,26 @@
 use std::borrow::Cow;
 
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, FromRequestParts, Request};
-use axum::http::{StatusCode, header, request::Parts};
+use axum::http::{header, request::Parts};
 use mtgp_core::datasets::is_json;
 use mtgp_core::{CoreError, json};
 use serde::de::DeserializeOwned;
 
 use super::error::{ApiError, OipError};
+use super::request_body::{self, ReadError};
 
-/// 413 for a body over the limit, 400 for one that could not be read.
-fn bytes_rejection(r: BytesRejection) -> ApiError {
-    if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        ApiError::TooLarge
-    } else {
-        ApiError::Core(CoreError::Malformed {
-            detail: r.body_text(),
-            field: None,
+/// The whole body: 413 past the limit (`request_body`), 400 for one that could not be read.
+async fn read_body(req: Request) -> Result<Bytes, ApiError> {
+    request_body::read(req.into_body())
+        .await
+        .map_err(|e| match e {
+            ReadError::TooLarge => ApiError::TooLarge,
+            ReadError::Failed(e) => ApiError::Core(CoreError::Malformed {
+                detail: format!("Failed to buffer the request body: {e}"),
+                field: None,
+            }),
         })
-    }
 }
 
 /// The media type of a request, lower-cased, without parameters (borrowed from the header when
@@ -52,11 +53,9 @@ pub struct Body {
 impl<S: Send + Sync> FromRequest<S> for Body {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+    async fn from_request(req: Request, _: &S) -> Result<Self, ApiError> {
         let media_type = media_type(req.headers()).into_owned();
-        let bytes = Bytes::from_request(req, state)
-            .await
-            .map_err(bytes_rejection)?;
+        let bytes = read_body(req).await?;
         Ok(Body { media_type, bytes })
     }
 }
@@ -67,16 +66,14 @@ pub struct Json<T>(pub T);
 impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Json<T> {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+    async fn from_request(req: Request, _: &S) -> Result<Self, ApiError> {
         let media = media_type(req.headers());
         if !is_json(&media) {
             return Err(ApiError::Core(CoreError::UnsupportedMediaType(
                 media.into_owned(),
             )));
         }
-        let bytes = Bytes::from_request(req, state)
-            .await
-            .map_err(bytes_rejection)?;
+        let bytes = read_body(req).await?;
         Ok(Json(json::parse(&bytes)?))
     }
 }
@@ -88,10 +85,8 @@ pub struct OipJson<T>(pub T);
 impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for OipJson<T> {
     type Rejection = OipError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, OipError> {
-        let bytes = Bytes::from_request(req, state)
-            .await
-            .map_err(bytes_rejection)?;
+    async fn from_request(req: Request, _: &S) -> Result<Self, OipError> {
+        let bytes = read_body(req).await?;
         Ok(OipJson(json::parse(&bytes)?))
     }
 }

@@ -46,6 +46,19 @@ fn operation(route: &str) -> Option<Operation> {
     })
 }
 
+/// The operation and key of a storing `POST` with an `Idempotency-Key`: the requests the step
+/// looks up; it lets every other through untouched.
+pub fn keyed(req: &Request) -> Option<(Operation, &HeaderValue)> {
+    let op = req
+        .extensions()
+        .get::<MatchedPath>()
+        .and_then(|p| operation(p.as_str()))?;
+    if req.method() != Method::POST {
+        return None;
+    }
+    Some((op, req.headers().get(IDEMPOTENCY_KEY)?))
+}
+
 /// The middleware (state: the use case and the body limit in bytes).
 ///
 /// One step of the service's stack (`edge`), around `next`.
@@ -54,17 +67,10 @@ where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    let op = req
-        .extensions()
-        .get::<MatchedPath>()
-        .and_then(|p| operation(p.as_str()));
-    let (Some(op), true, Some(value)) = (
-        op,
-        req.method() == Method::POST,
-        req.headers().get(IDEMPOTENCY_KEY).cloned(),
-    ) else {
+    let Some((op, value)) = keyed(&req) else {
         return next(req).await;
     };
+    let value = value.clone();
     // Boxed: the store's future would otherwise sit in every request's future, which the layers
     // above move on each call (docs/performance.md).
     Box::pin(replay_or_run(state, (op, value), req, next)).await

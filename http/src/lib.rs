@@ -17,6 +17,7 @@ mod metrics;
 mod models;
 mod oip;
 pub mod openapi;
+mod request_body;
 mod request_span;
 mod state;
 mod timeout;
@@ -24,13 +25,10 @@ mod timeout;
 use std::time::Duration;
 
 use axum::Router;
-use axum::extract::DefaultBodyLimit;
 use axum::http::header;
-use axum::middleware;
 use axum::routing::get;
 use metrics_exporter_prometheus::PrometheusHandle;
 use mtgp_core::Core;
-use tower::ServiceBuilder;
 
 pub use auth::{
     AuthMode, AuthSettings, DEFAULT_CACHE_TTL, DEFAULT_OPEN_PATHS, check_exposure, parse_open_paths,
@@ -79,21 +77,14 @@ pub fn app(core: &Core, metrics: PrometheusHandle, settings: &HttpSettings) -> R
         .fallback(error::not_found)
         .method_not_allowed_fallback(error::method_not_allowed)
         .with_state(AppState::new(core.clone(), metrics))
-        .layer(
-            ServiceBuilder::new()
-                .layer(middleware::from_fn_with_state(
-                    edge::Edge::new(
-                        guard,
-                        settings.timeout,
-                        settings.body_limit,
-                        limits::PredictionGate::new(
-                            settings.max_concurrent_predictions,
-                            settings.retry_after_secs,
-                        ),
-                        core.idempotency().clone(),
-                    ),
-                    edge::edge,
-                ))
-                .layer(DefaultBodyLimit::max(settings.body_limit)),
-        )
+        .layer(edge::Edge::new(
+            guard,
+            settings.timeout,
+            settings.body_limit,
+            limits::PredictionGate::new(
+                settings.max_concurrent_predictions,
+                settings.retry_after_secs,
+            ),
+            core.idempotency().clone(),
+        ))
 }

@@ -2,9 +2,9 @@
 //! at once (503 with `Retry-After`), both answered as problem+json on `/v1` and as the Open
 //! Inference Protocol's `{"error": ...}` on `/v2`.
 //!
-//! The body limit itself is axum's `DefaultBodyLimit` (it stops reading a body, streamed or not,
-//! once it passes the limit); this layer answers a declared `Content-Length` over the limit before
-//! any byte is read, and names the limit in every 413.
+//! The body limit itself is held by the request body's wrapper (`request_body`: reading stops
+//! once a body, streamed or not, passes it); this step answers a declared `Content-Length` over
+//! the limit before any byte is read, and names the limit in every 413.
 //!
 //! Predictions are shed rather than queued: a request past the limit is answered at once, so a
 //! burst cannot pile up an unbounded queue in front of the prediction batcher (`mtgp-core`'s
@@ -20,7 +20,7 @@ use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::Response;
 use mtgp_core::FieldError;
 
-use super::error::answer;
+use super::error::{answer, is_oip};
 
 /// The routes the prediction concurrency limit covers.
 const PREDICTION_ROUTES: [&str; 4] = [
@@ -53,28 +53,57 @@ impl PredictionGate {
     /// A permit when fewer than `limit` predictions run. A counter rather than a semaphore: a
     /// prediction never waits for a permit, so admitting one is a compare-and-swap and releasing
     /// it a decrement, with no waiter list behind a lock.
-    fn admit(&self) -> Option<Permit<'_>> {
+    pub fn admit(&self) -> Option<Permit> {
         self.running
             .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
                 (n < self.limit).then_some(n + 1)
             })
             .ok()
-            .map(|_| Permit(&self.running))
+            .map(|_| Permit(self.running.clone()))
+    }
+
+    /// Whether the gate covers `req` (a prediction route).
+    pub fn covers(req: &Request) -> bool {
+        req.extensions()
+            .get::<MatchedPath>()
+            .is_some_and(|p| PREDICTION_ROUTES.contains(&p.as_str()))
+    }
+
+    /// The 503 of a prediction shed on `path`, counted.
+    pub fn shed(&self, path: &str) -> Response {
+        metrics::counter!("mtgp_predictions_shed_total").increment(1);
+        let mut response = limit_response(
+            is_oip(path),
+            StatusCode::SERVICE_UNAVAILABLE,
+            "overloaded",
+            "Too many predictions at once",
+            format!(
+                "{} predictions are already running, the most allowed \
+                 (--max-concurrent-predictions); retry after {} s",
+                self.limit, self.retry_after_secs
+            ),
+            "max_concurrent_predictions",
+        );
+        response.headers_mut().insert(
+            header::RETRY_AFTER,
+            HeaderValue::from(self.retry_after_secs),
+        );
+        response
     }
 }
 
 /// One admitted prediction, released when dropped.
-struct Permit<'a>(&'a AtomicUsize);
+pub struct Permit(Arc<AtomicUsize>);
 
-impl Drop for Permit<'_> {
+impl Drop for Permit {
     fn drop(&mut self) {
         self.0.fetch_sub(1, Ordering::AcqRel);
     }
 }
 
-/// A problem (on `/v1`) or an OIP error (on `/v2`) with `status`, naming `field`.
+/// A problem (on `/v1`) or an OIP error (on `/v2`: `oip`) with `status`, naming `field`.
 fn limit_response(
-    path: &str,
+    oip: bool,
     status: StatusCode,
     kind: &str,
     title: &str,
@@ -82,18 +111,40 @@ fn limit_response(
     field: &str,
 ) -> Response {
     let errors = vec![FieldError::new(field, detail.clone())];
-    answer(path, status, kind, title, detail, errors)
+    answer(oip, status, kind, title, detail, errors)
 }
 
-fn too_large(path: &str, limit: usize) -> Response {
+fn too_large(oip: bool, limit: usize) -> Response {
     limit_response(
-        path,
+        oip,
         StatusCode::PAYLOAD_TOO_LARGE,
         "too-large",
         "Request body too large",
         format!("the request body is larger than {limit} bytes (--body-limit-mb)"),
         "body",
     )
+}
+
+/// The body limit's part before the request goes on: the 413 of a `Content-Length` over
+/// `limit`.
+pub fn declared_too_large(limit: usize, req: &Request) -> Option<Response> {
+    let declared = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    declared
+        .is_some_and(|n| n > limit as u64)
+        .then(|| too_large(is_oip(req.uri().path()), limit))
+}
+
+/// The body limit's part on the answer to a request on `/v2` (`oip`) or not: a 413 from below
+/// (a body that turned out larger than `limit`) named as the step names it.
+pub fn named_too_large(limit: usize, oip: bool, response: Response) -> Response {
+    if response.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        return too_large(oip, limit);
+    }
+    response
 }
 
 /// 413 for a body over `limit` bytes: at once when `Content-Length` says so, and in place of the
@@ -105,21 +156,11 @@ where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    let declared = req
-        .headers()
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<u64>().ok());
-    if declared.is_some_and(|n| n > limit as u64) {
-        return too_large(req.uri().path(), limit);
+    if let Some(refused) = declared_too_large(limit, &req) {
+        return refused;
     }
-    // The URI shares the request's bytes: kept for a late 413 without copying the path.
-    let uri = req.uri().clone();
-    let response = next(req).await;
-    if response.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        return too_large(uri.path(), limit);
-    }
-    response
+    let oip = is_oip(req.uri().path());
+    named_too_large(limit, oip, next(req).await)
 }
 
 /// The step as a layer of its own (the tests' stacks).
@@ -135,42 +176,16 @@ pub(crate) async fn shed_predictions(
 /// Admits a prediction when a permit is free; otherwise 503 with `Retry-After`.
 ///
 /// One step of the service's stack (`edge`), around `next`.
-pub async fn shed_predictions_then<F, Fut>(
-    state: &PredictionGate,
-    req: Request,
-    next: F,
-) -> Response
+pub async fn shed_predictions_then<F, Fut>(gate: &PredictionGate, req: Request, next: F) -> Response
 where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    let gate = state;
-    let covered = req
-        .extensions()
-        .get::<MatchedPath>()
-        .is_some_and(|p| PREDICTION_ROUTES.contains(&p.as_str()));
-    if !covered {
+    if !PredictionGate::covers(&req) {
         return next(req).await;
     }
     let Some(_permit) = gate.admit() else {
-        metrics::counter!("mtgp_predictions_shed_total").increment(1);
-        let mut response = limit_response(
-            req.uri().path(),
-            StatusCode::SERVICE_UNAVAILABLE,
-            "overloaded",
-            "Too many predictions at once",
-            format!(
-                "{} predictions are already running, the most allowed \
-                 (--max-concurrent-predictions); retry after {} s",
-                gate.limit, gate.retry_after_secs
-            ),
-            "max_concurrent_predictions",
-        );
-        response.headers_mut().insert(
-            header::RETRY_AFTER,
-            HeaderValue::from(gate.retry_after_secs),
-        );
-        return response;
+        return gate.shed(req.uri().path());
     };
     next(req).await
 }

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use axum::extract::{MatchedPath, Request};
 use axum::http::Method;
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
 use metrics::{Counter, Histogram};
 
 /// The handles of one route and method of one stack, and of the statuses it answered so far.
@@ -80,11 +80,31 @@ impl RequestMetrics {
     }
 }
 
-/// The middleware, for a request that arrived at `started`.
-///
-/// One step of the service's stack (`edge`), around `next`.
+/// What a request's count and duration are labelled by, read before it goes on.
+pub struct Pending {
+    route: Option<MatchedPath>,
+    method: Method,
+}
+
+/// The step's part before the request goes on.
+pub fn begin(req: &Request) -> Pending {
+    Pending {
+        route: req.extensions().get::<MatchedPath>().cloned(),
+        method: req.method().clone(),
+    }
+}
+
+impl Pending {
+    /// The step's part on the answer, `status`, of a request that arrived at `started`.
+    pub fn end(self, metrics: &RequestMetrics, status: u16, started: Instant) {
+        let route = self.route.as_ref().map_or("unmatched", MatchedPath::as_str);
+        metrics.record(route, &self.method, status, started.elapsed().as_secs_f64());
+    }
+}
+
+/// The step around `next`, for a request that arrived at `started`.
 pub async fn record<F, Fut>(
-    state: &RequestMetrics,
+    metrics: &RequestMetrics,
     req: Request,
     started: Instant,
     next: F,
@@ -93,16 +113,8 @@ where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    let m = state;
-    let route = req.extensions().get::<MatchedPath>().cloned();
-    let method = req.method().clone();
+    let pending = begin(&req);
     let response = next(req).await;
-    let route = route.as_ref().map_or("unmatched", MatchedPath::as_str);
-    m.record(
-        route,
-        &method,
-        response.status().as_u16(),
-        started.elapsed().as_secs_f64(),
-    );
-    response.into_response()
+    pending.end(metrics, response.status().as_u16(), started);
+    response
 }

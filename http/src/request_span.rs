@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 use axum::extract::Request;
 use axum::http::{HeaderName, HeaderValue};
 use axum::response::Response;
-use tracing::{Instrument, Level};
+use tracing::{Instrument, Level, Span};
 
 /// The request id's header.
 pub const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
@@ -46,16 +46,16 @@ fn request_id(req: &mut Request) -> HeaderValue {
     id
 }
 
-/// The middleware, for a request that arrived at `started`.
-///
-/// One step of the service's stack (`edge`), around `next`. The latency is read off the clock
-/// only for an event a subscriber takes (the fields of a disabled event are not evaluated).
-pub async fn traced<F, Fut>(mut req: Request, started: Instant, next: F) -> Response
-where
-    F: FnOnce(Request) -> Fut,
-    Fut: Future<Output = Response>,
-{
-    let id = request_id(&mut req);
+/// A request's id and span, from its arrival to its answer.
+pub struct Trace {
+    id: HeaderValue,
+    span: Span,
+}
+
+/// The step's part before the request goes on: its id (set on the request when it had none),
+/// its span, and the `started processing request` event.
+pub fn begin(req: &mut Request) -> Trace {
+    let id = request_id(req);
     let span = tracing::info_span!(
         "request",
         request_id = %id.to_str().unwrap_or_default(),
@@ -64,19 +64,43 @@ where
     );
     tracing::event!(target: "tower_http::trace::on_request", parent: &span, Level::DEBUG,
         "started processing request");
-    let mut response = next(req).instrument(span.clone()).await;
-    let status = response.status();
-    tracing::event!(target: "tower_http::trace::on_response", parent: &span, Level::DEBUG,
-        latency = %Millis(started.elapsed()), status = status.as_u16(),
-        "finished processing request");
-    if status.is_server_error() {
-        tracing::event!(target: "tower_http::trace::on_failure", parent: &span, Level::ERROR,
-            classification = %format_args!("Status code: {status}"),
-            latency = %Millis(started.elapsed()), "response failed");
+    Trace { id, span }
+}
+
+impl Trace {
+    /// The span everything below the step runs in.
+    pub fn span(&self) -> &Span {
+        &self.span
     }
-    if !response.headers().contains_key(REQUEST_ID) {
-        response.headers_mut().insert(REQUEST_ID, id);
+
+    /// The step's part once the request that arrived at `started` has its answer: the events,
+    /// and the id on the response unless a step below set one.
+    ///
+    /// The latency is read off the clock only for an event a subscriber takes (the fields of a
+    /// disabled event are not evaluated).
+    pub fn end(self, started: Instant, response: &mut Response) {
+        let status = response.status();
+        tracing::event!(target: "tower_http::trace::on_response", parent: &self.span,
+            Level::DEBUG, latency = %Millis(started.elapsed()), status = status.as_u16(),
+            "finished processing request");
+        if status.is_server_error() {
+            tracing::event!(target: "tower_http::trace::on_failure", parent: &self.span,
+                Level::ERROR, classification = %format_args!("Status code: {status}"),
+                latency = %Millis(started.elapsed()), "response failed");
+        }
+        response.headers_mut().entry(REQUEST_ID).or_insert(self.id);
     }
+}
+
+/// The step around `next`, for a request that arrived at `started`.
+pub async fn traced<F, Fut>(mut req: Request, started: Instant, next: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: Future<Output = Response>,
+{
+    let trace = begin(&mut req);
+    let mut response = next(req).instrument(trace.span.clone()).await;
+    trace.end(started, &mut response);
     response
 }
 

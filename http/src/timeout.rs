@@ -2,7 +2,7 @@
 //! problem+json (tower-http's timeout layer answers with an empty body).
 
 use std::pin::Pin;
-use std::task::Poll;
+use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 
 use axum::extract::Request;
@@ -22,9 +22,37 @@ pub(crate) async fn request_timeout(
     request_timeout_then(limit, Instant::now(), req, |req| next.run(req)).await
 }
 
-/// Runs the rest of the stack until `limit` after the request arrived at `started`.
-///
-/// One step of the service's stack (`edge`), around `next`.
+/// When a request runs out of time, and its timer once it has one.
+pub struct Deadline {
+    limit: Duration,
+    at: tokio::time::Instant,
+    timer: Option<Pin<Box<Sleep>>>,
+}
+
+impl Deadline {
+    /// `limit` after the request arrived at `started`.
+    pub fn new(limit: Duration, started: Instant) -> Self {
+        Self {
+            limit,
+            at: tokio::time::Instant::from_std(started + limit),
+            timer: None,
+        }
+    }
+
+    /// The 408 once the deadline has passed; otherwise pending, woken then. Asked only when the
+    /// answer is not ready: most are on their first poll, and a timer costs a clock read and
+    /// the runtime's handle, so it is made on the first call.
+    pub fn poll_expired(&mut self, cx: &mut Context<'_>) -> Poll<Response> {
+        let at = self.at;
+        let timer = self
+            .timer
+            .get_or_insert_with(|| Box::pin(tokio::time::sleep_until(at)));
+        timer.as_mut().poll(cx).map(|()| timed_out(self.limit))
+    }
+}
+
+/// Runs the rest of the stack until `limit` after the request arrived at `started`: the step
+/// around `next`.
 pub async fn request_timeout_then<F, Fut>(
     limit: Duration,
     started: Instant,
@@ -35,17 +63,13 @@ where
     F: FnOnce(Request) -> Fut,
     Fut: Future<Output = Response>,
 {
-    // The timer is made only once the request has to wait: most answers are ready on their first
-    // poll, and a timer costs a clock read and the runtime's handle per request.
-    let deadline = tokio::time::Instant::from_std(started + limit);
+    let mut deadline = Deadline::new(limit, started);
     let mut answer = std::pin::pin!(next(req));
-    let mut timer: Option<Pin<Box<Sleep>>> = None;
     std::future::poll_fn(|cx| {
         if let Poll::Ready(response) = answer.as_mut().poll(cx) {
             return Poll::Ready(response);
         }
-        let timer = timer.get_or_insert_with(|| Box::pin(tokio::time::sleep_until(deadline)));
-        timer.as_mut().poll(cx).map(|()| timed_out(limit))
+        deadline.poll_expired(cx)
     })
     .await
 }

@@ -6,8 +6,9 @@
 //! model) that was more than half of a prediction's instructions (docs/performance.md). With AVX2
 //! each load of `x` serves four columns whose sums stay in registers (the compiler does not find
 //! that arrangement in a portable loop, so it is written with the AVX2 operations). Every path
-//! keeps four lanes per column, multiplies and adds without fusing and sums the lanes pairwise:
-//! the same bits with or without AVX2 (tested).
+//! keeps four lanes per column, adds each product to its lane in one fused multiply-add (one
+//! instruction, and one rounding, where two were) and sums the lanes pairwise: the same bits
+//! with or without AVX2 and FMA (tested).
 
 use faer::Mat;
 
@@ -15,8 +16,9 @@ use faer::Mat;
 pub fn transposed_product(u: &Mat<f64>, x: &[f64], out: &mut [f64]) {
     assert!(u.nrows() == x.len() && u.ncols() == out.len());
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2 (checked above), and the shapes agree (asserted).
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the processor has AVX2 and FMA (checked above), and the shapes agree
+        // (asserted).
         unsafe { transposed_product_avx2(u, x, out) };
         return;
     }
@@ -26,16 +28,18 @@ pub fn transposed_product(u: &Mat<f64>, x: &[f64], out: &mut [f64]) {
 }
 
 /// `Σ_i c[i] x[i]` as every loop here sums it: four lanes (lane `l` takes the indices `≡ l`
-/// mod 4, a short last chunk padded with zero products), then `(l₀ + l₁) + (l₂ + l₃)`.
+/// mod 4, each product added by a fused multiply-add, a short last chunk padded with zeros),
+/// then `(l₀ + l₁) + (l₂ + l₃)`.
 fn dot(c: &[f64], x: &[f64]) -> f64 {
     let mut lanes = [0.0; 4];
     for (cv, xv) in c.chunks(4).zip(x.chunks(4)) {
         for (l, lane) in lanes.iter_mut().enumerate() {
-            *lane += if l < cv.len() {
-                cv[l] * xv[l]
+            let (a, b) = if l < cv.len() {
+                (cv[l], xv[l])
             } else {
-                0.0 * 0.0
+                (0.0, 0.0)
             };
+            *lane = a.mul_add(b, *lane);
         }
     }
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
@@ -46,7 +50,7 @@ fn dot(c: &[f64], x: &[f64]) -> f64 {
 /// # Safety
 /// The processor has AVX2; `q..q + 4` is readable.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 #[inline]
 unsafe fn load_four(q: *const f64, _: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256d {
     // SAFETY: as the caller promises.
@@ -58,7 +62,7 @@ unsafe fn load_four(q: *const f64, _: std::arch::x86_64::__m256i) -> std::arch::
 /// # Safety
 /// The processor has AVX2; the lanes set are readable.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 #[inline]
 unsafe fn load_masked(
     q: *const f64,
@@ -71,12 +75,12 @@ unsafe fn load_masked(
 /// [`dot`] of four columns at a time in AVX2 registers, each load of `x` shared by the four.
 ///
 /// # Safety
-/// The processor has AVX2; `u` is `x.len() × out.len()`.
+/// The processor has AVX2 and FMA; `u` is `x.len() × out.len()`.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn transposed_product_avx2(u: &Mat<f64>, x: &[f64], out: &mut [f64]) {
     use std::arch::x86_64::{
-        _mm256_add_pd, _mm256_hadd_pd, _mm256_mul_pd, _mm256_permute2f128_pd, _mm256_set_epi64x,
+        _mm256_add_pd, _mm256_fmadd_pd, _mm256_hadd_pd, _mm256_permute2f128_pd, _mm256_set_epi64x,
         _mm256_setzero_pd, _mm256_storeu_pd,
     };
     let n = x.len();
@@ -106,22 +110,10 @@ unsafe fn transposed_product_avx2(u: &Mat<f64>, x: &[f64], out: &mut [f64]) {
             macro_rules! add_products {
                 ($at:expr, $load:ident) => {
                     let xv = $load(xp.add($at), mask);
-                    lanes[0] = _mm256_add_pd(
-                        lanes[0],
-                        _mm256_mul_pd($load(columns[0].add($at), mask), xv),
-                    );
-                    lanes[1] = _mm256_add_pd(
-                        lanes[1],
-                        _mm256_mul_pd($load(columns[1].add($at), mask), xv),
-                    );
-                    lanes[2] = _mm256_add_pd(
-                        lanes[2],
-                        _mm256_mul_pd($load(columns[2].add($at), mask), xv),
-                    );
-                    lanes[3] = _mm256_add_pd(
-                        lanes[3],
-                        _mm256_mul_pd($load(columns[3].add($at), mask), xv),
-                    );
+                    lanes[0] = _mm256_fmadd_pd($load(columns[0].add($at), mask), xv, lanes[0]);
+                    lanes[1] = _mm256_fmadd_pd($load(columns[1].add($at), mask), xv, lanes[1]);
+                    lanes[2] = _mm256_fmadd_pd($load(columns[2].add($at), mask), xv, lanes[2]);
+                    lanes[3] = _mm256_fmadd_pd($load(columns[3].add($at), mask), xv, lanes[3]);
                 };
             }
             let mut i = 0;
