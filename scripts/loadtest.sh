@@ -22,41 +22,22 @@ RUNS=${RUNS:-7}
 PAIRS=${PAIRS:-3}
 PORT=${PORT:-18080}
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-BASE="http://127.0.0.1:$PORT"
 JSON='content-type: application/json'
-
-if [[ -z "${MTGP_BIN:-}" || -z "${BARE_BIN:-}" ]]; then
-  (cd "$ROOT" && cargo build --release --bin mtgp --example bare_predict)
-  MTGP_BIN=${MTGP_BIN:-${CARGO_TARGET_DIR:-$ROOT/target}/release/mtgp}
-  BARE_BIN=${BARE_BIN:-${CARGO_TARGET_DIR:-$ROOT/target}/release/examples/bare_predict}
-fi
-BARE_BASE="http://127.0.0.1:$((PORT + 1))"
+# shellcheck source=lib/binaries.sh
+source "$ROOT/scripts/lib/binaries.sh"
 if ! command -v wrk >/dev/null; then
   apt-get install -y wrk
 fi
-
-TMP=$(mktemp -d)
-SERVER_PID=
-BARE_PID=
-cleanup() {
-  for pid in "$SERVER_PID" "$BARE_PID"; do
-    if [[ -n "$pid" ]]; then
-      kill "$pid" 2>/dev/null || true
-      wait "$pid" 2>/dev/null || true
-    fi
-  done
-  rm -rf "$TMP"
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM
 
 TOKEN=$("$MTGP_BIN" token create --scope write --name load --database-url "sqlite://$TMP/load.db")
 AUTH="authorization: Bearer $TOKEN"
 RUST_LOG=warn "$MTGP_BIN" serve --addr "127.0.0.1:$PORT" --database-url "sqlite://$TMP/load.db" \
   --auth writes >"$TMP/server.log" 2>&1 &
 SERVER_PID=$!
+PIDS+=("$SERVER_PID")
 "$BARE_BIN" "127.0.0.1:$((PORT + 1))" >"$TMP/bare.log" 2>&1 &
 BARE_PID=$!
+PIDS+=("$BARE_PID")
 for _ in $(seq 100); do
   curl -sf "$BASE/readyz" >/dev/null && break
   sleep 0.1

@@ -14,7 +14,7 @@ use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use super::projection::transposed_product;
+use super::projection::RowMajor;
 use crate::error::GpError;
 use crate::kernel::input::{correlation, cross, cross_into};
 use crate::spec::DataKernel;
@@ -35,8 +35,16 @@ pub(crate) struct GridFactor {
     /// `1/√H[i, b]`, `n_x × M`: kept because each prediction scales by it, and the square roots
     /// and divisions would cost more than the rest of a one-point prediction.
     pub inv_sqrt_h: Mat<f64>,
-    /// `U_x` by its inputs' factors, on a full factorial grid under a product kernel.
-    product: Option<ProductBasis>,
+    /// How one point is projected onto `U_x`: by the inputs' factors on a full factorial grid
+    /// under a product kernel, else from a copy of `U_x` by rows.
+    projection: PointProjection,
+}
+
+/// See [`GridFactor::project_point`].
+#[derive(Debug, Clone)]
+enum PointProjection {
+    Rows(RowMajor),
+    Product(ProductBasis),
 }
 
 /// `U_x[i, k] = Π_d U_d[l_id, k_d]` of a full factorial grid (see [`InputCorrelation::Product`]),
@@ -203,10 +211,11 @@ impl GridFactor {
             signal_variance * inv_sd[a] * inv_sd[b] * kt[(i, j)]
         });
         let (ut, lt) = eigen(whitened.as_ref(), Par::Seq)?;
-        let (ux, lx, product) = match kx {
+        let (ux, lx, projection) = match kx {
             InputCorrelation::Dense(kx) => {
                 let (ux, lx) = eigen(kx, par)?;
-                (ux, lx, None)
+                let rows = RowMajor::new(ux.as_ref());
+                (ux, lx, PointProjection::Rows(rows))
             }
             InputCorrelation::Product {
                 factors,
@@ -218,7 +227,7 @@ impl GridFactor {
                     levels: levels.to_vec(),
                     bases,
                 };
-                (ux, lx, Some(basis))
+                (ux, lx, PointProjection::Product(basis))
             }
         };
         let v = Mat::from_fn(m, m, |a, b| inv_sd[a] * ut[(a, b)]);
@@ -232,7 +241,7 @@ impl GridFactor {
             lt,
             noise: noise.to_vec(),
             inv_sqrt_h,
-            product,
+            projection,
         })
     }
 
@@ -248,7 +257,7 @@ impl GridFactor {
         star: &[f64],
         par: Par,
     ) -> (Mat<f64>, Option<Mat<f64>>) {
-        let Some(basis) = &self.product else {
+        let PointProjection::Product(basis) = &self.projection else {
             let dim = grid.len() / self.points();
             let kx = cross(kernel, grid, star, dim);
             let mut w = Mat::<f64>::zeros(self.points(), kx.ncols());
@@ -289,9 +298,9 @@ impl GridFactor {
         w: &mut [f64],
     ) {
         cross_into(kernel, grid, star, star.len(), kx);
-        match &self.product {
-            None => transposed_product(&self.ux, kx, w),
-            Some(basis) => basis.project(kernel, star, &mut basis.scratch(), w),
+        match &self.projection {
+            PointProjection::Rows(rows) => rows.transposed_product(kx, w),
+            PointProjection::Product(basis) => basis.project(kernel, star, &mut basis.scratch(), w),
         }
     }
 
@@ -310,10 +319,14 @@ impl GridFactor {
         self.points() * self.tasks()
     }
 
-    /// Numbers held: the eigenbases, the eigenvalues and `1/√H`.
+    /// Numbers held: the eigenbases (and `U_x`'s copy by rows), the eigenvalues and `1/√H`.
     pub fn stored_len(&self) -> usize {
         let (nx, m) = (self.points(), self.tasks());
-        nx * nx + m * m + nx + 2 * m + nx * m
+        let projection = match &self.projection {
+            PointProjection::Rows(rows) => rows.stored_len(),
+            PointProjection::Product(_) => 0,
+        };
+        nx * nx + m * m + nx + 2 * m + nx * m + projection
     }
 
     /// `H[i, b] = λx_i λt_b + 1`.
@@ -550,12 +563,13 @@ mod tests {
             levels: &levels,
         });
         let dense = make(InputCorrelation::Dense(kx.as_ref()));
-        assert!(product.product.is_some() && dense.product.is_none());
+        assert!(matches!(product.projection, PointProjection::Product(_)));
+        assert!(matches!(dense.projection, PointProjection::Rows(_)));
         let points: Vec<f64> = (0..24).map(|i| (i as f64 * 0.37).sin() * 1.2).collect();
         let (by_factors, _) = product.project(DataKernel::Se, &grid, &points, Par::Seq);
         // The same basis, densely: U_xᵀ k_x(X_g, C).
         let without = GridFactor {
-            product: None,
+            projection: PointProjection::Rows(RowMajor::new(product.ux.as_ref())),
             ..product.clone()
         };
         let (by_rows, _) = without.project(DataKernel::Se, &grid, &points, Par::Seq);

@@ -1,152 +1,147 @@
-//! `Uᵀ x` for one vector `x`, four columns of a column-major `U` at a time: the projection of one
-//! point's kernel values onto a grid's eigenbasis (`GridFactor::project_point`).
+//! `Uᵀ x` for one vector `x`: the projection of one point's kernel values onto a grid's
+//! eigenbasis (`GridFactor::project_point`), from a copy of `U` stored by rows.
 //!
-//! faer's matrix-vector product takes each column's dot product on its own, with a set-up and a
-//! reduction per column; for the `n_x × n_x` product of one point (51 × 51 on the load test's
-//! model) that was more than half of a prediction's instructions (docs/performance.md). With AVX2
-//! each load of `x` serves four columns whose sums stay in registers (the compiler does not find
-//! that arrangement in a portable loop, so it is written with the AVX2 operations). Every path
-//! keeps four lanes per column, adds each product to its lane in one fused multiply-add (one
-//! instruction, and one rounding, where two were) and sums the lanes pairwise: the same bits
-//! with or without AVX2 and FMA (tested).
+//! `(Uᵀ x)_k = Σ_i x_i U[i, k]`: read by rows, each `x_i` is broadcast once and multiplied into
+//! a whole row, the sums of up to [`MAX_REGISTERS`] four-wide registers staying in registers
+//! for the whole pass (51 outputs, the load test's model, are 13 registers: one pass over `x`).
+//! By columns of the column-major `U`, each column's dot product needed its own set-up and
+//! reduction, and the loop's counting cost as much as the products (docs/performance.md). Each
+//! output is one chain of fused multiply-adds in the order of `i`, so every path gives the same
+//! bits (tested).
 
-use faer::Mat;
+use faer::MatRef;
 
-/// `out ← Uᵀ x`, `u` being `n × m`, `x` of length `n` and `out` of length `m`.
-pub fn transposed_product(u: &Mat<f64>, x: &[f64], out: &mut [f64]) {
-    assert!(u.nrows() == x.len() && u.ncols() == out.len());
+/// The most four-wide sums one pass over `x` keeps in registers: 13 of the 16, one more for the
+/// broadcast `x_i`, the rest free for the compiler.
+const MAX_REGISTERS: usize = 13;
+
+/// An `n × m` matrix `U` by rows, each padded with zeros to a multiple of four, so that every
+/// load of four is a whole one.
+#[derive(Debug, Clone)]
+pub struct RowMajor {
+    values: Vec<f64>,
+    stride: usize,
+    rows: usize,
+    cols: usize,
+}
+
+impl RowMajor {
+    pub fn new(u: MatRef<'_, f64>) -> Self {
+        let (rows, cols) = (u.nrows(), u.ncols());
+        let stride = cols.div_ceil(4) * 4;
+        let mut values = vec![0.0; rows * stride];
+        for (i, row) in values
+            .chunks_exact_mut(stride.max(1))
+            .enumerate()
+            .take(rows)
+        {
+            for (k, v) in row[..cols].iter_mut().enumerate() {
+                *v = u[(i, k)];
+            }
+        }
+        Self {
+            values,
+            stride,
+            rows,
+            cols,
+        }
+    }
+
+    /// Numbers held, the padding included.
+    pub fn stored_len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// `out ← Uᵀ x`, `x` of length `n` and `out` of length `m`.
+    pub fn transposed_product(&self, x: &[f64], out: &mut [f64]) {
+        assert!(self.rows == x.len() && self.cols == out.len());
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the processor has AVX2 and FMA (checked above), and the shapes agree
+            // (asserted).
+            unsafe { self.transposed_product_avx2(x, out) };
+            return;
+        }
+        self.transposed_product_portable(x, out);
+    }
+
+    /// [`RowMajor::transposed_product`] without vector instructions: each output's chain of
+    /// fused multiply-adds, in the order of `i`.
+    fn transposed_product_portable(&self, x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for (i, &xi) in x.iter().enumerate() {
+            let row = &self.values[i * self.stride..][..self.cols];
+            for (o, u) in out.iter_mut().zip(row) {
+                *o = u.mul_add(xi, *o);
+            }
+        }
+    }
+
+    /// # Safety
+    /// The processor has AVX2 and FMA; `x` is `n` long, `out` `m` long.
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the processor has AVX2 and FMA (checked above), and the shapes agree
-        // (asserted).
-        unsafe { transposed_product_avx2(u, x, out) };
-        return;
-    }
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = dot(u.col_as_slice(k), x);
-    }
-}
-
-/// `Σ_i c[i] x[i]` as every loop here sums it: four lanes (lane `l` takes the indices `≡ l`
-/// mod 4, each product added by a fused multiply-add, a short last chunk padded with zeros),
-/// then `(l₀ + l₁) + (l₂ + l₃)`.
-fn dot(c: &[f64], x: &[f64]) -> f64 {
-    let mut lanes = [0.0; 4];
-    for (cv, xv) in c.chunks(4).zip(x.chunks(4)) {
-        for (l, lane) in lanes.iter_mut().enumerate() {
-            let (a, b) = if l < cv.len() {
-                (cv[l], xv[l])
-            } else {
-                (0.0, 0.0)
-            };
-            *lane = a.mul_add(b, *lane);
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn transposed_product_avx2(&self, x: &[f64], out: &mut [f64]) {
+        let registers = self.stride / 4;
+        let mut first = 0;
+        while first < registers {
+            let count = (registers - first).min(MAX_REGISTERS);
+            let mut sums = [0.0; 4 * MAX_REGISTERS];
+            // SAFETY: registers `first..first + count` of every row lie within its stride, the
+            // rows within `values` (`x.len()` of them); `sums` holds `4 · count`.
+            unsafe {
+                let start = self.values.as_ptr().add(4 * first);
+                macro_rules! pass {
+                    ($($r:literal)*) => {
+                        match count {
+                            $($r => pass::<$r>(start, self.stride, x, sums.as_mut_ptr()),)*
+                            _ => unreachable!("at most {MAX_REGISTERS} registers a pass"),
+                        }
+                    };
+                }
+                pass!(1 2 3 4 5 6 7 8 9 10 11 12 13);
+            }
+            let done = (4 * first).min(self.cols);
+            let end = (4 * (first + count)).min(self.cols);
+            out[done..end].copy_from_slice(&sums[..end - done]);
+            first += count;
         }
     }
-    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
 
-/// Four values from `q` (the mask unread).
+/// `R` four-wide sums over all of `x`: `sums[0..4R] ← Σ_i x_i row_i[0..4R]`, `row_i` at
+/// `start + i · stride`.
 ///
 /// # Safety
-/// The processor has AVX2; `q..q + 4` is readable.
+/// The processor has AVX2 and FMA; `start + i · stride + 0..4R` is readable for every `i` of
+/// `x`, and `sums + 0..4R` writable.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-#[inline]
-unsafe fn load_four(q: *const f64, _: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256d {
-    // SAFETY: as the caller promises.
-    unsafe { std::arch::x86_64::_mm256_loadu_pd(q) }
-}
-
-/// The values of `q` in the lanes `mask` sets, 0 in the others (whose memory is not touched).
-///
-/// # Safety
-/// The processor has AVX2; the lanes set are readable.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-unsafe fn load_masked(
-    q: *const f64,
-    mask: std::arch::x86_64::__m256i,
-) -> std::arch::x86_64::__m256d {
-    // SAFETY: as the caller promises.
-    unsafe { std::arch::x86_64::_mm256_maskload_pd(q, mask) }
-}
-
-/// [`dot`] of four columns at a time in AVX2 registers, each load of `x` shared by the four.
-///
-/// # Safety
-/// The processor has AVX2 and FMA; `u` is `x.len() × out.len()`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn transposed_product_avx2(u: &Mat<f64>, x: &[f64], out: &mut [f64]) {
+unsafe fn pass<const R: usize>(start: *const f64, stride: usize, x: &[f64], sums: *mut f64) {
     use std::arch::x86_64::{
-        _mm256_add_pd, _mm256_fmadd_pd, _mm256_hadd_pd, _mm256_permute2f128_pd, _mm256_set_epi64x,
-        _mm256_setzero_pd, _mm256_storeu_pd,
+        _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd,
     };
-    let n = x.len();
-    let full = n / 4 * 4;
-    let rest = (n - full) as i64;
-    // Lanes below `rest` on: a masked load reads those and gives 0 in the others (and does not
-    // touch their memory).
-    let mask = _mm256_set_epi64x(
-        -((rest > 3) as i64),
-        -((rest > 2) as i64),
-        -((rest > 1) as i64),
-        -((rest > 0) as i64),
-    );
-    let stride = u.col_stride();
-    let base = u.as_ptr();
-    let xp = x.as_ptr();
-    let m = out.len();
-    for g in 0..m.div_ceil(4) {
-        // SAFETY: the columns read exist (a last group of fewer than four repeats its last
-        // column), each `n` long from its start; every load below reads indices `i..i + 4` with
-        // `i + 4 ≤ full ≤ n`, or the masked ones below `n`; the stores stay within `out`.
-        unsafe {
-            let col = |c: usize| base.offset((4 * g + c).min(m - 1) as isize * stride);
-            let columns = [col(0), col(1), col(2), col(3)];
-            let mut lanes = [_mm256_setzero_pd(); 4];
-            // The four columns' lanes plus their products with `x`, all read at `$at` by `$load`.
-            macro_rules! add_products {
-                ($at:expr, $load:ident) => {
-                    let xv = $load(xp.add($at), mask);
-                    lanes[0] = _mm256_fmadd_pd($load(columns[0].add($at), mask), xv, lanes[0]);
-                    lanes[1] = _mm256_fmadd_pd($load(columns[1].add($at), mask), xv, lanes[1]);
-                    lanes[2] = _mm256_fmadd_pd($load(columns[2].add($at), mask), xv, lanes[2]);
-                    lanes[3] = _mm256_fmadd_pd($load(columns[3].add($at), mask), xv, lanes[3]);
-                };
-            }
-            let mut i = 0;
-            while i < full {
-                add_products!(i, load_four);
-                i += 4;
-            }
-            if rest > 0 {
-                add_products!(full, load_masked);
-            }
-            let [a0, a1, a2, a3] = lanes;
-            // [a₀₀ + a₀₁, a₁₀ + a₁₁, a₀₂ + a₀₃, a₁₂ + a₁₃] and the same of a₂, a₃; the halves
-            // rearranged and added: column c's (l₀ + l₁) + (l₂ + l₃), as `dot` sums it.
-            let h01 = _mm256_hadd_pd(a0, a1);
-            let h23 = _mm256_hadd_pd(a2, a3);
-            let sums = _mm256_add_pd(
-                _mm256_permute2f128_pd(h01, h23, 0x20),
-                _mm256_permute2f128_pd(h01, h23, 0x31),
-            );
-            if 4 * g + 4 <= m {
-                _mm256_storeu_pd(out.as_mut_ptr().add(4 * g), sums);
-            } else {
-                let mut last = [0.0; 4];
-                _mm256_storeu_pd(last.as_mut_ptr(), sums);
-                out[4 * g..].copy_from_slice(&last[..m - 4 * g]);
-            }
+    let mut acc = [_mm256_setzero_pd(); R];
+    let mut row = start;
+    for &xi in x {
+        let xb = _mm256_set1_pd(xi);
+        for (r, a) in acc.iter_mut().enumerate() {
+            // SAFETY: as the caller promises.
+            *a = _mm256_fmadd_pd(unsafe { _mm256_loadu_pd(row.add(4 * r)) }, xb, *a);
         }
+        row = row.wrapping_add(stride);
+    }
+    for (r, a) in acc.iter().enumerate() {
+        // SAFETY: as the caller promises.
+        unsafe { _mm256_storeu_pd(sums.add(4 * r), *a) };
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use faer::Mat;
 
     fn filled(n: usize, m: usize) -> (Mat<f64>, Vec<f64>) {
         let u = Mat::from_fn(n, m, |i, j| ((i * 7 + j * 13) as f64 * 0.37).sin());
@@ -155,7 +150,7 @@ mod tests {
     }
 
     #[test]
-    fn every_shape_equals_a_plain_sum_and_the_lanes_of_a_dot_bit_for_bit() {
+    fn every_shape_equals_a_plain_sum_and_one_chain_of_fused_multiply_adds_bit_for_bit() {
         for (n, m) in [
             (1, 1),
             (3, 5),
@@ -165,17 +160,24 @@ mod tests {
             (51, 51),
             (64, 3),
             (67, 66),
+            (20, 52),
+            (9, 53),
+            (2, 105),
         ] {
             let (u, x) = filled(n, m);
-            let mut out = vec![0.0; m];
-            transposed_product(&u, &x, &mut out);
-            for (k, o) in out.iter().enumerate() {
+            let rows = RowMajor::new(u.as_ref());
+            let mut out = vec![f64::NAN; m];
+            rows.transposed_product(&x, &mut out);
+            let mut portable = vec![f64::NAN; m];
+            rows.transposed_product_portable(&x, &mut portable);
+            for (k, (o, p)) in out.iter().zip(&portable).enumerate() {
                 let column = u.col_as_slice(k);
-                assert_eq!(
-                    o.to_bits(),
-                    dot(column, &x).to_bits(),
-                    "{n} × {m}, column {k}"
-                );
+                let chain = column
+                    .iter()
+                    .zip(&x)
+                    .fold(0.0, |acc: f64, (c, x)| c.mul_add(*x, acc));
+                assert_eq!(o.to_bits(), chain.to_bits(), "{n} × {m}, column {k}");
+                assert_eq!(p.to_bits(), chain.to_bits(), "{n} × {m}, column {k}");
                 let plain: f64 = column.iter().zip(&x).map(|(c, x)| c * x).sum();
                 let size: f64 = column.iter().zip(&x).map(|(c, x)| (c * x).abs()).sum();
                 assert!(
