@@ -2,10 +2,11 @@
 //! lifts, trains it in durable background jobs, and serves predictions with variances over HTTP.
 //!
 //! This package is the top of the workspace (`docs/design.md` §3): the command line ([`cli`]),
-//! the configuration that assembles each layer's settings ([`config`]), logging and the metrics
-//! recorder ([`telemetry`]), and [`App`], the running service: `mtgp-core`'s use cases behind
-//! `mtgp-http`'s router.
+//! the process's allocator ([`allocator`]), the configuration that assembles each layer's
+//! settings ([`config`]), logging and the metrics recorder ([`telemetry`]), and [`App`], the
+//! running service: `mtgp-core`'s use cases behind `mtgp-http`'s router.
 
+pub mod allocator;
 pub mod cli;
 pub mod config;
 pub mod float_mode;

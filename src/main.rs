@@ -2,11 +2,8 @@
 
 use clap::{Parser, Subcommand};
 
-// A request allocates and frees many small buffers on one thread and hands some to another (the
-// blocking pool); glibc's allocator spent about a sixth of a loaded server's time on them
-// (docs/performance.md, "Where a single-point prediction's time goes").
 #[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static ALLOCATOR: mtgp::allocator::Allocator = mtgp::allocator::Allocator;
 
 #[derive(Parser)]
 #[command(
