@@ -138,27 +138,27 @@ impl Predictor {
         let predictions = self
             .predict_task(model, &req.task, "task", points, req.full_covariance)
             .await?;
-        let outputs = predictions
-            .into_iter()
-            .map(|(name, pr)| {
-                let variance = if req.include_noise {
-                    pr.noisy_variance
-                } else {
-                    pr.latent_variance
-                };
-                let covariance = pr
-                    .covariance
-                    .map(|c| c.chunks(p).map(<[f64]>::to_vec).collect());
-                (
-                    name,
-                    OutputPrediction {
-                        mean: pr.mean,
-                        variance,
-                        covariance,
-                    },
-                )
-            })
-            .collect();
+        // Inserted one by one: collecting into the map would first gather and sort a vector,
+        // an allocation more for the usual one output.
+        let mut outputs = BTreeMap::new();
+        for (name, pr) in predictions {
+            let variance = if req.include_noise {
+                pr.noisy_variance
+            } else {
+                pr.latent_variance
+            };
+            let covariance = pr
+                .covariance
+                .map(|c| c.chunks(p).map(<[f64]>::to_vec).collect());
+            outputs.insert(
+                name,
+                OutputPrediction {
+                    mean: pr.mean,
+                    variance,
+                    covariance,
+                },
+            );
+        }
         Ok(PredictResponse {
             task: req.task,
             outputs,
