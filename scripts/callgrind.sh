@@ -15,8 +15,8 @@ DURATION=${DURATION:-8s}
 PORT=${PORT:-18090}
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 JSON='content-type: application/json'
-# shellcheck source=lib/binaries.sh
-source "$ROOT/scripts/lib/binaries.sh"
+# shellcheck source=lib/two_servers.sh
+source "$ROOT/scripts/lib/two_servers.sh"
 for tool in valgrind:valgrind callgrind_control:valgrind wrk:wrk jq:jq; do
   command -v "${tool%%:*}" >/dev/null || apt-get install -y "${tool#*:}"
 done
@@ -58,20 +58,7 @@ BARE_PID=$!
 PIDS+=("$BARE_PID")
 wait_ready "$BASE/readyz"
 
-post() { curl -sf "$BASE$1" -H "$JSON" -H "$AUTH" -d "$2"; }
-"$MTGP_BIN" simulate --preset small >"$TMP/small.csv"
-post /v1/datasets '{"name":"small","columns":["p1","p2","p3","p4","p5","p6","c1","c2","c3","c4","c5","c6"]}' >/dev/null
-curl -sf "$BASE/v1/datasets/small/observations?create_tasks=true" -H 'content-type: text/csv' \
-  -H "$AUTH" --data-binary "@$TMP/small.csv" >/dev/null
-FEATURES='{"0g":[0.0,0.3],"78g":[0.13,0.3],"200g":[0.33,0.3],"300g":[0.5,0.3],"430g":[0.72,0.3],"600g":[1.0,0.3]}'
-ID=$(post /v1/models "{\"dataset\":\"small\",\"inputs\":[\"p1\"],\"outputs\":[\"c4\"],\"optimize\":false,\"hyperparameters\":{\"c4\":{\"signal_variance\":1e-3,\"lengthscales\":[0.4],\"noise_variance\":1e-5,\"task_features\":$FEATURES}}}" | jq -r .id)
-for _ in $(seq 600); do
-  status=$(curl -sf "$BASE/v1/models/$ID" | jq -r .status)
-  [[ $status == ready ]] && break
-  [[ $status == failed || $status == cancelled ]] && { echo "model: $status" >&2; exit 1; }
-  sleep 0.5
-done
-[[ $status == ready ]] || { echo "the model was not ready in five minutes" >&2; exit 1; }
+ID=$(make_model small small '["p1"]' '["c4"]' '[0.4]')
 ONE='{"task":"430g","inputs":[[0.5]]}'
 for _ in $(seq 600); do
   curl -sf "$BARE_BASE/v1/models/$ID/predict" -H "$JSON" -d "$ONE" >/dev/null && break

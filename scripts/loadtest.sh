@@ -23,8 +23,8 @@ PAIRS=${PAIRS:-3}
 PORT=${PORT:-18080}
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 JSON='content-type: application/json'
-# shellcheck source=lib/binaries.sh
-source "$ROOT/scripts/lib/binaries.sh"
+# shellcheck source=lib/two_servers.sh
+source "$ROOT/scripts/lib/two_servers.sh"
 if ! command -v wrk >/dev/null; then
   apt-get install -y wrk
 fi
@@ -44,43 +44,9 @@ for _ in $(seq 100); do
 done
 curl -sf "$BASE/readyz" >/dev/null || { echo "the server did not come up:" >&2; cat "$TMP/server.log" >&2; exit 1; }
 
-post() { # path body -> response body; fails on a non-2xx status
-  curl -sf "$BASE$1" -H "$JSON" -H "$AUTH" -d "$2"
-}
 # "status seconds" lines -> the seconds, failing on any status but $1
 expect() { awk -v want="$1" '$1 != want {print "unexpected status " $1 >"/dev/stderr"; exit 1} {print $2}'; }
 median() { sort -n | awk '{a[NR] = $1} END {print (NR % 2) ? a[(NR + 1) / 2] : (a[NR / 2] + a[NR / 2 + 1]) / 2}'; }
-
-COLUMNS_JSON='["p1","p2","p3","p4","p5","p6","c1","c2","c3","c4","c5","c6"]'
-# Fixed hyperparameters (`optimize: false`): the cost of a prediction does not depend on their values.
-FEATURES='{"0g":[0.0,0.3],"78g":[0.13,0.3],"200g":[0.33,0.3],"300g":[0.5,0.3],"430g":[0.72,0.3],"600g":[1.0,0.3]}'
-hyper() { # lengthscales-json -> one output's hyperparameters
-  echo "{\"signal_variance\":1e-3,\"lengthscales\":$1,\"noise_variance\":1e-5,\"task_features\":$FEATURES}"
-}
-
-# dataset name, preset, inputs, outputs -> model id (ready)
-make_model() {
-  local name=$1 preset=$2 inputs=$3 outputs=$4 lengths=$5
-  "$MTGP_BIN" simulate --preset "$preset" >"$TMP/$name.csv"
-  post /v1/datasets "{\"name\":\"$name\",\"columns\":$COLUMNS_JSON}" >/dev/null
-  curl -sf "$BASE/v1/datasets/$name/observations?create_tasks=true" -H 'content-type: text/csv' \
-    -H "$AUTH" --data-binary "@$TMP/$name.csv" >/dev/null
-  local hp
-  hp=$(jq -cn --argjson outs "$outputs" --argjson h "$(hyper "$lengths")" '[$outs[] | {(.): $h}] | add')
-  local id
-  id=$(post /v1/models "{\"dataset\":\"$name\",\"inputs\":$inputs,\"outputs\":$outputs,\"optimize\":false,\"hyperparameters\":$hp}" | jq -r .id)
-  for _ in $(seq 1200); do
-    local status
-    status=$(curl -sf "$BASE/v1/models/$id" | jq -r .status)
-    case $status in
-      ready) echo "$id"; return ;;
-      failed|cancelled) echo "model $name: $status: $(curl -s "$BASE/v1/models/$id")" >&2; exit 1 ;;
-    esac
-    sleep 0.5
-  done
-  echo "model $name not ready after 10 minutes" >&2
-  exit 1
-}
 
 # model id, dimension, points -> a predict body of `points` points spread over [0, 1.5] bar
 points_body() {
