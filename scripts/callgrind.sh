@@ -14,7 +14,6 @@ set -euo pipefail
 DURATION=${DURATION:-8s}
 PORT=${PORT:-18090}
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-JSON='content-type: application/json'
 # shellcheck source=lib/two_servers.sh
 source "$ROOT/scripts/lib/two_servers.sh"
 for tool in valgrind:valgrind callgrind_control:valgrind wrk:wrk jq:jq; do

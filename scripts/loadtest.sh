@@ -22,7 +22,6 @@ RUNS=${RUNS:-7}
 PAIRS=${PAIRS:-3}
 PORT=${PORT:-18080}
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-JSON='content-type: application/json'
 # shellcheck source=lib/two_servers.sh
 source "$ROOT/scripts/lib/two_servers.sh"
 if ! command -v wrk >/dev/null; then

@@ -4,8 +4,8 @@
 # `ready`. Expects ROOT and PORT; sets MTGP_BIN, TMP, BASE.
 
 BASE="http://127.0.0.1:$PORT"
-JSON='content-type: application/json'
-COLUMNS_JSON='["p1","p2","p3","p4","p5","p6","c1","c2","c3","c4","c5","c6"]'
+# shellcheck source=api.sh
+source "$ROOT/scripts/lib/api.sh"
 
 if [[ -z "${MTGP_BIN:-}" ]]; then
   (cd "$ROOT" && cargo build --release --bin mtgp)
@@ -38,30 +38,11 @@ start_server() {
   exit 1
 }
 
-post() { # path body -> response body; fails on a non-2xx status
-  curl -sf "$BASE$1" -H "$JSON" -d "$2"
-}
-
-# dataset name, preset -> the dataset, its CSV at $TMP/<name>.csv
-make_dataset() {
-  "$MTGP_BIN" simulate --preset "$2" >"$TMP/$1.csv"
-  post /v1/datasets "{\"name\":\"$1\",\"columns\":$COLUMNS_JSON}" >/dev/null
-  curl -sf "$BASE/v1/datasets/$1/observations?create_tasks=true" -H 'content-type: text/csv' \
-    --data-binary "@$TMP/$1.csv" >/dev/null
-}
-
 # model body -> "seconds id": wall seconds from the POST until `ready`
 train() {
-  local started id status
+  local started id
   started=$(date +%s.%N)
   id=$(post /v1/models "$1" | jq -r .id)
-  while :; do
-    status=$(curl -sf "$BASE/v1/models/$id" | jq -r .status)
-    case $status in
-      ready) break ;;
-      failed|cancelled) echo "model: $status: $(curl -s "$BASE/v1/models/$id")" >&2; exit 1 ;;
-    esac
-    sleep 0.05
-  done
+  await_ready "$id" 0.05
   echo "$(echo "$(date +%s.%N) - $started" | bc) $id"
 }
